@@ -1,0 +1,118 @@
+"""Kinematics of the differential drive and the odometric constants of seed 1.2.1–1.2.10.
+
+Angles inside the maths are radians; the wire and the user see degrees.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from schemas.profile import DriveParameters
+
+FloatArray = npt.NDArray[np.float64]
+
+
+def ticks_effective(ticks_nominal: float, gear_ratio: float) -> float:
+    """TICKS# = N_G · TICKS nominal (eq. 1.2.5)."""
+    return gear_ratio * ticks_nominal
+
+
+def ticks_per_cm(ticks_eff: float, wheel_diameter_cm: float) -> float:
+    """TPC = TICKS# / (π d) (eq. 1.2.6)."""
+    return ticks_eff / (math.pi * wheel_diameter_cm)
+
+
+def differential_ticks_per_degree(axle_cm: float, tpc: float) -> float:
+    """DTPD = π l / 180 · TPC (eq. 1.2.7): tick difference per degree of heading in a curve."""
+    return math.pi * axle_cm / 180.0 * tpc
+
+
+def ticks_per_degree(axle_cm: float, tpc: float) -> float:
+    """TPD = π l / 360 · TPC (eq. 1.2.8): ticks of each wheel per degree of point rotation."""
+    return math.pi * axle_cm / 360.0 * tpc
+
+
+@dataclass(frozen=True)
+class Constants:
+    """The derived odometric constants of one profile (seed 1.2.2, 1.2.3)."""
+
+    axle_cm: float
+    ticks_effective: float
+    tpc: float
+    dtpd: float
+    tpd: float
+
+    @property
+    def q_s_cm(self) -> float:
+        """q_s = 1/TPC (eq. 1.2.9): path quantisation of one tick."""
+        return 1.0 / self.tpc
+
+    @property
+    def q_theta_curve_deg(self) -> float:
+        """q_θ = 1/DTPD in a curve (eq. 1.2.10)."""
+        return 1.0 / self.dtpd
+
+    @property
+    def q_theta_rotate_deg(self) -> float:
+        """q_θ = 1/TPD in a point rotation (eq. 1.2.10): twice the curve's (remark 1.2.1)."""
+        return 1.0 / self.tpd
+
+    @classmethod
+    def of(cls, profile: DriveParameters) -> Constants:
+        gear = profile.gear_teeth[0] / profile.gear_teeth[1]
+        eff = ticks_effective(profile.ticks_nominal, gear)
+        tpc = ticks_per_cm(eff, profile.wheel_diameter_cm)
+        return cls(
+            axle_cm=profile.axle_cm,
+            ticks_effective=eff,
+            tpc=tpc,
+            dtpd=differential_ticks_per_degree(profile.axle_cm, tpc),
+            tpd=ticks_per_degree(profile.axle_cm, tpc),
+        )
+
+    def derived(self) -> dict[str, float]:
+        """The `derived` block of `lejon profile --json`."""
+        return {
+            "ticks_effective": self.ticks_effective,
+            "tpc": self.tpc,
+            "dtpd": self.dtpd,
+            "tpd": self.tpd,
+            "q_s_cm": self.q_s_cm,
+            "q_theta_curve_deg": self.q_theta_curve_deg,
+            "q_theta_rotate_deg": self.q_theta_rotate_deg,
+        }
+
+
+def icc_radius(v_left: float, v_right: float, axle_cm: float) -> float:
+    """R = l/2 · (v_r + v_l)/(v_r − v_l) (eq. 1.2.2); infinite for a straight line."""
+    if v_right == v_left:
+        return math.inf
+    return axle_cm / 2.0 * (v_right + v_left) / (v_right - v_left)
+
+
+def angular_velocity(v_left: FloatArray | float, v_right: FloatArray | float, axle_cm: float) -> FloatArray:
+    """ω = (v_r − v_l)/l (eq. 1.2.2)."""
+    return np.asarray((np.asarray(v_right) - np.asarray(v_left)) / axle_cm, dtype=np.float64)
+
+
+def reference_velocity(v_left: FloatArray | float, v_right: FloatArray | float) -> FloatArray:
+    """v = (v_l + v_r)/2 of the axle midpoint (eq. 1.2.3)."""
+    return np.asarray((np.asarray(v_left) + np.asarray(v_right)) / 2.0, dtype=np.float64)
+
+
+def arc_step(
+    x: FloatArray, y: FloatArray, theta: FloatArray, ds: FloatArray, dtheta: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Exact integral of eq. 1.2.4 over a step of constant v and ω: a circular arc.
+
+    ds is the midpoint's path length and dtheta the heading change (radians). Near dtheta = 0
+    the chord formula's sin(dθ/2)/(dθ/2) is taken from numpy's sinc, so there is no branch.
+    """
+    half = dtheta / 2.0
+    chord = ds * np.sinc(half / np.pi)
+    mid = theta + half
+    return x + chord * np.cos(mid), y + chord * np.sin(mid), theta + dtheta

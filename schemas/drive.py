@@ -1,0 +1,131 @@
+"""Clients ↔ drive-model: submit, control, state, reports and events (seed 3.1, 3.3.1)."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+import msgspec
+
+from schemas.common import NonNegativeInt, Pose
+from schemas.figures import Figure
+
+MotionState = Literal["IDLE", "SETUP", "MOVING", "PAUSED"]
+CommandId = Annotated[str, msgspec.Meta(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_.:-]+$")]
+
+
+class SubmitPath(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """A path of one or more figures; its figures are never interleaved with another path's."""
+
+    figures: Annotated[list[Figure], msgspec.Meta(min_length=1, max_length=1000)]
+    command_id: CommandId | None = None
+    """Client-chosen id; a retry with the same id and content is answered with the first reply."""
+
+
+class Accepted(msgspec.Struct, frozen=True, tag="accepted", tag_field="type", forbid_unknown_fields=True):
+    command_id: str
+    queue_position: NonNegativeInt
+    """0: this path runs now; n: n paths run before it."""
+    figure_count: NonNegativeInt
+
+
+class Rejected(msgspec.Struct, frozen=True, tag="rejected", tag_field="type", forbid_unknown_fields=True):
+    """A refused request: it changed nothing."""
+
+    field: str
+    rule: str
+
+
+SubmitReply = Accepted | Rejected
+
+
+class Pause(msgspec.Struct, frozen=True, tag="pause", tag_field="type", forbid_unknown_fields=True):
+    pass
+
+
+class Resume(msgspec.Struct, frozen=True, tag="resume", tag_field="type", forbid_unknown_fields=True):
+    pass
+
+
+class Cancel(msgspec.Struct, frozen=True, tag="cancel", tag_field="type", forbid_unknown_fields=True):
+    """Cancel one path by id (running or queued), or with all=true every path."""
+
+    command_id: CommandId | None = None
+    all: bool = False
+
+    def __post_init__(self) -> None:
+        if (self.command_id is None) == (not self.all):
+            raise ValueError("command_id: give either a command_id or all=true, not both or neither")
+
+
+class Clear(msgspec.Struct, frozen=True, tag="clear", tag_field="type", forbid_unknown_fields=True):
+    """Drop every queued path that has not started; the running one goes on."""
+
+
+class ResetPose(msgspec.Struct, frozen=True, tag="reset-pose", tag_field="type", forbid_unknown_fields=True):
+    """Set the global pose back to (0, 0, 0)."""
+
+
+ControlRequest = Pause | Resume | Cancel | Clear | ResetPose
+
+
+class Done(msgspec.Struct, frozen=True, tag="done", tag_field="type", forbid_unknown_fields=True):
+    state: MotionState
+    affected: list[str] = []
+    """Command ids the request acted on (cancelled or cleared)."""
+
+
+ControlReply = Done | Rejected
+
+
+class CurrentFigure(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    command_id: str
+    figure_index: NonNegativeInt
+    figure: Figure
+
+
+class QueuedPath(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    command_id: str
+    figures: list[Figure]
+
+
+class DriveState(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    state: MotionState
+    current: CurrentFigure | None
+    queue: list[QueuedPath]
+    pose: Pose
+    """Global pose: the local poses of every finished figure composed, plus the running one."""
+    local_pose: Pose
+    steerer_alive: bool = False
+    rcx_alive: bool = False
+
+
+class MotionReport(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """Published every time base while a figure runs (seed 3.3.1)."""
+
+    command_id: str
+    figure_index: NonNegativeInt
+    time_base: NonNegativeInt
+    state: MotionState
+    pose: Pose
+    """Local pose, relative to the start of the figure."""
+    global_pose: Pose
+    lateral_error_cm: float
+    """Signed distance from the ideal path (lejon_bus.figures.path_errors)."""
+    directional_error_deg: float
+    """Heading minus the ideal path's heading."""
+
+
+EventKind = Literal["accepted", "started", "paused", "resumed", "finished", "cancelled", "failed"]
+TERMINAL_EVENTS: frozenset[str] = frozenset({"finished", "cancelled", "failed"})
+
+
+class MotionEvent(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """On `.../drive/event/<kind>`; `finished` is the seed's MotionFinishedEvent."""
+
+    kind: EventKind
+    command_id: str
+    figure_index: NonNegativeInt
+    pose: Pose
+    """Local pose of the figure at the event."""
+    global_pose: Pose
+    reason: str = ""

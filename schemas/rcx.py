@@ -1,0 +1,57 @@
+"""rcx-sim (or a hardware bridge) ↔ steerer: sensor samples, motor commands, ground truth."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import msgspec
+
+from schemas.common import NonNegativeInt, Pose
+
+MotorMode = Literal["forward", "backward", "stop", "float"]
+
+
+class SensorSample(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """One time base of the RCX: cumulative raw counts of the two rotation sensors."""
+
+    seq: NonNegativeInt
+    time_ms: float
+    """Simulated (or robot) time since power-on."""
+    ticks_left: int
+    ticks_right: int
+    """Raw counts as the sensors give them (counting backward where the profile says so)."""
+
+
+class MotorOutput(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    mode: MotorMode
+    power: NonNegativeInt = 0
+
+
+class MotorCommand(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """The answer to sample `seq`: outputs for the next time base.
+
+    DD: motors = (left, right). DDD: motors = (primary, secondary).
+    """
+
+    seq: NonNegativeInt
+    motors: tuple[MotorOutput, MotorOutput]
+    idle: bool = False
+    """The steerer has no figure to drive. In lockstep the RCX does not step past `seq` on an
+    idle command: it waits (without timeout) for a non-idle command of the same `seq`, so that a
+    figure starts on the same sample however long the drive-model took to send it."""
+
+
+class TruthPose(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """Ground truth of the simulator: the exact pose of the axle midpoint (simulator only)."""
+
+    seq: NonNegativeInt
+    time_ms: float
+    pose: Pose
+
+
+class RcxEvent(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """Something the RCX did by itself, e.g. the deadman watchdog floating the motors."""
+
+    kind: Literal["deadman", "lockstep-timeout", "started", "stopped"]
+    seq: NonNegativeInt
+    reason: str = ""

@@ -1,0 +1,1 @@
+"""The `lejon` command line."""

@@ -1,0 +1,107 @@
+"""`lejon profile`, `lejon plan`, `lejon schema export`: look at the maths without a robot."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import msgspec
+
+from lejon_bus.errors import InvalidInput
+from lejon_bus.figures import plan, target_pose
+from lejon_bus.kinematics import Constants
+from lejon_bus.profile import load_profile
+from schemas import export
+from schemas.figures import Curve, Figure, Rotate, Translate
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser("profile", help="show a robot profile and its derived constants")
+    p.add_argument("profile", metavar="NAME|PATH")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_profile)
+
+    p = sub.add_parser("plan", help="steering parameters of one figure (seed tables 1.3-1.5)")
+    add_figure_arguments(p)
+    p.add_argument("--profile", default="didi", metavar="NAME|PATH")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_plan)
+
+    p = sub.add_parser("schema", help="JSON Schema of the wire messages")
+    p.add_argument("action", choices=["export"])
+    p.add_argument("--dir", type=Path, default=export.JSON_DIR)
+    p.set_defaults(func=_schema)
+
+
+def add_figure_arguments(p: argparse.ArgumentParser) -> None:
+    """`translate DIST | rotate ANGLE | curve RADIUS ANGLE [--power P]`, shared by several commands."""
+    p.add_argument("figure", choices=["translate", "rotate", "curve"])
+    p.add_argument("values", nargs="+", type=float, metavar="VALUE")
+    p.add_argument("--power", type=int, default=None, metavar="P")
+
+
+def figure_from_args(args: argparse.Namespace) -> Figure:
+    """Build a figure from the command line; a wrong count or value names the field."""
+    need = {
+        "translate": ["distance_cm"],
+        "rotate": ["angle_deg"],
+        "curve": ["radius_cm", "angle_deg"],
+    }[args.figure]
+    if len(args.values) != len(need):
+        raise InvalidInput(args.figure, f"takes {len(need)} value(s): {' '.join(need)}")
+    values = dict(zip(need, args.values, strict=True))
+    kinds: dict[str, type[Figure]] = {"translate": Translate, "rotate": Rotate, "curve": Curve}
+    kind = kinds[args.figure]
+    try:
+        return msgspec.convert({**values, "power": args.power}, kind)
+    except msgspec.ValidationError as error:
+        raise InvalidInput.from_msgspec(error) from error
+
+
+def pose_dict(pose: Any) -> dict[str, float]:
+    return {"x_cm": pose.x_cm, "y_cm": pose.y_cm, "theta_deg": pose.theta_deg}
+
+
+def _profile(args: argparse.Namespace) -> int:
+    profile = load_profile(args.profile)
+    data = msgspec.to_builtins(profile)
+    data["derived"] = Constants.of(profile).derived()
+    if args.json:
+        print(json.dumps(data, indent=2))
+        return 0
+    derived = data.pop("derived")
+    print(f"profile {profile.name} ({profile.drive.upper()})")
+    for key, value in data.items():
+        if key != "name":
+            print(f"  {key:26} {value}")
+    print("derived (seed 1.2.5-1.2.10)")
+    for key, value in derived.items():
+        print(f"  {key:26} {value:.6g}")
+    return 0
+
+
+def _plan(args: argparse.Namespace) -> int:
+    profile = load_profile(args.profile)
+    figure = figure_from_args(args)
+    params = plan(figure, profile)
+    out = {
+        "target_ticks": msgspec.to_builtins(params.target_ticks),
+        "direction": msgspec.to_builtins(params.direction),
+        "power": msgspec.to_builtins(params.power),
+        "drift_setpoint": params.drift_setpoint,
+        "target_pose": pose_dict(target_pose(figure)),
+    }
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    for key, value in out.items():
+        print(f"{key:15} {value}")
+    return 0
+
+
+def _schema(args: argparse.Namespace) -> int:
+    for path in export.export(args.dir):
+        print(path)
+    return 0
