@@ -1,0 +1,383 @@
+"""The drive-model core (seed 3.1 use cases, 3.3.3 states): a FIFO of figure paths, one figure at a time.
+
+Pure and deterministic: each call takes one input (a client request, a steerer message, a presence
+change) and returns the reply and the effects to publish, in order. The bus adapter (`service.py`)
+owns the session, the clock and the liveliness tokens; this class owns every rule, so the rules can
+be tested without a bus.
+
+Invariants: a path's figures run back to back and are never interleaved with another path's; every
+figure of every accepted path ends with exactly one terminal event (finished, cancelled, failed); a
+refused request changes nothing.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict, deque
+from dataclasses import dataclass
+
+import msgspec
+
+from lejon_bus.errors import InvalidInput
+from lejon_bus.figures import check, compose, path_errors, plan
+from schemas.common import Pose
+from schemas.drive import (
+    Accepted,
+    Cancel,
+    Clear,
+    ControlReply,
+    ControlRequest,
+    CurrentFigure,
+    Done,
+    DriveState,
+    EventKind,
+    MotionEvent,
+    MotionReport,
+    MotionState,
+    Pause,
+    QueuedPath,
+    Rejected,
+    ResetPose,
+    Resume,
+    SubmitPath,
+    SubmitReply,
+)
+from schemas.figures import Figure
+from schemas.profile import ControllerName, DriveParameters
+from schemas.steer import (
+    SteerCancel,
+    SteerCommand,
+    SteeringFinished,
+    SteerMove,
+    SteerOdometry,
+    SteerPause,
+    SteerSetup,
+)
+from services.drive_model.state_machine import Action, State, TransitionError, next_state
+
+Effect = MotionEvent | MotionReport | SteerCommand
+"""What the adapter publishes: events and reports to the clients, commands to the steerer."""
+
+REMEMBERED_IDS = 10_000
+"""Command ids kept for idempotent retries; the oldest ended paths are forgotten beyond this."""
+
+_MOTION_STATE: dict[State, MotionState] = {
+    State.IDLE: "IDLE",
+    State.SETUP: "SETUP",
+    State.MOVING: "MOVING",
+    State.PAUSED: "PAUSED",
+}
+
+
+@dataclass(eq=False)
+class _Path:
+    command_id: str
+    figures: list[Figure]
+    accepted: Accepted
+
+
+class DriveModelCore:
+    """The seed's DriveModel/DDModel, with a queue of paths in front of it."""
+
+    def __init__(
+        self, profile: DriveParameters, controller: ControllerName | None = None, id_prefix: str = "cmd"
+    ) -> None:
+        self.profile = profile
+        self.controller = controller
+        self.id_prefix = id_prefix
+        self._state = State.IDLE
+        self._queue: deque[_Path] = deque()
+        """Accepted paths that have not started yet."""
+        self._current: _Path | None = None
+        """The path whose figure `_index` runs (or starts next, when IDLE)."""
+        self._index = 0
+        self._base = Pose()
+        """Global pose at the start of the current figure: every ended figure's final local pose composed."""
+        self._local = Pose()
+        """Local pose of the running figure (from the steerer's odometry)."""
+        self._known: OrderedDict[str, _Path] = OrderedDict()
+        self._issued = 0
+        self._steerer = False
+        self._rcx = False
+        self._closed = False
+
+    # -- clients -------------------------------------------------------------------------------------
+
+    def submit(self, request: SubmitPath) -> tuple[SubmitReply, list[Effect]]:
+        """Use case "set up a motion" for a whole path: validate, queue, start when the drive is free."""
+        try:
+            request = _validated(request)
+            if self._closed:
+                raise InvalidInput("command_id", "the drive-model is shutting down and accepts no path")
+            for i, figure in enumerate(request.figures):
+                check(figure, self.profile, f"figures[{i}]")
+        except InvalidInput as error:
+            return Rejected(error.field, error.rule), []
+        if request.command_id is not None and (known := self._known.get(request.command_id)):
+            if known.figures == request.figures:
+                return known.accepted, []  # a retry: the first answer again, never queued twice
+            return Rejected("command_id", f"{request.command_id!r} is already used by a different path"), []
+        command_id = request.command_id or self._new_id()
+        ahead = len(self._queue) + (self._current is not None)
+        path = _Path(command_id, list(request.figures), Accepted(command_id, ahead, len(request.figures)))
+        self._remember(path)
+        self._queue.append(path)
+        effects: list[Effect] = [self._event("accepted", command_id, 0, Pose())]
+        return path.accepted, effects + self._start_next()
+
+    def control(self, request: ControlRequest) -> tuple[ControlReply, list[Effect]]:
+        """Use cases "pause", "resume", "cancel a motion", and the queue's clear and reset-pose."""
+        try:
+            if isinstance(request, Pause):
+                return self._pause()
+            if isinstance(request, Resume):
+                return self._resume()
+            if isinstance(request, Cancel):
+                return self._cancel(request)
+            if isinstance(request, Clear):
+                affected, effects = self._clear()
+                return self._done(affected), effects
+            if isinstance(request, ResetPose):
+                return self._reset_pose()
+        except TransitionError as error:
+            return Rejected("state", str(error)), []
+        except InvalidInput as error:
+            return Rejected(error.field, error.rule), []
+        raise TypeError(f"not a control request: {request!r}")  # unreachable for the typed union
+
+    def drive_state(self) -> DriveState:
+        """Use case "get a motion report", for the state queryable."""
+        current = None
+        if self._current is not None and self._state is not State.IDLE:
+            figure = self._current.figures[self._index]
+            current = CurrentFigure(self._current.command_id, self._index, figure)
+        return DriveState(
+            state=_MOTION_STATE[self._state],
+            current=current,
+            queue=[QueuedPath(p.command_id, list(p.figures)) for p in self._queue],
+            pose=compose(self._base, self._local),
+            local_pose=self._local,
+            steerer_alive=self._steerer,
+            rcx_alive=self._rcx,
+        )
+
+    # -- steerer ---------------------------------------------------------------------------------------
+
+    def on_odometry(self, msg: SteerOdometry) -> list[Effect]:
+        """A MotionReport for each odometry of the running figure; stale messages are ignored."""
+        if not self._is_running(msg.command_id, msg.figure_index):
+            return []
+        assert self._current is not None
+        self._local = msg.pose
+        lateral, directional = path_errors(self._current.figures[self._index], msg.pose)
+        return [
+            MotionReport(
+                command_id=msg.command_id,
+                figure_index=msg.figure_index,
+                time_base=msg.time_base,
+                state=_MOTION_STATE[self._state],
+                pose=msg.pose,
+                global_pose=compose(self._base, msg.pose),
+                lateral_error_cm=lateral,
+                directional_error_deg=directional,
+            )
+        ]
+
+    def on_finished(self, msg: SteeringFinished) -> list[Effect]:
+        """SteeringFinishedEvent → MotionFinishedEvent, and at once the next figure (lockstep needs both)."""
+        if not self._is_running(msg.command_id, msg.figure_index):
+            return []
+        # In PAUSED the steerer reached the target before it saw our pause (a race on the bus): the
+        # figure is finished all the same, so it ends as from MOVING.
+        self._state = next_state(State.MOVING, Action.FINISH)
+        effects: list[Effect] = [self._event("finished", msg.command_id, msg.figure_index, msg.pose)]
+        self._end_figure(msg.pose)
+        return effects + self._start_next()
+
+    # -- presence and lifetime ------------------------------------------------------------------------
+
+    def on_presence(self, *, steerer: bool, rcx: bool) -> list[Effect]:
+        """No figure starts without both; losing one fails the running figure and the rest of its path."""
+        self._steerer, self._rcx = steerer, rcx
+        missing = [name for name, alive in (("steerer", steerer), ("rcx", rcx)) if not alive]
+        if not missing:
+            return self._start_next()
+        if self._state is State.IDLE:
+            return []
+        self._state = next_state(self._state, Action.FAIL)
+        return self._abort("failed", f"{' and '.join(missing)} not alive")
+
+    def shutdown(self, reason: str) -> list[Effect]:
+        """Stop the running figure and cancel every remaining one; accept nothing afterwards."""
+        self._closed = True
+        effects: list[Effect] = []
+        if self._current is not None:
+            if self._state is not State.IDLE:
+                self._state = next_state(self._state, Action.CANCEL)
+                effects += self._abort("cancelled", reason)
+            else:
+                effects += self._drop_current(self._index, reason)
+        effects += self._drop_queued(list(self._queue), reason)
+        return effects
+
+    # -- the use cases --------------------------------------------------------------------------------
+
+    def _pause(self) -> tuple[ControlReply, list[Effect]]:
+        self._state = next_state(self._state, Action.PAUSE)
+        path = self._running_path()
+        effects: list[Effect] = [
+            SteerPause(path.command_id, self._index),
+            self._event("paused", path.command_id, self._index, self._local),
+        ]
+        return self._done([path.command_id]), effects
+
+    def _resume(self) -> tuple[ControlReply, list[Effect]]:
+        self._state = next_state(self._state, Action.RESUME)
+        path = self._running_path()
+        effects: list[Effect] = [
+            SteerMove(path.command_id, self._index),
+            self._event("resumed", path.command_id, self._index, self._local),
+        ]
+        return self._done([path.command_id]), effects
+
+    def _cancel(self, request: Cancel) -> tuple[ControlReply, list[Effect]]:
+        reason = "cancelled by a client"
+        if request.all:
+            affected = [self._current.command_id] if self._current is not None else []
+            effects = self._cancel_current(reason)
+            cleared, dropped = self._clear(reason)
+            return self._done(affected + cleared), effects + dropped
+        command_id = request.command_id
+        if self._current is not None and self._current.command_id == command_id:
+            effects = self._cancel_current(reason)
+            effects += self._start_next()
+            return self._done([command_id]), effects
+        queued = [p for p in self._queue if p.command_id == command_id]
+        if not queued:
+            raise InvalidInput("command_id", f"no running or queued path has the id {command_id!r}")
+        return self._done([queued[0].command_id]), self._drop_queued(queued, reason)
+
+    def _cancel_current(self, reason: str) -> list[Effect]:
+        if self._current is None:
+            return []
+        if self._state is State.IDLE:  # between two figures of a path: nothing runs on the steerer
+            return self._drop_current(self._index, reason)
+        self._state = next_state(self._state, Action.CANCEL)
+        return self._abort("cancelled", reason)
+
+    def _clear(self, reason: str = "cleared") -> tuple[list[str], list[Effect]]:
+        paths = list(self._queue)
+        return [p.command_id for p in paths], self._drop_queued(paths, reason)
+
+    def _reset_pose(self) -> tuple[ControlReply, list[Effect]]:
+        if self._state is not State.IDLE or self._current is not None:
+            state = self._state.value
+            raise InvalidInput("state", f"cannot reset-pose in state {state} while a figure runs")
+        self._base = self._local = Pose()
+        return self._done([]), []
+
+    # -- figures --------------------------------------------------------------------------------------
+
+    def _start_next(self) -> list[Effect]:
+        """IDLE → SETUP → MOVING for the next figure, when there is one and both services are alive."""
+        if self._state is not State.IDLE or self._closed or not (self._steerer and self._rcx):
+            return []
+        if self._current is None:
+            if not self._queue:
+                return []
+            self._current, self._index = self._queue.popleft(), 0
+        path, index = self._current, self._index
+        params = plan(path.figures[index], self.profile, f"figures[{index}]")  # checked at submit
+        self._state = next_state(self._state, Action.SETUP)
+        self._local = Pose()
+        setup = SteerSetup(path.command_id, index, params, self.controller)
+        self._state = next_state(self._state, Action.START)
+        return [
+            setup,
+            SteerMove(path.command_id, index),
+            self._event("started", path.command_id, index, Pose()),
+        ]
+
+    def _abort(self, kind: EventKind, reason: str) -> list[Effect]:
+        """End the figure on the steerer (state already IDLE): its terminal event, then its path's rest."""
+        path, index, local = self._running_path(), self._index, self._local
+        effects: list[Effect] = [
+            SteerCancel(path.command_id, index),
+            self._event(kind, path.command_id, index, local, reason),
+        ]
+        self._end_figure(local)  # the robot did move: the global pose keeps what it drove
+        rest = reason if kind == "cancelled" else f"figure {index} failed: {reason}"
+        return effects + self._drop_current(index + 1, rest)
+
+    def _end_figure(self, final_local: Pose) -> None:
+        assert self._current is not None
+        self._base, self._local = compose(self._base, final_local), Pose()
+        self._index += 1
+        if self._index >= len(self._current.figures):
+            self._current, self._index = None, 0
+
+    def _drop_current(self, start: int, reason: str) -> list[Effect]:
+        """`cancelled` for the current path's figures from `start` on; the path ends."""
+        path, self._current, self._index = self._current, None, 0
+        if path is None:
+            return []
+        return [
+            self._event("cancelled", path.command_id, i, Pose(), reason)
+            for i in range(start, len(path.figures))
+        ]
+
+    def _drop_queued(self, paths: list[_Path], reason: str) -> list[Effect]:
+        for path in paths:
+            self._queue.remove(path)
+        return [
+            self._event("cancelled", path.command_id, i, Pose(), reason)
+            for path in paths
+            for i in range(len(path.figures))
+        ]
+
+    # -- helpers --------------------------------------------------------------------------------------
+
+    def _is_running(self, command_id: str, figure_index: int) -> bool:
+        return (
+            self._state in (State.MOVING, State.PAUSED)
+            and self._current is not None
+            and self._current.command_id == command_id
+            and self._index == figure_index
+        )
+
+    def _running_path(self) -> _Path:
+        assert self._current is not None, "a figure runs in SETUP, MOVING and PAUSED"
+        return self._current
+
+    def _event(
+        self, kind: EventKind, command_id: str, index: int, local: Pose, reason: str = ""
+    ) -> MotionEvent:
+        return MotionEvent(kind, command_id, index, local, compose(self._base, local), reason)
+
+    def _done(self, affected: list[str]) -> Done:
+        return Done(_MOTION_STATE[self._state], affected)
+
+    def _new_id(self) -> str:
+        while True:
+            self._issued += 1
+            command_id = f"{self.id_prefix}-{self._issued}"
+            if command_id not in self._known:
+                return command_id
+
+    def _remember(self, path: _Path) -> None:
+        self._known[path.command_id] = path
+        if len(self._known) <= REMEMBERED_IDS:
+            return
+        active = {p.command_id for p in self._queue} | (
+            {self._current.command_id} if self._current else set()
+        )
+        ended = [c for c in self._known if c not in active][: len(self._known) - REMEMBERED_IDS]
+        for command_id in ended:  # the oldest first: OrderedDict keeps submission order
+            del self._known[command_id]
+
+
+def _validated(request: SubmitPath) -> SubmitPath:
+    """Check the wire constraints (id pattern, path length) of a Struct built in Python, not decoded."""
+    try:
+        return msgspec.convert(msgspec.to_builtins(request), SubmitPath)
+    except msgspec.ValidationError as error:
+        raise InvalidInput.from_msgspec(error) from error
