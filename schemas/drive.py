@@ -129,3 +129,6 @@ class MotionEvent(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """Local pose of the figure at the event."""
     global_pose: Pose
     reason: str = ""
+    seq: NonNegativeInt | None = None
+    """`finished`: the RCX sample at which the steerer saw the target ticks (the `seq` of
+    `rcx/truth`, to compare the odometric with the true end pose); None for the other kinds."""

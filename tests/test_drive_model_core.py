@@ -148,11 +148,13 @@ def test_finished_reports_local_and_global_pose_and_starts_the_next_figure_in_th
     finished, setup, move, started = effects
     assert isinstance(finished, MotionEvent) and finished.kind == "finished"
     assert finished.pose == finished.global_pose == Pose(100.2, 0.5, 1.0)
+    assert finished.seq == 20  # the RCX sample of the SteeringFinished, to match rcx/truth
     # table 1.4: G = 90 · TPD = 90/9 = 10 ticks, left wheel backward
     assert isinstance(setup, SteerSetup) and setup.params.target_ticks == WheelPair(10, 10)
     assert setup.params.direction == WheelPair(-1, 1)
     assert move == SteerMove("p", 1)
     assert isinstance(started, MotionEvent) and started.global_pose == Pose(100.2, 0.5, 1.0)
+    assert started.seq is None
     (last,) = core.on_finished(fin("p", 1, Pose(0.1, 0.0, 88.0)))
     assert isinstance(last, MotionEvent) and last.pose == Pose(0.1, 0.0, 88.0)
     # base (100.2, 0.5, 1°) ⊕ (0.1, 0, 88°): x = 100.2 + 0.1 cos 1°, y = 0.5 + 0.1 sin 1°, θ = 89°

@@ -189,7 +189,8 @@ class DriveModelCore:
         # In PAUSED the steerer reached the target before it saw our pause (a race on the bus): the
         # figure is finished all the same, so it ends as from MOVING.
         self._state = next_state(State.MOVING, Action.FINISH)
-        effects: list[Effect] = [self._event("finished", msg.command_id, msg.figure_index, msg.pose)]
+        finished = self._event("finished", msg.command_id, msg.figure_index, msg.pose)
+        effects: list[Effect] = [msgspec.structs.replace(finished, seq=msg.seq)]
         self._end_figure(msg.pose)
         return effects + self._start_next()
 
