@@ -1,0 +1,542 @@
+"""The asyncio bridge: one zenoh session driven from one asyncio loop.
+
+zenoh-python is synchronous: its callbacks run on zenoh's threads. This module hands what they
+receive to the loop (`loop.call_soon_threadsafe`, one wake-up per batch, never blocking on the
+loop), into bounded queues whose overflow policy is the key's `Delivery` (lejon_bus.keys):
+
+- RELIABLE (commands, replies, events, the RCX clock): put with CongestionControl.BLOCK; a full
+  queue blocks the zenoh callback thread (backpressure), nothing is dropped.
+- LATEST (telemetry: reports, odometry, truth): put with CongestionControl.DROP; a full queue drops
+  its oldest message (counted in `Subscription.dropped`).
+
+Usage::
+
+    async with await Bus.open(BusOptions.for_daemon()) as bus:    # or Bus(session) to adopt one
+        bus.publish(keys.event("finished"), event)                # encode + put, policy by key
+        async for msg in bus.subscribe(keys.events, MotionEvent):  # decoded; bad ones logged, skipped
+            ...
+        reply = await bus.query(keys.submit, SubmitPath(...), SubmitReply, timeout=2.0)
+        bus.serve(keys.submit, SubmitPath, handle_submit, on_invalid=lambda e: Rejected(e.field, e.rule))
+        bus.serve_empty(keys.state, current_state)                 # a query without payload
+        bus.declare_token(keys.alive("steerer"))
+        async for change in bus.watch_alive(keys.alive_all):       # PresenceChange(key, alive)
+            ...
+
+Rules kept here: every queryable finalises each query (replied or not, also on errors and at
+close); every query has a timeout (NoReply); callbacks never touch a closed loop; `close()`
+undeclares everything, waits for the drop hooks (bounded), then closes the session. Handlers of
+`serve` run on the loop, one query at a time per key, in arrival order; an exception in a handler
+is logged and answered with an error reply, it never escapes.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import collections
+import contextlib
+import logging
+import threading
+from collections.abc import AsyncIterator, Awaitable, Callable
+from dataclasses import dataclass
+from typing import Any, Generic, TypeVar, overload
+
+import zenoh
+
+from lejon_bus.codec import ENCODING, decode, encode
+from lejon_bus.errors import InvalidInput
+from lejon_bus.keys import Delivery, delivery_of
+from lejon_bus.session import BusOptions, open_session
+
+log = logging.getLogger("lejon.bus")
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+RELIABLE_CAPACITY = 4096
+LATEST_CAPACITY = 256
+DROP_HOOK_TIMEOUT_S = 2.0
+
+_CONGESTION = {
+    Delivery.RELIABLE: zenoh.CongestionControl.BLOCK,
+    Delivery.LATEST: zenoh.CongestionControl.DROP,
+}
+
+
+class BusError(Exception):
+    """A bus operation that did not succeed (the key says where)."""
+
+
+class NoReply(BusError):
+    """Nobody answered a query within its timeout (no daemon, or a queryable that is gone)."""
+
+    def __init__(self, key: str, timeout: float) -> None:
+        super().__init__(f"no reply on {key} within {timeout:g} s")
+        self.key = key
+        self.timeout = timeout
+
+
+class ErrorReply(BusError):
+    """The queryable answered with an error (an exception in its handler)."""
+
+    def __init__(self, key: str, message: str) -> None:
+        super().__init__(f"error reply on {key}: {message}")
+        self.key = key
+        self.message = message
+
+
+@dataclass(frozen=True)
+class Raw:
+    """An undecoded sample: its key and JSON bytes (for taps, capture and tools)."""
+
+    key: str
+    payload: bytes
+    encoding: str = ENCODING
+
+
+@dataclass(frozen=True)
+class PresenceChange:
+    key: str
+    alive: bool
+
+
+class Channel(Generic[T]):
+    """A bounded thread → loop queue; `push` runs on any thread, the rest on the loop."""
+
+    def __init__(self, loop: asyncio.AbstractEventLoop, delivery: Delivery, capacity: int) -> None:
+        self._loop = loop
+        self.delivery = delivery
+        self.capacity = capacity
+        self._items: collections.deque[T] = collections.deque()
+        self._lock = threading.Lock()
+        self._space = threading.Semaphore(capacity)
+        self._wake_pending = False
+        self._ready = asyncio.Event()
+        self._closed = False
+        self.dropped = 0
+        """LATEST only: how many oldest messages were dropped for newer ones."""
+
+    def push(self, item: T) -> bool:
+        """Hand an item to the loop; False once closed (the item is not taken)."""
+        if self.delivery is Delivery.RELIABLE:
+            while not self._space.acquire(timeout=0.1):
+                if self._closed:
+                    return False
+        with self._lock:
+            if self._closed:
+                return False
+            if self.delivery is Delivery.LATEST and len(self._items) >= self.capacity:
+                self._items.popleft()
+                self.dropped += 1
+            self._items.append(item)
+            if self._wake_pending:
+                return True
+            self._wake_pending = True
+        self._wake_loop()
+        return True
+
+    def _wake_loop(self) -> None:
+        try:
+            if not self._loop.is_closed():
+                self._loop.call_soon_threadsafe(self._wake)
+        except RuntimeError:  # the loop closed between the check and the call
+            pass
+
+    def _wake(self) -> None:
+        with self._lock:
+            self._wake_pending = False
+        self._ready.set()
+
+    def get_nowait(self) -> T | None:
+        with self._lock:
+            if not self._items:
+                return None
+            item = self._items.popleft()
+        if self.delivery is Delivery.RELIABLE:
+            self._space.release()
+        return item
+
+    async def get(self) -> T:
+        """The next item; StopAsyncIteration once closed and drained."""
+        while True:
+            with self._lock:
+                if self._items:
+                    item = self._items.popleft()
+                    break
+                if self._closed:
+                    raise StopAsyncIteration
+                self._ready.clear()
+            await self._ready.wait()
+        if self.delivery is Delivery.RELIABLE:
+            self._space.release()
+        return item
+
+    def close(self) -> list[T]:
+        """Stop taking items; wakes the reader; returns what was never read."""
+        with self._lock:
+            self._closed = True
+            left = list(self._items)
+            self._items.clear()
+            wake = not self._wake_pending
+            self._wake_pending = True
+        if wake:
+            self._wake_loop()
+        return left
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+
+class Subscription(Generic[T]):
+    """Decoded messages of one key expression, as an async iterator; ends when closed."""
+
+    def __init__(self, bus: Bus, key: str, channel: Channel[T]) -> None:
+        self._bus = bus
+        self.key = key
+        self._channel = channel
+        self._entity: Any = None
+        self._dropped_hook = threading.Event()
+        self.invalid = 0
+        """Messages refused by the codec (logged, never delivered)."""
+
+    @property
+    def dropped(self) -> int:
+        return self._channel.dropped
+
+    def __aiter__(self) -> AsyncIterator[T]:
+        return self
+
+    async def __anext__(self) -> T:
+        return await self._channel.get()
+
+    async def get(self, timeout: float) -> T:
+        """The next message within `timeout` seconds (TimeoutError otherwise)."""
+        async with asyncio.timeout(timeout):
+            return await self._channel.get()
+
+    def get_nowait(self) -> T | None:
+        return self._channel.get_nowait()
+
+    def pending(self) -> int:
+        return len(self._channel)
+
+    async def close(self) -> None:
+        await self._bus._undeclare(self)
+
+
+class Bus:
+    """A zenoh session and the asyncio loop it delivers to; closing it closes the session."""
+
+    def __init__(self, session: zenoh.Session, loop: asyncio.AbstractEventLoop | None = None) -> None:
+        self.session = session
+        self.loop = loop or asyncio.get_running_loop()
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._subscriptions: list[Subscription[Any]] = []
+        self._tokens: list[zenoh.LivelinessToken] = []
+        self._tasks: set[asyncio.Task[None]] = set()
+        self._closed = False
+
+    @classmethod
+    async def open(cls, options: BusOptions) -> Bus:
+        """Open a session from options off the loop (zenoh.open blocks while it connects)."""
+        session = await asyncio.to_thread(open_session, options)
+        return cls(session)
+
+    async def __aenter__(self) -> Bus:
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.close()
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    # ----------------------------------------------------------------- publish
+
+    def publish(self, key: str, message: Any, delivery: Delivery | None = None) -> None:
+        """Encode and put; the congestion control is the key's delivery policy (or `delivery`)."""
+        self.put_raw(key, encode(message), delivery)
+
+    def put_raw(self, key: str, payload: bytes, delivery: Delivery | None = None) -> None:
+        if self._closed:
+            raise BusError(f"bus closed, cannot publish on {key}")
+        publisher = self._publishers.get(key)
+        if publisher is None:
+            policy = delivery or delivery_of(key)
+            publisher = self.session.declare_publisher(
+                key, encoding=ENCODING, congestion_control=_CONGESTION[policy]
+            )
+            self._publishers[key] = publisher
+        publisher.put(payload)
+
+    # --------------------------------------------------------------- subscribe
+
+    @overload
+    def subscribe(
+        self, key: str, kind: type[T], delivery: Delivery | None = None, capacity: int | None = None
+    ) -> Subscription[T]: ...
+    @overload
+    def subscribe(
+        self, key: str, kind: Any, delivery: Delivery | None = None, capacity: int | None = None
+    ) -> Subscription[Any]: ...
+    def subscribe(
+        self, key: str, kind: Any, delivery: Delivery | None = None, capacity: int | None = None
+    ) -> Subscription[Any]:
+        """Decoded messages of `key` (a key expression); policy from the key unless given."""
+        policy = delivery or delivery_of(key)
+        channel: Channel[Any] = Channel(self.loop, policy, capacity or _capacity(policy))
+        sub: Subscription[Any] = Subscription(self, key, channel)
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            try:
+                message = decode(sample.payload.to_bytes(), kind)
+            except InvalidInput as error:
+                sub.invalid += 1
+                log.warning("refused message on %s: %s: %s", sample.key_expr, error.field, error.rule)
+                return
+            channel.push(message)
+
+        self._declare(sub, lambda cb: self.session.declare_subscriber(key, cb), on_sample)
+        return sub
+
+    def subscribe_raw(
+        self, key: str, delivery: Delivery = Delivery.RELIABLE, capacity: int | None = None
+    ) -> Subscription[Raw]:
+        """Undecoded samples (key, bytes) of a key expression, e.g. `lejon/didi/**` to capture all."""
+        channel: Channel[Raw] = Channel(self.loop, delivery, capacity or _capacity(delivery))
+        sub = Subscription(self, key, channel)
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            channel.push(Raw(str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding)))
+
+        self._declare(sub, lambda cb: self.session.declare_subscriber(key, cb), on_sample)
+        return sub
+
+    def _declare(
+        self,
+        sub: Subscription[Any],
+        declare: Callable[[zenoh.handlers.Callback[Any]], Any],
+        on_item: Callable[[Any], None],
+    ) -> None:
+        if self._closed:
+            raise BusError(f"bus closed, cannot declare {sub.key}")
+
+        def guarded(item: Any) -> None:
+            try:
+                on_item(item)
+            except Exception:  # a callback exception would only reach zenoh's logger
+                log.exception("callback on %s failed", sub.key)
+
+        sub._entity = declare(zenoh.handlers.Callback(guarded, sub._dropped_hook.set))
+        self._subscriptions.append(sub)
+
+    async def _undeclare(self, sub: Subscription[Any]) -> None:
+        if sub in self._subscriptions:
+            self._subscriptions.remove(sub)
+        entity, sub._entity = sub._entity, None
+        left = sub._channel.close()
+        if entity is not None:
+            with contextlib.suppress(zenoh.ZError):
+                entity.undeclare()
+            await asyncio.to_thread(sub._dropped_hook.wait, DROP_HOOK_TIMEOUT_S)
+        for item in left:
+            if isinstance(item, zenoh.Query):
+                _finalise(item)
+
+    # ------------------------------------------------------------------ query
+
+    @overload
+    async def query(self, key: str, request: Any, reply_type: type[R], *, timeout: float) -> R: ...
+    @overload
+    async def query(self, key: str, request: Any, reply_type: Any, *, timeout: float) -> Any: ...
+    async def query(self, key: str, request: Any, reply_type: Any, *, timeout: float) -> Any:
+        """The first reply to a query (request None: no payload); NoReply after `timeout` s."""
+        raw = await self.query_raw(key, None if request is None else encode(request), timeout=timeout)
+        return decode(raw, reply_type, "reply")
+
+    async def query_raw(self, key: str, payload: bytes | None, *, timeout: float) -> bytes:
+        if self._closed:
+            raise BusError(f"bus closed, cannot query {key}")
+        future: asyncio.Future[bytes] = self.loop.create_future()
+
+        def settle(result: bytes | BaseException) -> None:
+            if future.done():
+                return
+            if isinstance(result, BaseException):
+                future.set_exception(result)
+            else:
+                future.set_result(result)
+
+        def to_loop(result: bytes | BaseException) -> None:
+            with contextlib.suppress(RuntimeError):
+                if not self.loop.is_closed():
+                    self.loop.call_soon_threadsafe(settle, result)
+
+        def on_reply(reply: zenoh.Reply) -> None:
+            if reply.ok is not None:
+                to_loop(reply.ok.payload.to_bytes())
+            elif reply.err is not None:
+                to_loop(ErrorReply(key, reply.err.payload.to_string()))
+
+        def on_done() -> None:
+            to_loop(NoReply(key, timeout))
+
+        kwargs: dict[str, Any] = {"timeout": timeout, "congestion_control": zenoh.CongestionControl.BLOCK}
+        if payload is not None:
+            kwargs.update(payload=payload, encoding=ENCODING)
+        self.session.get(key, zenoh.handlers.Callback(on_reply, on_done), **kwargs)
+        try:
+            async with asyncio.timeout(timeout + 1.0):  # zenoh's own timeout normally ends it first
+                return await future
+        except TimeoutError:
+            raise NoReply(key, timeout) from None
+
+    # ------------------------------------------------------------------ serve
+
+    def serve(
+        self,
+        key: str,
+        request_type: Any,
+        handler: Callable[[Any], Any | Awaitable[Any]],
+        on_invalid: Callable[[InvalidInput], Any],
+    ) -> Subscription[zenoh.Query]:
+        """Answer queries on `key`: decode the payload as `request_type`, reply `handler(request)`;
+        a request that does not decode is answered with `on_invalid(error)` (e.g. Rejected)."""
+
+        async def answer(query: zenoh.Query) -> Any:
+            payload = query.payload
+            try:
+                request = decode(b"" if payload is None else payload.to_bytes(), request_type)
+            except InvalidInput as error:
+                log.info("refused request on %s: %s: %s", key, error.field, error.rule)
+                return on_invalid(error)
+            result = handler(request)
+            return await result if isinstance(result, Awaitable) else result
+
+        return self._queryable(key, answer)
+
+    def serve_empty(self, key: str, handler: Callable[[], Any]) -> Subscription[zenoh.Query]:
+        """Answer queries without payload (e.g. `drive/state`) with `handler()`."""
+
+        async def answer(query: zenoh.Query) -> Any:
+            return handler()
+
+        return self._queryable(key, answer)
+
+    def _queryable(
+        self, key: str, answer: Callable[[zenoh.Query], Awaitable[Any]]
+    ) -> Subscription[zenoh.Query]:
+        channel: Channel[zenoh.Query] = Channel(self.loop, Delivery.RELIABLE, RELIABLE_CAPACITY)
+        sub = Subscription(self, key, channel)
+
+        def on_query(query: zenoh.Query) -> None:
+            if not channel.push(query):
+                _finalise(query)  # closing: let the caller know at once instead of at its timeout
+
+        self._declare(sub, lambda cb: self.session.declare_queryable(key, cb), on_query)
+
+        async def serve_loop() -> None:
+            async for query in sub:
+                try:
+                    reply = await answer(query)
+                    query.reply(query.key_expr, encode(reply), encoding=ENCODING)
+                except Exception as error:
+                    log.exception("handler of %s failed", key)
+                    with contextlib.suppress(Exception):
+                        query.reply_err(f"internal error: {type(error).__name__}: {error}".encode())
+                finally:
+                    _finalise(query)
+
+        self.spawn(serve_loop(), f"serve {key}")
+        return sub
+
+    # --------------------------------------------------------------- liveliness
+
+    def declare_token(self, key: str) -> zenoh.LivelinessToken:
+        """A liveliness token that lives until the bus closes (or until `undeclare()`)."""
+        token = self.session.liveliness().declare_token(key)
+        self._tokens.append(token)
+        return token
+
+    def watch_alive(self, key: str) -> Subscription[PresenceChange]:
+        """Appearances and disappearances of tokens under `key`, starting with those present."""
+        channel: Channel[PresenceChange] = Channel(self.loop, Delivery.RELIABLE, RELIABLE_CAPACITY)
+        sub = Subscription(self, key, channel)
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            channel.push(PresenceChange(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))
+
+        self._declare(
+            sub, lambda cb: self.session.liveliness().declare_subscriber(key, cb, history=True), on_sample
+        )
+        return sub
+
+    async def alive(self, key: str, timeout: float = 1.0) -> set[str]:
+        """The keys of the tokens present now under `key` (a liveliness query)."""
+        found: set[str] = set()
+        done = asyncio.Event()
+
+        def on_reply(reply: zenoh.Reply) -> None:
+            if reply.ok is not None:
+                name = str(reply.ok.key_expr)
+                with contextlib.suppress(RuntimeError):
+                    self.loop.call_soon_threadsafe(found.add, name)
+
+        def on_done() -> None:
+            with contextlib.suppress(RuntimeError):
+                self.loop.call_soon_threadsafe(done.set)
+
+        self.session.liveliness().get(key, zenoh.handlers.Callback(on_reply, on_done), timeout=timeout)
+        with contextlib.suppress(TimeoutError):
+            async with asyncio.timeout(timeout + 1.0):
+                await done.wait()
+        return found
+
+    # ------------------------------------------------------------------ tasks
+
+    def spawn(self, coroutine: Awaitable[None], name: str) -> asyncio.Task[None]:
+        """A task that the bus cancels on close; an exception in it is logged, never lost."""
+
+        async def guarded() -> None:
+            try:
+                await coroutine
+            except asyncio.CancelledError:
+                raise
+            except Exception:
+                log.exception("task %s failed", name)
+
+        task = self.loop.create_task(guarded(), name=name)
+        self._tasks.add(task)
+        task.add_done_callback(self._tasks.discard)
+        return task
+
+    # ------------------------------------------------------------------ close
+
+    async def close(self) -> None:
+        """Undeclare everything, wait for the drop hooks, finalise pending queries, close."""
+        if self._closed:
+            return
+        self._closed = True
+        for token in self._tokens:
+            with contextlib.suppress(zenoh.ZError):
+                token.undeclare()  # type: ignore[no-untyped-call]
+        self._tokens.clear()
+        await asyncio.gather(*(self._undeclare(sub) for sub in list(self._subscriptions)))
+        tasks = [t for t in self._tasks if t is not asyncio.current_task()]
+        for task in tasks:
+            task.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
+        for publisher in self._publishers.values():
+            with contextlib.suppress(zenoh.ZError):
+                publisher.undeclare()  # type: ignore[no-untyped-call]
+        self._publishers.clear()
+        await asyncio.to_thread(self.session.close)
+
+
+def _capacity(delivery: Delivery) -> int:
+    return RELIABLE_CAPACITY if delivery is Delivery.RELIABLE else LATEST_CAPACITY
+
+
+def _finalise(query: zenoh.Query) -> None:
+    with contextlib.suppress(Exception):
+        query.drop()  # type: ignore[no-untyped-call]
