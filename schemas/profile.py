@@ -40,9 +40,55 @@ class Ports(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 
 
 class SimParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    """Physical parameters of the simulated robot (rcx-sim); every one measurable on a robot."""
+    """Physical parameters of the simulated robot (rcx-sim); every one measurable on a robot.
+
+    Speeds and distances of a wheel are in ticks (TICKS# per wheel turn, eq. 1.2.5) unless the
+    name says cm. The `*_sd` spreads are drawn once per robot from its own random stream; with
+    noise off the robot is ideal (nominal geometry, matched motors, no play, slip or tick loss).
+    """
 
     internal_step_ms: Annotated[float, msgspec.Meta(gt=0, le=5)] = 5.0
+    """Integration step of the physics; a divisor of the time base is best."""
+    battery: Annotated[float, msgspec.Meta(gt=0, le=1.5)] = 1.0
+    """Battery level as a factor on every motor's torque, hence on the PPT1 steady-state speed
+    (1.0 = the full battery of table 1.6). Measure: ticks per time base at a power level, divided
+    by v(P) of eq. 1.3.4."""
+    motor_lag_ms: PositiveFloat = 120.0
+    """Time constant of the first-order lag with which a driven wheel reaches its PPT1 speed
+    under load. Measure: ticks per sample after a start from rest (63 % of the final speed)."""
+    brake_decel: PositiveFloat = 700.0
+    """Deceleration of a wheel with its motor braked (mode stop), in ticks/s². It sets the
+    coasting after a stop, s = v²/(2a) (about 3 ticks on DIDI at full speed, seed 4.2.2).
+    Measure: coasting ticks after a stop from a known speed."""
+    float_decel: PositiveFloat = 150.0
+    """Deceleration of a wheel with its motor floating, in ticks/s² (rolling friction only).
+    Measure like `brake_decel`, floating the motors instead."""
+    turn_speed_factor: Annotated[float, msgspec.Meta(gt=0, le=1)] = 1.0
+    """Steady speed of the wheels in a point rotation relative to straight driving at the same
+    power: the tyres scrub and the caster swivels, which loads the motors. Curves interpolate by
+    |v_r − v_l| / (|v_r| + |v_l|). Measure: ticks per time base in a ROTATE vs a TRANSLATE."""
+    rolling_diameter_scale: PositiveFloat = 1.0
+    """Effective rolling diameter under load / nominal wheel diameter (tyre compression, seed
+    1.2.3). Measure: distance travelled per wheel turn on the floor."""
+    axle_scale: PositiveFloat = 1.0
+    """Effective axle (distance of the contact points, E_b) / nominal axle. Measure: heading
+    change of many point rotations against the ticks counted."""
+    motor_gain_sd: NonNegativeFloat = 0.0
+    """Relative spread of a motor's torque (speed) gain from robot to robot, motor to motor."""
+    wheel_diameter_sd: NonNegativeFloat = 0.0
+    """Relative spread of the left/right diameter mismatch E_d = d_r/d_l − 1."""
+    axle_sd: NonNegativeFloat = 0.0
+    """Relative spread of the effective axle from robot to robot."""
+    backlash_ticks: NonNegativeFloat = 0.0
+    """Gear play between wheel and rotation sensor, in ticks: the wheel turns this far after a
+    reversal before the sensor follows; the sensor starts at a random point of the play.
+    Measure: rock a wheel by hand and watch the count."""
+    slip_sd: NonNegativeFloat = 0.0
+    """Slip noise: standard deviation of a wheel's ground travel per √cm of travel, in cm/√cm
+    (a random walk: 0.05 gives 1 cm after 400 cm). Measure: spread of repeated straight runs."""
+    sensor_max_rate: PositiveFloat = 1.0e9
+    """Highest sensor-shaft rate the RCX counts, in ticks/s; beyond it counts are lost (seed
+    4.1: lost ticks above a 1:2 gear). Measure: spin the wheel free at known speed."""
 
 
 class DriveParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):

@@ -1,0 +1,49 @@
+"""The simulated RCX for one robot: the N = 1 facade over `RcxSimBatch`, in wire messages."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from lejon_bus.errors import InvalidInput
+from schemas.common import Pose
+from schemas.profile import DriveParameters
+from schemas.rcx import MotorCommand, SensorSample, TruthPose
+from services.rcx_sim.physics import MODES, RcxSimBatch
+
+
+class RcxSimCore:
+    """Deterministic for a seed; `noise=False` is the ideal robot (quantisation and inertia only)."""
+
+    def __init__(self, profile: DriveParameters, seed: int = 0, noise: bool = True) -> None:
+        self.profile = profile
+        self._batch = RcxSimBatch(profile, [seed], noise)
+
+    @property
+    def seq(self) -> int:
+        return self._batch.seq
+
+    def sample(self) -> SensorSample:
+        """The current sample k (k = 0 at power-on)."""
+        raw = self._batch.raw()
+        return SensorSample(self._batch.seq, self._batch.time_ms, int(raw[0, 0]), int(raw[0, 1]))
+
+    def step(self, command: MotorCommand) -> SensorSample:
+        """Apply the command for one time base → sample k+1. A bad power level changes nothing."""
+        p = self.profile
+        for i, out in enumerate(command.motors):
+            if out.mode in ("forward", "backward") and not p.power_min <= out.power <= p.power_max:
+                raise InvalidInput(
+                    f"motors[{i}].power", f"must be a power level from {p.power_min} to {p.power_max}"
+                )
+        mode = np.array([[MODES.index(m.mode) for m in command.motors]], dtype=np.int64)
+        power = np.array([[m.power for m in command.motors]], dtype=np.int64)
+        self._batch.step(mode, power)
+        return self.sample()
+
+    def truth(self) -> TruthPose:
+        """The exact pose of the axle midpoint now, global, heading unwrapped."""
+        b = self._batch
+        pose = Pose(float(b.x[0]), float(b.y[0]), math.degrees(float(b.theta[0])))
+        return TruthPose(b.seq, b.time_ms, pose)

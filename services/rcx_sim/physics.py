@@ -1,0 +1,140 @@
+"""The simulated RCX robot for a batch of N robots: motors, wheels, gear play, sensors, ground truth.
+
+Pure and deterministic: each robot draws from its own generator, seeded by
+`np.random.SeedSequence(seed)`, in the same order whatever the batch, so robot i of a batch is
+the same robot as a single run with its seed. Wheel positions and speeds are in ticks (TICKS#
+per wheel turn, eq. 1.2.5), ground travel in cm; every parameter is in the profile's `[sim]`.
+
+Motors (seed 1.3.3): a power level sets torque, not speed. A driven wheel approaches the PPT1
+speed of its level under load (eq. 1.3.4, scaled by battery and the motor's gain) with a
+first-order lag; braked (stop) or floating it decelerates at a constant rate until it rests, so
+the coasting after a stop grows with the square of the speed. DDD: the primary motor turns both
+wheels the same way, the secondary opposite ways (v_l = a − b, v_r = a + b, chapter 2.2).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import get_args
+
+import numpy as np
+import numpy.typing as npt
+
+from lejon_bus.kinematics import Constants, FloatArray, arc_step
+from schemas.profile import DriveParameters
+from schemas.rcx import MotorMode
+
+IntArray = npt.NDArray[np.int64]
+
+MODES: tuple[MotorMode, ...] = get_args(MotorMode)
+FORWARD, BACKWARD, STOP, FLOAT = (MODES.index(m) for m in ("forward", "backward", "stop", "float"))
+
+
+def ppt1_speed(profile: DriveParameters, power: float) -> float:
+    """v(p) of eq. 1.3.4 in ticks per second."""
+    m = profile.ppt1
+    per_period = m.ks * (1.0 - (1.0 - m.tv / m.t1) * math.exp(-power / m.t1))
+    return per_period * 1000.0 / m.ks_time_base_ms
+
+
+class RcxSimBatch:
+    """N robots advancing in lockstep, one time base per `step`."""
+
+    def __init__(self, profile: DriveParameters, seeds: Sequence[int], noise: bool = True) -> None:
+        self.profile = profile
+        self.noise = noise
+        n = self.n = len(seeds)
+        sim = profile.sim
+        k = Constants.of(profile)
+        self.substeps = max(1, round(profile.time_base_ms / sim.internal_step_ms))
+        self.dt = profile.time_base_ms / 1000.0 / self.substeps
+        self._lag = 1.0 - math.exp(-self.dt / (sim.motor_lag_ms / 1000.0))
+        levels = range(profile.power_max + 1)
+        self._speed = np.array([ppt1_speed(profile, p) for p in levels])
+        self._rngs = [np.random.default_rng(np.random.SeedSequence(seed)) for seed in seeds]
+
+        gain = np.full((n, 2), sim.battery)
+        mismatch = np.zeros(n)
+        axle = np.full(n, profile.axle_cm)
+        offset = np.zeros((n, 2))
+        phase = np.full((n, 2), 0.5)
+        if noise:
+            draws = np.array([rng.standard_normal(4) for rng in self._rngs]).reshape(n, 4)
+            uniform = np.array([rng.uniform(size=4) for rng in self._rngs]).reshape(n, 4)
+            gain = gain * (1.0 + sim.motor_gain_sd * draws[:, 0:2])
+            mismatch = sim.wheel_diameter_sd * draws[:, 2]
+            axle = axle * sim.axle_scale * (1.0 + sim.axle_sd * draws[:, 3])
+            offset = (uniform[:, 0:2] - 0.5) * sim.backlash_ticks
+            phase = uniform[:, 2:4]
+        diameter = profile.wheel_diameter_cm * (sim.rolling_diameter_scale if noise else 1.0)
+        diameters = np.stack([diameter * (1.0 - mismatch / 2.0), diameter * (1.0 + mismatch / 2.0)], axis=1)
+        self.gain = gain
+        self.axle = axle
+        self.cm_per_tick = np.pi * diameters / k.ticks_effective
+        self.play = sim.backlash_ticks if noise else 0.0
+        self.slip = sim.slip_sd if noise else 0.0
+        self.max_step = sim.sensor_max_rate * self.dt if noise else math.inf
+
+        self.speed = np.zeros((n, 2))
+        """Motor speeds: DD the wheels (left, right), DDD (primary, secondary), ticks/s."""
+        self.wheel = phase.copy()
+        self.sensor = phase + offset
+        self.counted = self.sensor.copy()
+        self.origin = np.floor(self.counted)
+        self.x, self.y, self.theta = np.zeros(n), np.zeros(n), np.zeros(n)
+        self.seq = 0
+
+    @property
+    def time_ms(self) -> float:
+        return self.seq * float(self.profile.time_base_ms)
+
+    def raw(self) -> IntArray:
+        """Cumulative raw counts (N, 2), counting backward where the profile says so."""
+        counts = (np.floor(self.counted) - self.origin).astype(np.int64)
+        return -counts if self.profile.sensors_count_backward else counts
+
+    def wheel_speeds(self) -> FloatArray:
+        if self.profile.drive == "ddd":
+            a, b = self.speed[:, 0], self.speed[:, 1]
+            return np.stack([a - b, a + b], axis=1)
+        return self.speed
+
+    def step(self, mode: IntArray, power: IntArray) -> IntArray:
+        """Apply (mode, power) arrays (N, 2) for one time base; returns the raw counts after it."""
+        sim = self.profile.sim
+        driven = (mode == FORWARD) | (mode == BACKWARD)
+        direction = np.where(mode == FORWARD, 1.0, -1.0) * (-1.0 if self.profile.motors_reversed else 1.0)
+        target = np.where(
+            driven, direction * self.gain * self._speed[np.clip(power, 0, self.profile.power_max)], 0.0
+        )
+        wheels = target
+        if self.profile.drive == "ddd":
+            wheels = np.stack([target[:, 0] - target[:, 1], target[:, 0] + target[:, 1]], axis=1)
+        spread = np.abs(wheels).sum(axis=1)
+        share = np.abs(wheels[:, 1] - wheels[:, 0]) / np.where(spread > 0, spread, 1.0)
+        target = target * (1.0 - (1.0 - sim.turn_speed_factor) * share)[:, None]
+        decel = np.where(mode == STOP, sim.brake_decel, sim.float_decel) * self.dt
+
+        noise = None
+        if self.slip > 0:
+            noise = np.array([rng.standard_normal((self.substeps, 2)) for rng in self._rngs])
+        for i in range(self.substeps):
+            lagged = self.speed + (target - self.speed) * self._lag
+            slowed = np.sign(self.speed) * np.maximum(np.abs(self.speed) - decel, 0.0)
+            before = self.wheel_speeds()
+            self.speed = np.where(driven, lagged, slowed)
+            dw = (before + self.wheel_speeds()) * (self.dt / 2.0)
+            self.wheel = self.wheel + dw
+            ground = dw * self.cm_per_tick
+            if noise is not None:
+                ground = ground + self.slip * np.sqrt(np.abs(ground)) * noise[:, i, :]
+            ds = (ground[:, 0] + ground[:, 1]) / 2.0
+            dtheta = (ground[:, 1] - ground[:, 0]) / self.axle
+            self.x, self.y, self.theta = arc_step(self.x, self.y, self.theta, ds, dtheta)
+            half = self.play / 2.0
+            sensor = np.clip(self.sensor, self.wheel - half, self.wheel + half)
+            self.counted = self.counted + np.clip(sensor - self.sensor, -self.max_step, self.max_step)
+            self.sensor = sensor
+        self.seq += 1
+        return self.raw()

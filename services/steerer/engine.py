@@ -1,0 +1,184 @@
+"""The steerer's periodic task (seed 3.3.2 `Steerer`) for a batch of N robots at once.
+
+Per sample: odometry (1.3.2), target-tick check, drift error (eq. 1.3.2), controller, actuation.
+Pure and deterministic: arrays in, arrays out; `SteererCore` is its N = 1 facade.
+
+How a figure ends ("bei Übereinstimmung der gemessenen Ticks mit den Zielticks", seed 3.1): on
+the first sample where a wheel's direction-normalised ticks D·T reach its target G, that wheel is
+braked and stays braked; from then on the controller is frozen and the other wheel keeps its
+set-up power until it reaches its own target (drift control is meaningless with one wheel
+stopped). A DDD cannot stop one wheel alone, so it brakes both motors when the wheels' summed
+progress reaches the summed targets. The figure is finished on the first sample after both
+wheels are braked that shows no tick change: the coasting belongs to the figure's odometry.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from lejon_bus.kinematics import Constants, FloatArray
+from lejon_bus.odometry import OdometryMethod, PoseArrays, odometry_step
+from schemas.common import WheelPair
+from schemas.profile import DriveParameters
+from schemas.steer import SteeringParameters
+from services.steerer.actuation import (
+    STOP,
+    IntArray,
+    algorithm1,
+    ddd_levels,
+    ddd_secondary,
+    drive_mode,
+    signed_to_outputs,
+)
+from services.steerer.controllers import BoolArray, Controller, PidState
+
+
+@dataclass(frozen=True)
+class FigureArrays:
+    """Steering parameters (table 1.2) of N robots; `base` are the set-up motor levels."""
+
+    target: IntArray
+    direction: IntArray
+    power: IntArray
+    setpoint: FloatArray
+
+    @classmethod
+    def of(cls, params: Sequence[SteeringParameters]) -> FigureArrays:
+        return cls(
+            np.array([[p.target_ticks.left, p.target_ticks.right] for p in params], dtype=np.int64),
+            np.array([[p.direction.left, p.direction.right] for p in params], dtype=np.int64),
+            np.array([[p.power.left, p.power.right] for p in params], dtype=np.int64),
+            np.array([p.drift_setpoint for p in params], dtype=np.float64),
+        )
+
+
+@dataclass(frozen=True)
+class EngineStep:
+    """Motor outputs for the next time base and what this sample showed (all shape (N,…))."""
+
+    mode: IntArray
+    power: IntArray
+    error: FloatArray
+    finished: BoolArray
+
+
+class SteererEngine:
+    """Steers N robots through one figure each; robots outside `mask` are left untouched."""
+
+    def __init__(
+        self, profile: DriveParameters, n: int, odometry: OdometryMethod = OdometryMethod.ARC
+    ) -> None:
+        self.profile = profile
+        self.n = n
+        self.odometry = odometry
+        self.constants = Constants.of(profile)
+        self._sign = -1 if profile.sensors_count_backward else 1
+        self.start(FigureArrays.of([]) if n == 0 else _still(n), None)
+
+    def start(self, figure: FigureArrays, controller: Controller | None) -> None:
+        """Arm a new figure for every robot; it starts on the next sample given to `step`."""
+        n = self.n
+        self.figure = figure
+        self.controller = controller
+        if self.profile.drive == "ddd":
+            params = [_params_row(figure, i) for i in range(n)]
+            self.base = np.array([ddd_levels(p, self.profile) for p in params], dtype=np.int64).reshape(n, 2)
+        else:
+            self.base = figure.power.copy()
+        self.pid = PidState.zeros(n)
+        self.pose = PoseArrays.zeros(n)
+        self.travel = np.zeros((n, 2), dtype=np.int64)
+        self.last = np.zeros((n, 2), dtype=np.int64)
+        self.stopped = np.zeros((n, 2), dtype=np.bool_)
+        self.done = np.zeros(n, dtype=np.bool_)
+        self.started = np.zeros(n, dtype=np.bool_)
+        self.fresh = np.ones(n, dtype=np.bool_)
+        self.time_base = np.zeros(n, dtype=np.int64)
+        self.error = np.zeros(n)
+
+    def resume(self, mask: BoolArray | None = None) -> None:
+        """After a pause the motors restart from rest: the next sample runs no PID step."""
+        self.fresh = np.ones(self.n, dtype=np.bool_) if mask is None else self.fresh | mask
+
+    def step(self, raw: IntArray, mask: BoolArray) -> EngineStep:
+        """One sample: raw cumulative counts (N, 2) → motor outputs for the next time base."""
+        mask = mask & ~self.done
+        fig = self.figure
+        first = ~self.started
+        last = np.where(first[:, None], raw, self.last)
+        d = np.where(mask[:, None], self._sign * (raw - last), 0)
+        self.last = np.where(mask[:, None], raw, self.last)
+        self.travel = self.travel + d
+        pose = odometry_step(self.pose, d[:, 0], d[:, 1], self.constants, self.odometry)
+        self.pose = PoseArrays(
+            *(np.where(mask, new, old) for new, old in zip(_xyt(pose), _xyt(self.pose), strict=True))
+        )
+        self.time_base = np.where(mask & self.started, self.time_base + 1, self.time_base)
+        self.started = self.started | mask
+
+        was_stopped = self.stopped
+        progress = fig.direction * self.travel
+        if self.profile.drive == "ddd":
+            reached = (progress.sum(axis=1) >= fig.target.sum(axis=1))[:, None] & np.ones((1, 2), np.bool_)
+        else:
+            reached = progress >= fig.target
+        self.stopped = np.where(mask[:, None], was_stopped | reached, was_stopped)
+
+        # eq. 1.3.2 on direction-normalised ticks: e = v_d* − (D_r dT_r − D_l dT_l)
+        drift = fig.direction[:, 1] * d[:, 1] - fig.direction[:, 0] * d[:, 0]
+        steering = mask & ~self.fresh & ~self.stopped.any(axis=1)
+        error = np.where(steering, fig.setpoint - drift, 0.0)
+        dp = np.zeros(self.n)
+        if self.controller is not None:
+            dp = np.where(
+                steering, self.controller.offset(error, self.pid, self._operating_power(), steering), 0.0
+            )
+        self.error = np.where(mask, error, self.error)
+        mode, power = self._outputs(dp)
+        braked = self.stopped | ~mask[:, None]
+        mode = np.where(braked, STOP, mode)
+        power = np.where(braked, 0, power)
+
+        finished = mask & was_stopped.all(axis=1) & (d == 0).all(axis=1)
+        self.done = self.done | finished
+        self.fresh = np.where(mask, False, self.fresh)
+        return EngineStep(mode, power, self.error.copy(), finished)
+
+    def _operating_power(self) -> FloatArray:
+        """The regulated motor's set-up level: the operating point of eq. 1.3.5."""
+        if self.profile.drive == "ddd":
+            level = np.abs(self.base[:, 1])
+            return np.asarray(np.maximum(level - 1, 0) + self.profile.power_min, dtype=np.float64)
+        right = self.figure.setpoint < 0
+        return np.where(right, self.base[:, 1], self.base[:, 0]).astype(np.float64)
+
+    def _outputs(self, dp: FloatArray) -> tuple[IntArray, IntArray]:
+        if self.profile.drive == "ddd":
+            levels = ddd_secondary(self.base, dp, self.profile)
+            return signed_to_outputs(levels, self.profile)
+        power = algorithm1(self.base, self.figure.setpoint, dp, self.profile)
+        mode = drive_mode(self.figure.direction, self.profile.motors_reversed)
+        below = power < self.profile.power_min
+        return np.where(below, STOP, mode), np.where(below, 0, power)
+
+
+def _xyt(pose: PoseArrays) -> tuple[FloatArray, FloatArray, FloatArray]:
+    return pose.x, pose.y, pose.theta
+
+
+def _still(n: int) -> FigureArrays:
+    zeros = np.zeros((n, 2), dtype=np.int64)
+    return FigureArrays(zeros, np.ones((n, 2), dtype=np.int64), zeros, np.zeros(n))
+
+
+def _params_row(figure: FigureArrays, i: int) -> SteeringParameters:
+    t, d, p = figure.target[i], figure.direction[i], figure.power[i]
+    return SteeringParameters(
+        WheelPair(int(t[0]), int(t[1])),
+        WheelPair(int(d[0]), int(d[1])),
+        WheelPair(int(p[0]), int(p[1])),
+        float(figure.setpoint[i]),
+    )
