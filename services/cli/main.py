@@ -7,9 +7,9 @@ import sys
 from collections.abc import Sequence
 
 from lejon_bus.errors import InvalidInput
-from services.cli import inspect
+from services.cli import client, inspect
 
-COMMAND_MODULES = (inspect,)
+COMMAND_MODULES = (inspect, client)
 """Each module has `register(subparsers)`; a sub-parser sets `func(args) -> exit code`."""
 
 

@@ -1,0 +1,277 @@
+"""The async client library: queue figure paths on a robot, follow its events and reports.
+
+Usage::
+
+    async with LejonClient("didi", BusOptions.for_client()) as client:
+        handle = await client.submit([Translate(100.0), Rotate(90.0)])   # Refused(field, rule)
+        for event in await handle.finished(timeout=60.0):                 # one terminal per figure
+            print(event.kind, event.figure_index, event.global_pose)
+        async for report in client.reports():                             # every time base
+            ...
+
+The client subscribes to every event of the robot when it connects, before it sends anything, so
+a path's events are never missed, not even those that overtake the submit's reply (the daemon
+may choose the id). Nothing answering a query within the timeout is `NoDaemon`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import collections
+from collections.abc import AsyncIterator, Sequence
+from typing import Any
+
+import zenoh
+
+from lejon_bus.bridge import Bus, ErrorReply, NoReply, PresenceChange, Subscription
+from lejon_bus.keys import Keys
+from lejon_bus.session import BusOptions
+from schemas.drive import (
+    TERMINAL_EVENTS,
+    Accepted,
+    Cancel,
+    Clear,
+    ControlReply,
+    ControlRequest,
+    Done,
+    DriveState,
+    MotionEvent,
+    MotionReport,
+    Pause,
+    Rejected,
+    ResetPose,
+    Resume,
+    SubmitPath,
+    SubmitReply,
+)
+from schemas.figures import Figure
+from schemas.rcx import TruthPose
+
+DEFAULT_TIMEOUT_S = 2.0
+UNCLAIMED_PATHS = 256
+"""Events of this many paths not (yet) claimed by a handle are kept, the oldest dropped beyond."""
+
+
+class ClientError(Exception):
+    """Base of the client's errors."""
+
+
+class Refused(ClientError):
+    """The drive-model refused the request (Rejected): nothing changed."""
+
+    def __init__(self, field: str, rule: str) -> None:
+        super().__init__(f"{field}: {rule}")
+        self.field = field
+        self.rule = rule
+
+
+class NoDaemon(ClientError):
+    """No daemon could be reached, or none answered within the timeout."""
+
+
+class PathHandle:
+    """One accepted path: its events as they arrive, and its end."""
+
+    def __init__(self, accepted: Accepted) -> None:
+        self.accepted = accepted
+        self.events: list[MotionEvent] = []
+        """Every event of this path so far, in arrival order."""
+        self._terminal: dict[int, MotionEvent] = {}
+        self._changed = asyncio.Event()
+        self._error: ClientError | None = None
+
+    @property
+    def command_id(self) -> str:
+        return self.accepted.command_id
+
+    @property
+    def done(self) -> bool:
+        """Every figure has its terminal event (finished, cancelled or failed)."""
+        return len(self._terminal) >= self.accepted.figure_count
+
+    def _add(self, event: MotionEvent) -> None:
+        self.events.append(event)
+        if event.kind in TERMINAL_EVENTS:
+            self._terminal.setdefault(event.figure_index, event)
+        self._changed.set()
+
+    def _fail(self, error: ClientError) -> None:
+        self._error = error
+        self._changed.set()
+
+    def _check(self) -> None:
+        if self._error is not None and not self.done:
+            raise self._error
+
+    async def finished(self, timeout: float | None = None) -> list[MotionEvent]:
+        """The terminal event of every figure, in figure order; TimeoutError after `timeout` s,
+        NoDaemon when the drive-model goes away before."""
+        async with asyncio.timeout(timeout):
+            while not self.done:
+                self._check()
+                self._changed.clear()
+                await self._changed.wait()
+        return [self._terminal[i] for i in sorted(self._terminal)]
+
+    async def stream(self, timeout: float | None = None) -> AsyncIterator[MotionEvent]:
+        """This path's events as they come (those already received first), until the last terminal."""
+        seen = 0
+        async with asyncio.timeout(timeout):
+            while True:
+                while seen < len(self.events):
+                    seen += 1
+                    yield self.events[seen - 1]
+                if self.done:
+                    return
+                self._check()
+                self._changed.clear()
+                await self._changed.wait()
+
+
+class LejonClient:
+    """A connection to one robot's drive-model over zenoh; use it as an async context manager."""
+
+    def __init__(
+        self,
+        robot: str = "didi",
+        options: BusOptions | None = None,
+        *,
+        timeout: float = DEFAULT_TIMEOUT_S,
+        bus: Bus | None = None,
+    ) -> None:
+        """`bus`: join an already open bus (it stays open when the client closes)."""
+        self.keys = Keys(robot)
+        self.options = options or BusOptions.for_client()
+        self.timeout = timeout
+        self._bus = bus
+        self._own_bus = bus is None
+        self._handles: dict[str, PathHandle] = {}
+        self._unclaimed: collections.OrderedDict[str, list[MotionEvent]] = collections.OrderedDict()
+        self._subscriptions: list[Subscription[Any]] = []
+
+    @property
+    def bus(self) -> Bus:
+        if self._bus is None:
+            raise ClientError("the client is not connected: use `async with LejonClient(...)`")
+        return self._bus
+
+    async def __aenter__(self) -> LejonClient:
+        if self._bus is None:
+            try:
+                self._bus = await Bus.open(self.options)
+            except zenoh.ZError as error:
+                endpoints = ", ".join(self.options.resolved()[1]) or "the configured endpoints"
+                detail = str(error).split(" at /")[0].strip()  # zenoh appends its source location
+                raise NoDaemon(f"cannot reach a lejon daemon at {endpoints} ({detail})") from error
+        events = self._track(self.bus.subscribe(self.keys.events, MotionEvent))
+        self.bus.spawn(self._dispatch(events), f"client events of {self.keys.robot}")
+        presence = self._track(self.bus.watch_alive(self.keys.alive("drive-model")))
+        self.bus.spawn(self._watch_daemon(presence), f"client presence of {self.keys.robot}")
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.close()
+
+    async def close(self) -> None:
+        if self._bus is None:
+            return
+        bus, self._bus = self._bus, None
+        if self._own_bus:
+            await bus.close()
+        else:
+            for sub in self._subscriptions:
+                await sub.close()
+        self._subscriptions.clear()
+
+    # -- paths ----------------------------------------------------------------------------------------
+
+    async def submit(self, figures: Sequence[Figure], command_id: str | None = None) -> PathHandle:
+        """Queue a path; Refused(field, rule) when the drive-model rejects it."""
+        reply = await self._query(self.keys.submit, SubmitPath(list(figures), command_id), SubmitReply)
+        if isinstance(reply, Rejected):
+            raise Refused(reply.field, reply.rule)
+        handle = self._handles.get(reply.command_id)
+        if handle is None:  # a retry of a path submitted by this client keeps its handle
+            handle = self._handles[reply.command_id] = PathHandle(reply)
+            for event in self._unclaimed.pop(reply.command_id, []):
+                handle._add(event)
+        return handle
+
+    # -- control --------------------------------------------------------------------------------------
+
+    async def pause(self) -> Done:
+        return await self._control(Pause())
+
+    async def resume(self) -> Done:
+        return await self._control(Resume())
+
+    async def cancel(self, command_id: str | None = None, *, all: bool = False) -> Done:
+        """Cancel one path (running or queued) by id, or with all=True every path."""
+        return await self._control(Cancel(command_id, all))
+
+    async def clear(self) -> Done:
+        """Drop every queued path that has not started."""
+        return await self._control(Clear())
+
+    async def reset_pose(self) -> Done:
+        return await self._control(ResetPose())
+
+    async def state(self) -> DriveState:
+        result: DriveState = await self._query(self.keys.state, None, DriveState)
+        return result
+
+    # -- streams --------------------------------------------------------------------------------------
+
+    def events(self) -> Subscription[MotionEvent]:
+        """Every event of the robot from now on (an async iterator; `close()` it when done)."""
+        return self._track(self.bus.subscribe(self.keys.events, MotionEvent))
+
+    def reports(self) -> Subscription[MotionReport]:
+        """Every MotionReport from now on; telemetry: a slow reader loses the oldest."""
+        return self._track(self.bus.subscribe(self.keys.report, MotionReport))
+
+    def truth(self) -> Subscription[TruthPose]:
+        """The simulator's ground-truth pose of every sample (simulator only)."""
+        return self._track(self.bus.subscribe(self.keys.truth, TruthPose))
+
+    # -- internals ------------------------------------------------------------------------------------
+
+    def _track(self, sub: Subscription[Any]) -> Subscription[Any]:
+        self._subscriptions.append(sub)
+        return sub
+
+    async def _dispatch(self, events: Subscription[MotionEvent]) -> None:
+        async for event in events:
+            handle = self._handles.get(event.command_id)
+            if handle is not None:
+                handle._add(event)
+                continue
+            self._unclaimed.setdefault(event.command_id, []).append(event)
+            self._unclaimed.move_to_end(event.command_id)
+            while len(self._unclaimed) > UNCLAIMED_PATHS:
+                self._unclaimed.popitem(last=False)
+
+    async def _watch_daemon(self, presence: Subscription[PresenceChange]) -> None:
+        """A handle must not wait forever for a drive-model that is gone (its paths died with it)."""
+        async for change in presence:
+            if not change.alive:
+                gone = NoDaemon(f"the drive-model of robot {self.keys.robot!r} went away")
+                for handle in self._handles.values():
+                    handle._fail(gone)
+
+    async def _control(self, request: ControlRequest) -> Done:
+        reply = await self._query(self.keys.control, request, ControlReply)
+        if isinstance(reply, Rejected):
+            raise Refused(reply.field, reply.rule)
+        assert isinstance(reply, Done)
+        return reply
+
+    async def _query(self, key: str, request: Any, reply_type: Any) -> Any:
+        try:
+            return await self.bus.query(key, request, reply_type, timeout=self.timeout)
+        except NoReply as error:
+            raise NoDaemon(
+                f"no lejon daemon for robot {self.keys.robot!r} answered within {error.timeout:g} s"
+            ) from error
+        except ErrorReply as error:
+            raise ClientError(str(error)) from error

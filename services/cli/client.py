@@ -1,0 +1,254 @@
+"""`lejon send | path | pause | resume | cancel | clear | state | reset-pose | watch`: the client CLI.
+
+Built on `lejon_bus.client`. Exit codes: 0 done (with `--wait`: every figure finished), 1 a figure
+ended cancelled or failed, 2 refused (the field and the rule on stderr), 3 no daemon reachable.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import sys
+import tomllib
+from collections.abc import Awaitable, Callable
+from pathlib import Path
+from typing import Any
+
+import msgspec
+
+from lejon_bus.client import DEFAULT_TIMEOUT_S, LejonClient, NoDaemon, PathHandle, Refused
+from lejon_bus.errors import InvalidInput
+from lejon_bus.session import BusOptions, add_bus_arguments
+from schemas.common import Pose
+from schemas.drive import DriveState, MotionEvent, MotionReport, SubmitPath
+from schemas.figures import Figure
+from services.cli.inspect import add_figure_arguments, figure_from_args
+
+EXIT_OK, EXIT_NOT_FINISHED, EXIT_REFUSED, EXIT_NO_DAEMON = 0, 1, 2, 3
+
+Command = Callable[[LejonClient, argparse.Namespace], Awaitable[int]]
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = _command(sub, "send", "queue one figure", _submit)
+    p.set_defaults(prepare=lambda args: [figure_from_args(args)])
+    add_figure_arguments(p)
+    p.add_argument("--id", default=None, metavar="ID", help="client-chosen command id (a retry is safe)")
+    _add_wait_arguments(p)
+
+    p = _command(sub, "path", "queue a path of figures from a JSON or TOML file", _submit)
+    p.set_defaults(prepare=lambda args: load_path(args.file))
+    p.add_argument("file", type=Path, metavar="FILE", help="JSON list of figures, or TOML [[figures]] tables")
+    p.add_argument("--id", default=None, metavar="ID", help="client-chosen command id (a retry is safe)")
+    _add_wait_arguments(p)
+
+    _command(sub, "pause", "pause the running figure (motors float)", _control("pause"))
+    _command(sub, "resume", "resume the paused figure", _control("resume"))
+    p = _command(sub, "cancel", "cancel one path (running or queued) or, with --all, every path", _cancel)
+    which = p.add_mutually_exclusive_group(required=True)
+    which.add_argument("id", nargs="?", default=None, metavar="ID")
+    which.add_argument("--all", action="store_true", help="cancel the running path and clear the queue")
+    _command(sub, "clear", "drop every queued path that has not started", _control("clear"))
+    _command(sub, "reset-pose", "set the global pose back to (0, 0, 0)", _control("reset-pose"))
+
+    p = _command(sub, "state", "the drive-model's state, current figure, queue and pose", _state)
+    p.add_argument("--json", action="store_true")
+
+    p = _command(sub, "watch", "one line per report and event, until Ctrl-C", _watch)
+    p.add_argument("--events", action="store_true", help="only the events, no reports")
+    p.add_argument("--json", action="store_true", help="JSON lines")
+    p.add_argument("--count", type=int, default=None, metavar="N", help="stop after N lines")
+
+
+def _command(
+    sub: argparse._SubParsersAction[argparse.ArgumentParser], name: str, help: str, run: Command
+) -> Any:
+    p = sub.add_parser(name, help=help)
+    p.add_argument("--robot", default="didi", metavar="ID", help="robot id (default didi)")
+    p.add_argument(
+        "--timeout", type=float, default=DEFAULT_TIMEOUT_S, metavar="S", help="reply timeout in seconds"
+    )
+    add_bus_arguments(p, "client")
+    p.set_defaults(func=lambda args: _run(run, args))
+    return p
+
+
+def _add_wait_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--wait", action="store_true", help="wait for every figure's end; exit 0 only if all finished"
+    )
+    p.add_argument("--json", action="store_true", help="print the events as JSON lines")
+
+
+def _run(command: Command, args: argparse.Namespace) -> int:
+    """Check the input, connect, run, and map the client's errors onto exit codes."""
+    args.figures = args.prepare(args) if getattr(args, "prepare", None) else []  # refused before connecting
+
+    async def main() -> int:
+        async with LejonClient(
+            args.robot, BusOptions.from_args(args, "client"), timeout=args.timeout
+        ) as client:
+            return await command(client, args)
+
+    try:
+        return asyncio.run(main())
+    except Refused as error:
+        print(f"lejon: refused {error.field}: {error.rule}", file=sys.stderr)
+        return EXIT_REFUSED
+    except NoDaemon as error:
+        print(f"lejon: {error} (is `lejon run` running? see --connect)", file=sys.stderr)
+        return EXIT_NO_DAEMON
+    except KeyboardInterrupt:
+        return EXIT_OK if args.command == "watch" else 130  # watch runs until Ctrl-C
+
+
+# -- paths ------------------------------------------------------------------------------------------
+
+
+async def _submit(client: LejonClient, args: argparse.Namespace) -> int:
+    handle = await client.submit(args.figures, args.id)
+    if not args.wait:
+        accepted = handle.accepted
+        if args.json:
+            print(json.dumps({"kind": "accepted", **msgspec.to_builtins(accepted)}))
+        else:
+            n = accepted.figure_count
+            print(
+                f"accepted {accepted.command_id}: {n} figure{'s' * (n != 1)}, "
+                f"queue position {accepted.queue_position}"
+            )
+        return EXIT_OK
+    return await _wait(handle, args.json)
+
+
+async def _wait(handle: PathHandle, as_json: bool) -> int:
+    async for event in handle.stream():
+        print(event_line(event, as_json), flush=True)
+    ends = await handle.finished()
+    return EXIT_OK if all(e.kind == "finished" for e in ends) else EXIT_NOT_FINISHED
+
+
+def load_path(file: Path) -> list[Figure]:
+    """A path file: a JSON list of figures, or TOML with a `[[figures]]` array of tables."""
+    try:
+        text = file.read_text(encoding="utf-8")
+    except OSError as error:
+        raise InvalidInput("file", f"cannot be read ({error.strerror}: {file})") from error
+    if file.suffix == ".toml":
+        try:
+            raw: Any = tomllib.loads(text).get("figures")
+        except tomllib.TOMLDecodeError as error:
+            raise InvalidInput("file", f"is not valid TOML ({error})") from error
+        if raw is None:
+            raise InvalidInput("figures", "missing: a TOML path file is a [[figures]] array of tables")
+    else:
+        try:
+            raw = msgspec.json.decode(text)
+        except msgspec.DecodeError as error:
+            raise InvalidInput("file", f"is not valid JSON ({error})") from error
+    try:  # as a SubmitPath, so that a bad value is named figures[i].field
+        return msgspec.convert({"figures": raw}, SubmitPath).figures
+    except msgspec.ValidationError as error:
+        raise InvalidInput.from_msgspec(error) from error
+
+
+# -- control and state -----------------------------------------------------------------------------
+
+
+def _control(name: str) -> Command:
+    async def run(client: LejonClient, args: argparse.Namespace) -> int:
+        actions = {
+            "pause": client.pause,
+            "resume": client.resume,
+            "clear": client.clear,
+            "reset-pose": client.reset_pose,
+        }
+        done = await actions[name]()
+        affected = f": {', '.join(done.affected)}" if done.affected else ""
+        print(f"{name} done, state {done.state}{affected}")
+        return EXIT_OK
+
+    return run
+
+
+async def _cancel(client: LejonClient, args: argparse.Namespace) -> int:
+    done = await (client.cancel(all=True) if args.all else client.cancel(args.id))
+    print(f"cancelled {', '.join(done.affected) or 'nothing'}, state {done.state}")
+    return EXIT_OK
+
+
+async def _state(client: LejonClient, args: argparse.Namespace) -> int:
+    state = await client.state()
+    print(json.dumps(msgspec.to_builtins(state)) if args.json else state_text(state))
+    return EXIT_OK
+
+
+def state_text(state: DriveState) -> str:
+    alive = {"steerer": state.steerer_alive, "rcx": state.rcx_alive}
+    presence = ", ".join(f"{name} {'alive' if up else 'absent'}" for name, up in alive.items())
+    lines = [f"state    {state.state}  ({presence})"]
+    if state.current is not None:
+        current = state.current
+        lines.append(f"current  {current.command_id} #{current.figure_index} {figure_text(current.figure)}")
+    for path in state.queue:
+        lines.append(f"queued   {path.command_id}: {', '.join(figure_text(f) for f in path.figures)}")
+    lines.append(f"pose     {pose_text(state.pose)}  (local {pose_text(state.local_pose)})")
+    return "\n".join(lines)
+
+
+# -- watch ------------------------------------------------------------------------------------------
+
+
+async def _watch(client: LejonClient, args: argparse.Namespace) -> int:
+    streams: list[Any] = [client.events()] + ([] if args.events else [client.reports()])
+    lines: asyncio.Queue[MotionEvent | MotionReport] = asyncio.Queue()
+
+    async def pump(stream: Any) -> None:
+        async for message in stream:
+            await lines.put(message)
+
+    tasks = [asyncio.create_task(pump(s)) for s in streams]
+    try:
+        printed = 0
+        while args.count is None or printed < args.count:
+            message = await lines.get()
+            print(event_line(message, args.json), flush=True)
+            printed += 1
+    finally:
+        for task in tasks:
+            task.cancel()
+    return EXIT_OK
+
+
+# -- formatting ------------------------------------------------------------------------------------
+
+
+def pose_text(pose: Pose) -> str:
+    return f"x {pose.x_cm:8.2f} cm  y {pose.y_cm:8.2f} cm  θ {pose.theta_deg:8.2f}°"
+
+
+def figure_text(figure: Figure) -> str:
+    fields = msgspec.to_builtins(figure)
+    kind = fields.pop("type")
+    return f"{kind}({', '.join(f'{k}={v:g}' for k, v in fields.items() if v is not None)})"
+
+
+def event_line(message: MotionEvent | MotionReport, as_json: bool) -> str:
+    """One line per event or report; JSON lines carry `kind` (`report` for reports)."""
+    if as_json:
+        data = msgspec.to_builtins(message)
+        if isinstance(message, MotionReport):
+            data = {"kind": "report", **data}
+        return json.dumps(data)
+    if isinstance(message, MotionReport):
+        m = message
+        return (
+            f"report    {m.command_id} #{m.figure_index} t{m.time_base:<4} {m.state:6} "
+            f"global {pose_text(m.global_pose)}  lateral {m.lateral_error_cm:+.2f} cm"
+        )
+    reason = f"  ({message.reason})" if message.reason else ""
+    return (
+        f"{message.kind:9} {message.command_id} #{message.figure_index}  "
+        f"local {pose_text(message.pose)}  global {pose_text(message.global_pose)}{reason}"
+    )

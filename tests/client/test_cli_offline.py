@@ -1,0 +1,88 @@
+"""The client CLI without a daemon: exit 3 within the timeout, bad input refused (exit 2) first."""
+
+import time
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from lejon_bus.errors import InvalidInput
+from lejon_bus.session import BusOptions, make_config
+from schemas.figures import Curve, Rotate, Translate
+from services.cli.client import load_path
+from services.cli.main import main
+
+
+def test_nothing_listening_exits_3_with_a_clear_message(
+    endpoint: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["send", "translate", "100", "--connect", endpoint]) == 3
+    err = capsys.readouterr().err
+    assert f"cannot reach a lejon daemon at {endpoint}" in err
+    assert "lejon run" in err
+
+
+def test_a_bus_without_drive_model_exits_3_within_the_timeout(
+    endpoint: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with zenoh.open(make_config(BusOptions.for_daemon(listen=(endpoint,)))):
+        start = time.monotonic()
+        assert main(["state", "--connect", endpoint, "--timeout", "0.5"]) == 3
+        elapsed = time.monotonic() - start
+    assert "no lejon daemon for robot 'didi' answered within 0.5 s" in capsys.readouterr().err
+    assert elapsed < 5.0  # bounded by the timeout (plus a session open), never a hang
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["send", "curve", "10"], "lejon: invalid curve: takes 2 value(s): radius_cm angle_deg"),
+        (["send", "translate", "0"], "lejon: invalid distance_cm: must not be zero"),
+        (["send", "rotate", "nan"], "lejon: invalid angle_deg: must be a finite number"),
+        (["send", "translate", "10", "--robot", "a/b"], "lejon: invalid robot: must be 1-64 characters"),
+    ],
+)
+def test_bad_input_exits_2_before_connecting(
+    argv: list[str], message: str, endpoint: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main([*argv, "--connect", endpoint]) == 2
+    assert capsys.readouterr().err.startswith(message)
+
+
+def test_path_files_in_json_and_toml(tmp_path: Path) -> None:
+    json_file = tmp_path / "p.json"
+    json_file.write_text('[{"type": "translate", "distance_cm": 50}, {"type": "curve", "radius_cm": 30, '
+                         '"angle_deg": -90, "power": 5}]')  # fmt: skip
+    assert load_path(json_file) == [Translate(50.0), Curve(30.0, -90.0, power=5)]
+    toml_file = tmp_path / "p.toml"
+    toml_file.write_text('[[figures]]\ntype = "rotate"\nangle_deg = 90\n\n[[figures]]\ntype = "translate"\n'
+                         "distance_cm = -20.5\n")  # fmt: skip
+    assert load_path(toml_file) == [Rotate(90.0), Translate(-20.5)]
+
+
+@pytest.mark.parametrize(
+    ("name", "text", "field", "rule"),
+    [
+        ("p.json", '[{"type": "rotate", "angle_deg": 5}, {"type": "curve", "radius_cm": 0, "angle_deg": 9}]',
+         "figures[1].radius_cm", "must be greater than zero"),
+        ("p.json", '[{"type": "spin", "angle_deg": 9}]', "figures[0].type", "Invalid value 'spin'"),
+        ("p.json", "[]", "figures", "Expected `array` of length >= 1"),
+        ("p.json", '[{"type": "rotate", "angle_deg": NaN}]', "file", "is not valid JSON"),
+        ("p.toml", 'figure = 1', "figures", "missing: a TOML path file is a [[figures]] array of tables"),
+        ("p.toml", "[[figures]\n", "file", "is not valid TOML"),
+    ],
+)  # fmt: skip
+def test_bad_path_files_name_the_field(tmp_path: Path, name: str, text: str, field: str, rule: str) -> None:
+    file = tmp_path / name
+    file.write_text(text)
+    with pytest.raises(InvalidInput) as error:
+        load_path(file)
+    assert error.value.field == field
+    assert error.value.rule.startswith(rule)
+
+
+def test_a_missing_path_file_exits_2(
+    tmp_path: Path, endpoint: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["path", str(tmp_path / "none.json"), "--connect", endpoint]) == 2
+    assert "lejon: invalid file: cannot be read (No such file or directory" in capsys.readouterr().err
