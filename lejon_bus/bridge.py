@@ -494,6 +494,19 @@ class Bus:
 
     # ------------------------------------------------------------------ tasks
 
+    def handle(self, stream: Subscription[T], handler: Callable[[T], None], name: str) -> asyncio.Task[None]:
+        """Call `handler` on the loop for each message of `stream`, in order; an exception is logged
+        with the message and the loop goes on (no exception escapes a service loop)."""
+
+        async def each() -> None:
+            async for message in stream:
+                try:
+                    handler(message)
+                except Exception:
+                    log.exception("%s refused %r", name, message)
+
+        return self.spawn(each(), name)
+
     def spawn(self, coroutine: Awaitable[None], name: str) -> asyncio.Task[None]:
         """A task that the bus cancels on close; an exception in it is logged, never lost."""
 

@@ -1,0 +1,97 @@
+"""`lejon run`: the daemon. All three services in one process by default, or any subset of them.
+
+SIGINT/SIGTERM end the running figure with `cancelled`, stop the motors, close the session and
+exit 0 within 2 s. Exit 1 when a service dies by itself (e.g. a lockstep timeout), 3 when the bus
+cannot be joined (an endpoint in use or unreachable). Logs go to stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import logging
+import os
+import signal
+import sys
+
+import zenoh
+
+from lejon_bus.keys import SERVICES
+from lejon_bus.session import BusOptions, add_bus_arguments
+from services.rcx_sim.service import LOCKSTEP_TIMEOUT_S
+from services.runner import STOP_REASON, parse_services, running_services
+
+log = logging.getLogger("lejon.daemon")
+
+STOP_BUDGET_S = 1.8
+"""Stopping takes well under this; past it the process exits hard rather than hang."""
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser("run", help="run the services of a robot (the daemon)")
+    p.add_argument("--robot", default="didi", metavar="ID")
+    p.add_argument("--profile", default="didi", metavar="NAME|PATH")
+    p.add_argument(
+        "--services", default=",".join(SERVICES), help=f"comma-separated subset of {','.join(SERVICES)}"
+    )
+    p.add_argument("--mode", choices=["realtime", "lockstep"], default="realtime")
+    p.add_argument("--seed", type=int, default=0, metavar="S")
+    p.add_argument("--no-noise", action="store_true", help="an ideal simulated robot")
+    p.add_argument("--controller", choices=["open-loop", "lejon2006", "ppt1"], default=None)
+    p.add_argument("--lockstep-timeout", type=float, default=LOCKSTEP_TIMEOUT_S, metavar="S")
+    p.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
+    add_bus_arguments(p, "daemon")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    logging.basicConfig(
+        level=args.log_level, stream=sys.stderr, format="%(asctime)s %(name)s %(levelname)s %(message)s"
+    )
+    parse_services(args.services)  # refuse a bad list before joining the bus
+    return asyncio.run(_serve(args))
+
+
+async def _serve(args: argparse.Namespace) -> int:
+    loop = asyncio.get_running_loop()
+    stop = asyncio.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    stack = contextlib.AsyncExitStack()
+    try:
+        context = running_services(
+            args.robot,
+            args.profile,
+            args.services,
+            args.mode,
+            args.seed,
+            BusOptions.from_args(args, "daemon"),
+            noise=not args.no_noise,
+            controller=args.controller,
+            lockstep_timeout_s=args.lockstep_timeout,
+        )
+        running = await stack.enter_async_context(context)
+    except zenoh.ZError as error:
+        print(f"lejon: cannot join the bus: {error}", file=sys.stderr)
+        return 3
+    stopped = asyncio.create_task(stop.wait())
+    failed = asyncio.create_task(running.failed())
+    await asyncio.wait({stopped, failed}, return_when=asyncio.FIRST_COMPLETED)
+    code = 0
+    if failed.done() and not failed.cancelled():
+        log.error("a service failed: %s", failed.result())
+        code = 1
+    else:
+        log.info("signal received: stopping")
+    for task in (stopped, failed):
+        task.cancel()
+    try:
+        async with asyncio.timeout(STOP_BUDGET_S):
+            await stack.aclose()
+    except TimeoutError:
+        log.error("stopping took over %.1f s: exiting hard", STOP_BUDGET_S)
+        logging.shutdown()
+        os._exit(code or 1)
+    log.info("stopped (%s)", STOP_REASON)
+    return code

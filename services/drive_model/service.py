@@ -1,0 +1,110 @@
+"""The drive-model service: the drive-model core on the bus.
+
+Queryables `drive/submit` (SubmitPath → Accepted | Rejected), `drive/control` (ControlRequest →
+Done | Rejected) and `drive/state` (→ DriveState); it follows the steerer on `steer/odometry` and
+`steer/finished` and the services' liveliness tokens on `alive/*`, and publishes every effect of
+the core in order: MotionEvents on `drive/event/<kind>`, MotionReports on `drive/report`,
+SteerCommands on `steer/command`. A request that does not decode is refused with the field and
+the rule and never reaches the core. Everything runs on the loop, so the core needs no lock.
+"""
+
+from __future__ import annotations
+
+import logging
+
+from lejon_bus.bridge import Bus, PresenceChange
+from lejon_bus.errors import InvalidInput
+from lejon_bus.keys import Keys
+from schemas.drive import (
+    ControlReply,
+    ControlRequest,
+    MotionEvent,
+    MotionReport,
+    Rejected,
+    SubmitPath,
+    SubmitReply,
+)
+from schemas.profile import ControllerName, DriveParameters
+from schemas.steer import SteeringFinished, SteerOdometry
+from services.drive_model.core import DriveModelCore, Effect
+
+log = logging.getLogger("lejon.drive-model")
+
+NAME = "drive-model"
+RCX_SERVICES = frozenset({"rcx-sim", "rcx"})
+"""Either the simulator or, later, a hardware bridge under `alive/rcx`."""
+
+
+def _rejected(error: InvalidInput) -> Rejected:
+    return Rejected(error.field, error.rule)
+
+
+class DriveModelService:
+    def __init__(
+        self,
+        bus: Bus,
+        keys: Keys,
+        profile: DriveParameters,
+        controller: ControllerName | None = None,
+        id_prefix: str = "cmd",
+    ) -> None:
+        self.bus = bus
+        self.keys = keys
+        self.core = DriveModelCore(profile, controller, id_prefix)
+        self.alive: set[str] = set()
+
+    def start(self) -> None:
+        """Declare the queryables, the subscriptions and the watcher, then the token."""
+        bus, keys = self.bus, self.keys
+        bus.serve(keys.submit, SubmitPath, self._submit, _rejected)
+        bus.serve(keys.control, ControlRequest, self._control, _rejected)
+        bus.serve_empty(keys.state, self.core.drive_state)
+        bus.handle(bus.subscribe(keys.steer_odometry, SteerOdometry), self._odometry, "drive-model odometry")
+        bus.handle(
+            bus.subscribe(keys.steer_finished, SteeringFinished), self._finished, "drive-model finished"
+        )
+        bus.handle(bus.watch_alive(keys.alive_all), self._presence, "drive-model presence")
+        bus.declare_token(keys.alive(NAME))
+        log.info("drive-model up for robot %s", keys.robot)
+
+    def publish(self, effects: list[Effect]) -> None:
+        for effect in effects:
+            if isinstance(effect, MotionEvent):
+                log.info(
+                    "%s %s[%d] %s", effect.kind, effect.command_id, effect.figure_index, effect.reason or ""
+                )
+                self.bus.publish(self.keys.event(effect.kind), effect)
+            elif isinstance(effect, MotionReport):
+                self.bus.publish(self.keys.report, effect)
+            else:
+                self.bus.publish(self.keys.steer_command, effect)
+
+    def _submit(self, request: SubmitPath) -> SubmitReply:
+        reply, effects = self.core.submit(request)
+        self.publish(effects)
+        return reply
+
+    def _control(self, request: ControlRequest) -> ControlReply:
+        reply, effects = self.core.control(request)
+        self.publish(effects)
+        return reply
+
+    def _odometry(self, msg: SteerOdometry) -> None:
+        self.publish(self.core.on_odometry(msg))
+
+    def _finished(self, msg: SteeringFinished) -> None:
+        self.publish(self.core.on_finished(msg))
+
+    def _presence(self, change: PresenceChange) -> None:
+        service = change.key.rsplit("/", 1)[-1]
+        if change.alive:
+            self.alive.add(service)
+        else:
+            self.alive.discard(service)
+            log.warning("%s is gone", service)
+        steerer, rcx = "steerer" in self.alive, bool(self.alive & RCX_SERVICES)
+        self.publish(self.core.on_presence(steerer=steerer, rcx=rcx))
+
+    async def shutdown(self, reason: str) -> None:
+        """End the running figure with `cancelled` (and every queued one), stop the steerer."""
+        self.publish(self.core.shutdown(reason))

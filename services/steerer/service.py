@@ -1,0 +1,102 @@
+"""The steerer service: the steerer core on the bus, driven by the RCX's samples (no timer of its own).
+
+It answers every SensorSample with `core.on_sample(sample).command` (same seq) on `rcx/motors`,
+then publishes the odometry and, once per figure, SteeringFinished. It keeps the last sample and
+its answer: after a `move` (setup + move, or resume) whose held sample was answered idle, it
+answers that sample again, so that in lockstep the figure starts on the very sample the in-process
+harness starts it on. A repeated sample (the RCX republishes when a steerer appears) gets the same
+answer again without touching the core; an older one is ignored.
+"""
+
+from __future__ import annotations
+
+import logging
+
+from lejon_bus.bridge import Bus
+from lejon_bus.keys import Keys
+from lejon_bus.odometry import OdometryMethod
+from schemas.profile import ControllerName, DriveParameters
+from schemas.rcx import MotorCommand, MotorOutput, SensorSample
+from schemas.steer import SteerCancel, SteerCommand, SteerMove, SteerPause, SteerSetup
+from services.steerer.core import SteererCore, SteererStateError, SteerStep
+
+log = logging.getLogger("lejon.steerer")
+
+NAME = "steerer"
+
+
+class SteererService:
+    def __init__(
+        self,
+        bus: Bus,
+        keys: Keys,
+        profile: DriveParameters,
+        controller: ControllerName | None = None,
+        odometry: OdometryMethod = OdometryMethod.ARC,
+    ) -> None:
+        self.bus = bus
+        self.keys = keys
+        self.core = SteererCore(profile, controller, odometry)
+        self.held: SensorSample | None = None
+        self.answer: MotorCommand | None = None
+        """The last command published, the answer to `held`."""
+
+    def start(self) -> None:
+        """Declare everything (subscriptions first, then the token), and start the loops."""
+        commands = self.bus.subscribe(self.keys.steer_command, SteerCommand)
+        samples = self.bus.subscribe(self.keys.sensors, SensorSample)
+        self.bus.handle(commands, self._on_command, "steerer commands")
+        self.bus.handle(samples, self._on_sample, "steerer samples")
+        self.bus.declare_token(self.keys.alive(NAME))
+        log.info("steerer up for robot %s", self.keys.robot)
+
+    def _on_sample(self, sample: SensorSample) -> None:
+        if self.held is not None and self.answer is not None:
+            if sample.seq < self.held.seq:
+                log.debug("stale sample %d (holding %d) ignored", sample.seq, self.held.seq)
+                return
+            if sample.seq == self.held.seq:
+                self.bus.publish(self.keys.motors, self.answer)
+                return
+        self.held = sample
+        self._answer(self.core.on_sample(sample))
+
+    def _answer(self, step: SteerStep) -> None:
+        self.answer = step.command
+        self.bus.publish(self.keys.motors, step.command)  # the loop's critical path goes first
+        if step.odometry is not None:
+            self.bus.publish(self.keys.steer_odometry, step.odometry)
+        if step.finished is not None:
+            self.bus.publish(self.keys.steer_finished, step.finished)
+
+    def _on_command(self, command: SteerCommand) -> None:
+        try:
+            self._apply(command)
+        except SteererStateError as error:
+            log.warning("steer command %s refused: %s", type(command).__name__, error)
+
+    def _apply(self, command: SteerCommand) -> None:
+        if isinstance(command, SteerSetup):
+            self.core.setup(command.command_id, command.figure_index, command.params, command.controller)
+            return
+        figure = (command.command_id, command.figure_index)
+        if self.core.active != figure:
+            log.warning("steer %s for %s ignored: the active figure is %s", command, figure, self.core.active)
+            return
+        if isinstance(command, SteerMove):
+            self.core.move()
+            if self.held is not None and self.answer is not None and self.answer.idle:
+                self._answer(self.core.on_sample(self.held))
+        elif isinstance(command, SteerPause):
+            self.core.pause()
+        elif isinstance(command, SteerCancel):
+            self.core.cancel()
+
+    async def shutdown(self, reason: str) -> None:
+        """Drop the figure and stop the motors (an idle stop: in lockstep the RCX does not step)."""
+        if self.core.active is not None:
+            log.info("steerer stopping figure %s: %s", self.core.active, reason)
+            self.core.cancel()
+        seq = self.held.seq if self.held is not None else 0
+        stop = MotorOutput("stop")
+        self.bus.publish(self.keys.motors, MotorCommand(seq, (stop, stop), idle=True))
