@@ -1,0 +1,46 @@
+"""`lejon demo`: the README's main command (the embedded daemon drives the seed 4.3 test course)."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import logging
+import sys
+from pathlib import Path
+
+from services import demo
+from services.cli.client import event_line
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser("demo", help="drive the closed test course on the simulated robot, print and plot it")
+    p.add_argument("--lockstep", action="store_true", help="simulate as fast as possible (default: realtime)")
+    p.add_argument("--out", type=Path, default=Path("lejon-demo.png"), metavar="FILE.png", help="the plot")
+    p.add_argument("--robot", default="didi", metavar="ID")
+    p.add_argument("--profile", default="didi", metavar="NAME|PATH")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="the simulated robot's random seed")
+    p.add_argument("--controller", choices=["open-loop", "lejon2006", "ppt1"], default=None)
+    p.add_argument("--json", action="store_true", help="events as JSON lines")
+    p.set_defaults(func=_demo)
+
+
+def _demo(args: argparse.Namespace) -> int:
+    logging.basicConfig(level=logging.WARNING, format="%(name)s: %(message)s", stream=sys.stderr)
+    mode = "lockstep" if args.lockstep else "realtime"
+    print(f"lejon demo: robot {args.robot} ({args.profile}, {mode}, seed {args.seed}), "
+          f"{len(demo.COURSE)} figures of the seed 4.3 test course")  # fmt: skip
+    run = asyncio.run(
+        demo.run_demo(
+            robot=args.robot,
+            profile=args.profile,
+            lockstep=args.lockstep,
+            seed=args.seed,
+            controller=args.controller,
+            on_event=lambda event: print(event_line(event, args.json), flush=True),
+        )
+    )
+    print()
+    print(demo.table(run.rows))
+    print(demo.closure(run.rows))
+    print(f"plot: {demo.plot(run, demo.COURSE, args.out)}")
+    return 0 if run.rows and all(row.end == "finished" for row in run.rows) else 1
