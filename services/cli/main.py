@@ -7,9 +7,9 @@ import sys
 from collections.abc import Sequence
 
 from lejon_bus.errors import InvalidInput
-from services.cli import client, daemon, inspect
+from services.cli import client, daemon, demo, inspect
 
-COMMAND_MODULES = (inspect, client, daemon)
+COMMAND_MODULES = (inspect, client, daemon, demo)
 """Each module has `register(subparsers)`; a sub-parser sets `func(args) -> exit code`."""
 
 
