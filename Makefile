@@ -13,7 +13,7 @@ $(BIN)/.installed: pyproject.toml
 	touch $@
 
 demo: $(BIN)/.installed
-	$(BIN)/lejon profile didi
+	$(BIN)/lejon demo
 
 lint: $(BIN)/.installed
 	$(BIN)/ruff check .
