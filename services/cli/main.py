@@ -7,9 +7,9 @@ import sys
 from collections.abc import Sequence
 
 from lejon_bus.errors import InvalidInput
-from services.cli import client, daemon, demo, inspect
+from services.cli import client, daemon, demo, inspect, simulate
 
-COMMAND_MODULES = (inspect, client, daemon, demo)
+COMMAND_MODULES = (inspect, client, daemon, demo, simulate)
 """Each module has `register(subparsers)`; a sub-parser sets `func(args) -> exit code`."""
 
 

@@ -39,8 +39,10 @@ def algorithm1(base: IntArray, setpoint: FloatArray, dp: FloatArray, profile: Dr
     1.3.2): brake the left, or accelerate the right. The printed algorithm's v_d* < 0 branch has
     the opposite sign, which contradicts the rule stated with eq. 1.3.2 ("e < 0: accelerate the
     left or brake the right") and drives a right curve away; the rule is followed here.
-    A level below power_min brakes the motor for that time base (the RCX's only way to go
-    slower than its lowest level, which still moves the wheel); above power_max it saturates.
+    A level below power_min floats the motor for that time base (no torque: the RCX's only way
+    to go slower than its lowest level, which still turns the wheel; braking instead would stop
+    the wheel within the time base and make the low levels oscillate); above power_max it
+    saturates.
     """
     step = round_half_away(dp).astype(np.int64)
     right = setpoint < 0

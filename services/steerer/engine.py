@@ -25,6 +25,7 @@ from schemas.common import WheelPair
 from schemas.profile import DriveParameters
 from schemas.steer import SteeringParameters
 from services.steerer.actuation import (
+    FLOAT,
     STOP,
     IntArray,
     algorithm1,
@@ -162,7 +163,7 @@ class SteererEngine:
         power = algorithm1(self.base, self.figure.setpoint, dp, self.profile)
         mode = drive_mode(self.figure.direction, self.profile.motors_reversed)
         below = power < self.profile.power_min
-        return np.where(below, STOP, mode), np.where(below, 0, power)
+        return np.where(below, FLOAT, mode), np.where(below, 0, power)
 
 
 def _xyt(pose: PoseArrays) -> tuple[FloatArray, FloatArray, FloatArray]:
