@@ -60,14 +60,20 @@ def ddd_levels(params: SteeringParameters, profile: DriveParameters) -> tuple[in
     secondary locks the differential, so the robot drives straight), ±k = power
     power_min + k − 1 turning forward/backward.
     """
-    v_l = params.direction.left * velocity(profile, params.power.left)
-    v_r = params.direction.right * velocity(profile, params.power.right)
+    d, p = params.direction, params.power
+    k = p.right - profile.power_min + 1
+    if p.left == p.right and d.left == d.right:  # TRANSLATE: the primary at the figure's power
+        return d.right * k, 0
+    if p.left == p.right:  # ROTATE: the secondary at the figure's power
+        return 0, d.right * k
+    v_l = d.left * velocity(profile, p.left)
+    v_r = d.right * velocity(profile, p.right)
 
     def level(v: float) -> int:
         if abs(v) < 1e-9:
             return 0
-        k = nearest_power(profile, abs(v)) - profile.power_min + 1
-        return k if v > 0 else -k
+        n = nearest_power(profile, abs(v)) - profile.power_min + 1
+        return n if v > 0 else -n
 
     return level((v_l + v_r) / 2.0), level((v_r - v_l) / 2.0)
 
