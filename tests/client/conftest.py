@@ -3,8 +3,13 @@
 from __future__ import annotations
 
 import socket
+from collections.abc import AsyncIterator
 
 import pytest
+import pytest_asyncio
+
+from lejon_bus.session import BusOptions
+from services.runner import running_services
 
 
 def _free_endpoint() -> str:
@@ -17,3 +22,17 @@ def _free_endpoint() -> str:
 def endpoint() -> str:
     """A loopback endpoint on a port that was free a moment ago."""
     return _free_endpoint()
+
+
+@pytest.fixture
+def seed() -> int:
+    """The simulated robot's seed of the `daemon` fixture (the harness must use the same)."""
+    return 7
+
+
+@pytest_asyncio.fixture
+async def daemon(endpoint: str, seed: int) -> AsyncIterator[BusOptions]:
+    """The embedded daemon (all three services, DIDI) in lockstep on `endpoint`; yields client options."""
+    options = BusOptions.for_daemon(listen=(endpoint,))
+    async with running_services("didi", "didi", mode="lockstep", seed=seed, bus=options):
+        yield BusOptions.for_client(connect=(endpoint,))
