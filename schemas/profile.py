@@ -73,6 +73,9 @@ class SimParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     axle_scale: PositiveFloat = 1.0
     """Effective axle (distance of the contact points, E_b) / nominal axle. Measure: heading
     change of many point rotations against the ticks counted."""
+    motor_gain_mismatch: float = 0.0
+    """This robot's right motor gain / left motor gain − 1 (one robot's motors differ by a fixed
+    amount, seed 2.1.1). Measure: ticks of each wheel at the same power, wheels off the floor."""
     motor_gain_sd: NonNegativeFloat = 0.0
     """Relative spread of a motor's torque (speed) gain from robot to robot, motor to motor."""
     wheel_diameter_sd: NonNegativeFloat = 0.0

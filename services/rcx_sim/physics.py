@@ -62,7 +62,8 @@ class RcxSimBatch:
         if noise:
             draws = np.array([rng.standard_normal(4) for rng in self._rngs]).reshape(n, 4)
             uniform = np.array([rng.uniform(size=4) for rng in self._rngs]).reshape(n, 4)
-            gain = gain * (1.0 + sim.motor_gain_sd * draws[:, 0:2])
+            bias = np.array([1.0 - sim.motor_gain_mismatch / 2.0, 1.0 + sim.motor_gain_mismatch / 2.0])
+            gain = gain * bias * (1.0 + sim.motor_gain_sd * draws[:, 0:2])
             mismatch = sim.wheel_diameter_sd * draws[:, 2]
             axle = axle * sim.axle_scale * (1.0 + sim.axle_sd * draws[:, 3])
             offset = (uniform[:, 0:2] - 0.5) * sim.backlash_ticks

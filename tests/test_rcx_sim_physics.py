@@ -1,0 +1,147 @@
+"""The simulated RCX: PPT1 speed under load, coasting, gear play, tick loss, wiring, determinism."""
+
+from __future__ import annotations
+
+import math
+
+import msgspec
+import numpy as np
+import pytest
+
+from lejon_bus.errors import InvalidInput
+from lejon_bus.profile import load_profile
+from schemas.profile import DriveParameters
+from schemas.rcx import MotorCommand, MotorOutput
+from services.rcx_sim.core import RcxSimCore
+from services.rcx_sim.physics import BACKWARD, FLOAT, FORWARD, STOP, RcxSimBatch, ppt1_speed
+
+DIDI = load_profile("didi")
+
+
+def with_sim(profile: DriveParameters, **sim: float) -> DriveParameters:
+    return msgspec.structs.replace(profile, sim=msgspec.structs.replace(profile.sim, **sim))
+
+
+def drive(batch: RcxSimBatch, mode: int, power: int, steps: int) -> None:
+    for _ in range(steps):
+        batch.step(np.full((batch.n, 2), mode), np.full((batch.n, 2), power))
+
+
+def test_ppt1_speed_by_hand() -> None:
+    # eq. 1.3.4: v(0) = K_s T_v/T_1 = 15.3 · 0.2786/1.7371 = 2.4539 ticks per 200 ms
+    assert ppt1_speed(DIDI, 0) == pytest.approx(15.3 * 0.2786 / 1.7371 * 5)
+    assert ppt1_speed(DIDI, 7) == pytest.approx(
+        15.3 * (1 - (1 - 0.2786 / 1.7371) * math.exp(-7 / 1.7371)) * 5
+    )
+
+
+@pytest.mark.parametrize("power", [0, 3, 7])
+def test_a_driven_wheel_settles_at_the_ppt1_speed_scaled_by_the_battery(power: int) -> None:
+    profile = with_sim(DIDI, battery=0.8)
+    batch = RcxSimBatch(profile, [0], noise=False)
+    drive(batch, FORWARD, power, 30)  # 3 s ≫ the motor lag
+    assert batch.speed[0].tolist() == pytest.approx([0.8 * ppt1_speed(DIDI, power)] * 2, rel=1e-6)
+    before = batch.wheel.copy()
+    drive(batch, FORWARD, power, 10)
+    assert (batch.wheel - before)[0, 0] == pytest.approx(0.8 * ppt1_speed(DIDI, power), rel=1e-6)
+
+
+def test_coasting_after_a_stop_is_v_squared_over_2a() -> None:
+    profile = with_sim(DIDI, brake_decel=500.0, float_decel=100.0)
+    for mode, decel in ((STOP, 500.0), (FLOAT, 100.0)):
+        batch = RcxSimBatch(profile, [0], noise=False)
+        drive(batch, FORWARD, 7, 30)
+        v = batch.speed[0, 0]
+        at_stop = batch.wheel[0, 0]
+        drive(batch, mode, 0, 10)
+        assert batch.speed[0, 0] == 0.0
+        coast = batch.wheel[0, 0] - at_stop
+        assert coast == pytest.approx(v * v / (2 * decel), rel=0.02)
+
+
+def test_gear_play_loses_the_backlash_on_every_reversal() -> None:
+    profile = with_sim(DIDI, backlash_ticks=3.0, slip_sd=0.0)
+    batch = RcxSimBatch(profile, [5], noise=True)
+    drive(batch, FORWARD, 4, 10)
+    assert (batch.wheel - batch.sensor)[0].tolist() == pytest.approx([1.5, 1.5])  # sensor lags by b/2
+    wheel, sensor = batch.wheel.copy(), batch.sensor.copy()
+    drive(batch, BACKWARD, 4, 10)
+    lost = (wheel - batch.wheel) - (sensor - batch.sensor)
+    assert lost[0].tolist() == pytest.approx([3.0, 3.0])  # the sensor missed the whole play
+    ideal = RcxSimBatch(profile, [5], noise=False)
+    drive(ideal, FORWARD, 4, 10)
+    assert ideal.wheel.tolist() == ideal.sensor.tolist()
+
+
+def test_ticks_are_lost_above_the_counters_rate() -> None:
+    fast = with_sim(DIDI, sensor_max_rate=40.0, slip_sd=0.0)
+    batch = RcxSimBatch(fast, [1], noise=True)
+    start_counted, start_wheel = batch.counted.copy(), batch.wheel.copy()
+    drive(batch, FORWARD, 7, 20)
+    counted, travelled = (batch.counted - start_counted)[0], (batch.wheel - start_wheel)[0]
+    assert travelled[0] > 100  # ~75 ticks/s for 2 s
+    assert counted[0] <= 40.0 * 2.0 + 1e-9  # at most 40 ticks/s were counted
+    normal = RcxSimBatch(with_sim(DIDI, slip_sd=0.0), [1], noise=True)
+    c0, w0 = normal.counted.copy(), normal.wheel.copy()
+    drive(normal, FORWARD, 7, 20)
+    assert (normal.counted - c0)[0].tolist() == pytest.approx((normal.wheel - w0)[0].tolist())
+
+
+def test_sensors_count_backward_and_motors_can_be_reversed() -> None:
+    sim = RcxSimCore(DIDI, 0, noise=False)  # DIDI: counting backward
+    forward = MotorCommand(0, (MotorOutput("forward", 5), MotorOutput("forward", 5)))
+    for _ in range(5):
+        s = sim.step(forward)
+    assert s.ticks_left < -10 and s.ticks_right < -10
+    assert sim.truth().pose.x_cm > 10
+    flipped = msgspec.structs.replace(DIDI, motors_reversed=True, sensors_count_backward=False)
+    sim = RcxSimCore(flipped, 0, noise=False)
+    for _ in range(5):
+        s = sim.step(forward)
+    assert s.ticks_left < -10 and sim.truth().pose.x_cm < -10
+
+
+def test_a_bad_power_level_is_refused_and_changes_nothing() -> None:
+    sim = RcxSimCore(DIDI, 0)
+    with pytest.raises(InvalidInput) as error:
+        sim.step(MotorCommand(0, (MotorOutput("forward", 8), MotorOutput("forward", 1))))
+    assert error.value.field == "motors[0].power"
+    assert sim.seq == 0 and sim.sample().ticks_left == 0
+
+
+def test_the_same_seed_is_the_same_robot_and_another_seed_is_not() -> None:
+    profile = with_sim(DIDI, motor_gain_sd=0.05, slip_sd=0.05, backlash_ticks=2.0)
+    runs = []
+    for seed in (3, 3, 4):
+        batch = RcxSimBatch(profile, [seed])
+        drive(batch, FORWARD, 5, 20)
+        runs.append((batch.x[0], batch.y[0], batch.theta[0], batch.raw().tolist()))
+    assert runs[0] == runs[1]
+    assert runs[0] != runs[2]
+
+
+def test_robot_i_of_a_batch_is_the_single_robot_of_its_seed() -> None:
+    profile = with_sim(DIDI, motor_gain_sd=0.05, slip_sd=0.05, backlash_ticks=2.0, wheel_diameter_sd=0.01)
+    seeds = [11, 12, 13, 14]
+    batch = RcxSimBatch(profile, seeds)
+    powers = np.array([[7, 6], [3, 3], [0, 1], [5, 2]])
+    for _ in range(15):
+        batch.step(np.full((4, 2), FORWARD), powers)
+    for i, seed in enumerate(seeds):
+        single = RcxSimBatch(profile, [seed])
+        for _ in range(15):
+            single.step(np.full((1, 2), FORWARD), powers[i : i + 1])
+        assert (single.x[0], single.y[0], single.theta[0]) == (batch.x[i], batch.y[i], batch.theta[i])
+        assert single.raw()[0].tolist() == batch.raw()[i].tolist()
+
+
+def test_ddd_wheels_are_the_sum_and_difference_of_the_two_motors() -> None:
+    hilde = load_profile("hilde")
+    batch = RcxSimBatch(hilde, [0], noise=False)
+    batch.step(np.array([[FORWARD, STOP]]), np.array([[5, 0]]))
+    speeds = batch.wheel_speeds()[0]
+    assert speeds[0] == speeds[1] > 0  # primary only: both wheels the same way
+    batch = RcxSimBatch(hilde, [0], noise=False)
+    batch.step(np.array([[STOP, FORWARD]]), np.array([[0, 5]]))
+    speeds = batch.wheel_speeds()[0]
+    assert speeds[1] == -speeds[0] > 0  # secondary only: opposite ways, a left turn
