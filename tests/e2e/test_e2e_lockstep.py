@@ -74,12 +74,12 @@ async def test_lockstep_over_the_bus_equals_the_harness_bit_for_bit(
         ends = await rig.terminals(len(PATH))
         assert [e.pose for e in ends] == [f.odometry for f in expected.figures]
         assert ends[-1].global_pose == expected.odometry
-        truth = None
-        while (t := rig.truth.get_nowait()) is not None:
-            truth = t
-        assert truth is not None
-        assert truth.pose == expected.truth  # the RCX does not step past the last figure's end
-        assert ends[-1].seq is not None and truth.seq == ends[-1].seq + 1
+        assert ends[-1].seq is not None
+        while (truth := await rig.truth.get(5.0)).seq < ends[-1].seq + 1:
+            pass  # the true pose after the step with the finishing sample's command
+        assert truth.seq == ends[-1].seq + 1
+        assert truth.pose == expected.truth
+        assert rig.truth.get_nowait() is None  # in lockstep the RCX does not step past the path's end
 
 
 @pytest.mark.asyncio

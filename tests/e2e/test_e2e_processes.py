@@ -60,10 +60,10 @@ async def test_three_processes_in_lockstep_equal_the_harness_bit_for_bit(
         expected = simulate(DIDI, PATH, seed=12)
         assert [e.kind for e in ends] == ["finished"] * len(PATH)
         assert [e.pose for e in ends] == [f.odometry for f in expected.figures]
-        truth = None
-        while (t := rig.truth.get_nowait()) is not None:
-            truth = t
-        assert truth is not None and truth.pose == expected.truth
+        assert ends[-1].seq is not None
+        while (truth := await rig.truth.get(5.0)).seq < ends[-1].seq + 1:
+            pass
+        assert truth.pose == expected.truth
     for name, proc in daemon.procs.items():
         proc.terminate()
         assert await exit_code(proc, 5.0) == 0, daemon.log(name)
