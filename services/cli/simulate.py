@@ -50,7 +50,9 @@ def _figures(args: argparse.Namespace) -> list[Figure]:
         except OSError as error:
             raise InvalidInput("path", f"cannot be read ({error.strerror})") from error
         except msgspec.ValidationError as error:
-            raise InvalidInput.from_msgspec(error, "path") from error
+            inner = InvalidInput.from_msgspec(error)
+            sep = "" if inner.field.startswith("[") else "."
+            raise InvalidInput(f"path{sep}{inner.field}", inner.rule) from error
         except msgspec.DecodeError as error:
             raise InvalidInput("path", f"is not valid JSON ({error})") from error
         if not figures:

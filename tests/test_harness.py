@@ -1,0 +1,170 @@
+"""The in-process lockstep harness and `lejon simulate`."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import msgspec
+import pytest
+
+from lejon_bus.figures import compose
+from lejon_bus.kinematics import Constants
+from lejon_bus.profile import load_profile
+from schemas.figures import Curve, Figure, Rotate, Translate
+from schemas.profile import ControllerName, DriveParameters
+from services.cli.main import main
+from services.harness import simulate, simulate_batch
+
+DIDI = load_profile("didi")
+
+
+def with_sim(profile: DriveParameters, **sim: float) -> DriveParameters:
+    return msgspec.structs.replace(profile, sim=msgspec.structs.replace(profile.sim, **sim))
+
+
+FIGURES: list[Figure] = [
+    Translate(400, power=7),
+    Translate(-50, power=1),
+    Rotate(360, power=7),
+    Rotate(-45, power=2),
+    Curve(30, 180, power=7),
+    Curve(100, -90, power=5),
+    Curve(5.25, 90, power=4),
+]
+
+
+@pytest.mark.parametrize("name", ["didi", "hilde"])
+@pytest.mark.parametrize("controller", ["open-loop", "lejon2006"])
+@pytest.mark.parametrize("figure", FIGURES, ids=repr)
+def test_without_noise_odometry_meets_truth_within_the_quantisation(
+    name: str, controller: ControllerName, figure: Figure
+) -> None:
+    profile = load_profile(name)
+    k = Constants.of(profile)
+    result = simulate(profile, [figure], controller=controller, noise=False).figures[0]
+    # Each wheel's count is off by less than a tick, so θ by less than q_θ = 1/DTPD (eq. 1.2.10).
+    assert abs(result.truth.theta_deg - result.odometry.theta_deg) <= k.q_theta_curve_deg
+    # Open loop the speeds are smooth and x, y stay within q_s = 1/TPC (eq. 1.2.9); under the PID the
+    # speed jumps inside a time base, and a heading known only to q_θ may bend the path by up to
+    # s · q_θ/2 over its length s.
+    slack = 0.0
+    if controller != "open-loop":
+        s = (abs(result.ticks.left) + abs(result.ticks.right)) / (2 * k.tpc)
+        slack = s * math.radians(k.q_theta_curve_deg) / 2
+    assert abs(result.truth.x_cm - result.odometry.x_cm) <= k.q_s_cm + slack
+    assert abs(result.truth.y_cm - result.odometry.y_cm) <= k.q_s_cm + slack
+
+
+def test_the_same_seed_gives_the_same_result_bit_for_bit() -> None:
+    path: list[Figure] = [Translate(100, power=4), Curve(40, -120), Rotate(200, power=3)]
+    a, b = simulate(DIDI, path, seed=9), simulate(DIDI, path, seed=9)
+    assert a == b
+    assert simulate(DIDI, path, seed=10) != a
+
+
+def test_robot_i_of_a_batch_equals_its_single_run() -> None:
+    noisy = with_sim(DIDI, motor_gain_sd=0.05, slip_sd=0.05, wheel_diameter_sd=0.01, backlash_ticks=2.0)
+    figures: list[Figure] = [
+        *(Translate(120, power=p) for p in (0, 3, 7)),
+        Rotate(90, power=5),
+        Curve(50, 90),
+    ]
+    seeds = [4, 5, 6, 7, 8]
+    batch = simulate_batch(noisy, figures, seeds)
+    for i, (figure, seed) in enumerate(zip(figures, seeds, strict=True)):
+        single = simulate(noisy, [figure], seed=seed).figures[0]
+        assert (single.truth.x_cm, single.truth.y_cm) == (batch.truth_x[i], batch.truth_y[i])
+        assert single.truth.theta_deg == batch.truth_theta_deg[i]
+        assert (single.odometry.x_cm, single.odometry.theta_deg) == (batch.odo_x[i], batch.odo_theta_deg[i])
+        assert single.steps == batch.steps[i]
+
+
+def test_a_ddd_with_matched_motors_drives_straight_without_drift_control() -> None:
+    hilde = with_sim(
+        load_profile("hilde"), motor_gain_mismatch=0.0, motor_gain_sd=0.0, slip_sd=0.0, wheel_diameter_sd=0.0
+    )
+    ddd = simulate(hilde, [Translate(200, power=6)], controller="open-loop", seed=3).figures[0]
+    assert ddd.truth.theta_deg == 0.0 and ddd.truth.y_cm == 0.0
+    assert ddd.ticks.left == ddd.ticks.right
+    # even with motors 10 % apart: the braked secondary differential keeps the wheels together
+    mismatched = with_sim(hilde, motor_gain_mismatch=0.1)
+    ddd = simulate(mismatched, [Translate(200, power=6)], controller="open-loop", seed=3).figures[0]
+    assert ddd.truth.theta_deg == 0.0
+    didi = with_sim(DIDI, motor_gain_mismatch=0.1, motor_gain_sd=0.0, slip_sd=0.0, wheel_diameter_sd=0.0)
+    dd = simulate(didi, [Translate(200, power=6)], controller="open-loop", seed=3).figures[0]
+    assert dd.truth.theta_deg > 10.0  # a DD with the same motors turns towards its weaker left wheel
+
+
+def test_a_path_composes_the_local_poses_and_headings_stay_unwrapped() -> None:
+    path: list[Figure] = [Translate(50), Rotate(360, power=6), Curve(30, -90)]
+    result = simulate(DIDI, path, seed=2)
+    pose = result.figures[0].odometry
+    for figure in result.figures[1:]:
+        pose = compose(pose, figure.odometry)
+    assert result.odometry == pose
+    assert result.figures[1].odometry.theta_deg > 360.0  # a full turn and a bit, not a bit
+    assert result.steps == sum(f.steps for f in result.figures)
+    assert result.sim_time_s == pytest.approx(result.steps * 0.1)
+    assert result.ticks.left == sum(f.ticks.left for f in result.figures)
+
+
+def run_cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
+    code = main(args)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_cli_simulate_json(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = run_cli(["simulate", "translate", "100", "--power", "4", "--seed", "3", "--json"], capsys)
+    assert code == 0
+    data = json.loads(out)
+    assert set(data) == {"truth", "odometry", "ticks", "steps", "sim_time_s"}
+    assert set(data["truth"]) == {"x_cm", "y_cm", "theta_deg"} and set(data["ticks"]) == {"left", "right"}
+    expected = simulate(DIDI, [Translate(100, power=4)], seed=3).figures[0]
+    assert data["truth"]["x_cm"] == expected.truth.x_cm and data["steps"] == expected.steps
+    assert (
+        run_cli(["simulate", "translate", "100", "--power", "4", "--seed", "3", "--json"], capsys)[1] == out
+    )
+
+
+def test_cli_simulate_path(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    file = tmp_path / "path.json"
+    file.write_text(
+        '[{"type": "translate", "distance_cm": 50}, {"type": "rotate", "angle_deg": -90, "power": 3}]'
+    )
+    code, out, _ = run_cli(
+        ["simulate", "--path", str(file), "--no-noise", "--controller", "ppt1", "--json"], capsys
+    )
+    assert code == 0
+    data = json.loads(out)
+    assert len(data["figures"]) == 2 and data["steps"] == sum(f["steps"] for f in data["figures"])
+    assert (
+        data["theta_deg" if False else "odometry"]["theta_deg"] == data["figures"][1]["odometry"]["theta_deg"]
+    )
+
+
+@pytest.mark.parametrize(
+    ("args", "field"),
+    [
+        (["simulate", "curve", "3", "90"], "figures[0].radius_cm"),
+        (["simulate", "translate", "10", "--power", "9"], "figures[0].power"),
+        (["simulate"], "figure"),
+        (["simulate", "--path", "/nonexistent/path.json"], "path"),
+        (["simulate", "rotate", "0"], "angle_deg"),
+    ],
+)
+def test_cli_simulate_refuses_bad_input_naming_the_field(
+    args: list[str], field: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code, out, err = run_cli(args, capsys)
+    assert code == 2 and out == ""
+    assert f"invalid {field}:" in err
+
+
+def test_cli_refuses_a_bad_path_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    file = tmp_path / "bad.json"
+    file.write_text('[{"type": "translate", "distance_cm": "far"}]')
+    code, _, err = run_cli(["simulate", "--path", str(file)], capsys)
+    assert code == 2 and "invalid path[0].distance_cm:" in err
