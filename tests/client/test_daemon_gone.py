@@ -1,0 +1,53 @@
+"""A daemon killed mid-figure: the waiting client gets NoDaemon (the CLI exits 3), never a hang."""
+
+import asyncio
+import signal
+import sys
+from pathlib import Path
+
+import pytest
+
+from lejon_bus.client import LejonClient, NoDaemon
+from lejon_bus.session import BusOptions
+from schemas.figures import Translate
+
+ROOT = Path(__file__).resolve().parents[2]
+WAIT_S = 20.0
+
+
+@pytest.mark.asyncio
+async def test_killing_the_daemon_ends_every_wait(endpoint: str) -> None:
+    daemon = await asyncio.create_subprocess_exec(
+        *[sys.executable, "-m", "services.cli.main", "run", "--listen", endpoint, "--log-level", "INFO"],
+        cwd=ROOT,
+        stdout=asyncio.subprocess.DEVNULL,
+        stderr=asyncio.subprocess.PIPE,
+    )
+    try:
+        options = BusOptions.for_client(connect=(endpoint,))
+        async with asyncio.timeout(WAIT_S):  # until it says it runs: it imports, listens, starts
+            while b"lejon.runner INFO running " not in await daemon.stderr.readline():  # type: ignore[union-attr]
+                pass
+        async with LejonClient("didi", options) as client:
+            handle = await client.submit([Translate(20000.0)], "far")  # realtime: minutes of driving
+            cli = await asyncio.create_subprocess_exec(
+                *[sys.executable, "-m", "services.cli.main", "send", "translate", "10", "--wait"],
+                *["--connect", endpoint],
+                cwd=ROOT,
+                stdout=asyncio.subprocess.PIPE,
+                stderr=asyncio.subprocess.PIPE,
+            )
+            async with asyncio.timeout(WAIT_S):  # its first line: its path is queued behind ours
+                assert (await cli.stdout.readline()).startswith(b"accepted  cmd-1 #0")  # type: ignore[union-attr]
+            assert [e.kind for e in handle.events] == ["accepted", "started"]
+            daemon.send_signal(signal.SIGKILL)
+            with pytest.raises(NoDaemon, match="the drive-model of robot 'didi' went away"):
+                await handle.finished(timeout=WAIT_S)
+            async with asyncio.timeout(WAIT_S):
+                _, err = await cli.communicate()
+            assert cli.returncode == 3
+            assert b"lejon: the drive-model of robot 'didi' went away" in err
+    finally:
+        if daemon.returncode is None:
+            daemon.kill()
+        await asyncio.wait_for(daemon.wait(), 5.0)
