@@ -70,6 +70,27 @@ async def test_three_processes_in_lockstep_equal_the_harness_bit_for_bit(
 
 
 @pytest.mark.asyncio
+async def test_router_topology_from_the_deploy_configs(
+    daemon: Any, client_at: Any, endpoint_factory: Any, tmp_path: Path
+) -> None:
+    """drive-model as the router (deploy/zenoh/router.json5), steerer and rcx-sim as its clients."""
+    endpoint = endpoint_factory()
+    zenoh_dir = Path(__file__).resolve().parents[2] / "deploy" / "zenoh"
+    common = ("--mode", "lockstep", "--seed", "13", "--robot", "r2")
+    router = ("--zenoh-config", str(zenoh_dir / "router.json5"), "--listen", endpoint)
+    daemon.start("drive-model", tmp_path, "--services", "drive-model", *router, *common)
+    await listening(endpoint)
+    client = ("--zenoh-config", str(zenoh_dir / "client.json5"), "--connect", endpoint)
+    for name in ("steerer", "rcx-sim"):
+        daemon.start(name, tmp_path, "--services", name, *client, *common)
+    async with client_at("r2", endpoint) as rig:
+        await rig.ready()
+        await rig.submit(PATH)
+        ends = await rig.terminals(len(PATH), timeout=30.0)
+        assert [e.pose for e in ends] == [f.odometry for f in simulate(DIDI, PATH, seed=13).figures]
+
+
+@pytest.mark.asyncio
 async def test_killing_the_steerer_mid_figure_fails_it_and_the_motors_stop(
     daemon: Any, client_at: Any, endpoint_factory: Any, tmp_path: Path
 ) -> None:
