@@ -1,0 +1,41 @@
+"""The README's zenoh-only example runs as written against a daemon (only the port differs)."""
+
+from __future__ import annotations
+
+import asyncio
+import re
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+README = Path(__file__).resolve().parents[2] / "README.md"
+
+
+def example() -> str:
+    text = README.read_text()
+    block = re.search(
+        r"<!-- example: zenoh-only -->\n```python\n(.*?)```\n<!-- end example: zenoh-only -->", text, re.S
+    )
+    assert block, "the zenoh-only example is missing from the README"
+    return block.group(1)
+
+
+@pytest.mark.asyncio
+async def test_the_zenoh_only_example_submits_and_follows_a_figure(in_process: Any) -> None:
+    async with in_process(mode="realtime", seed=1) as rig:
+        code = example().replace("tcp/127.0.0.1:7447", rig.endpoint)
+        proc = await asyncio.create_subprocess_exec(
+            sys.executable, "-c", code, stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE
+        )
+        async with asyncio.timeout(30):
+            out, err = await proc.communicate()
+        assert proc.returncode == 0, err.decode()
+        lines = out.decode().splitlines()
+        reply = 'reply {"type":"accepted","command_id":"zenoh-only-1","queue_position":0,"figure_count":1}'
+        assert reply in lines  # the events may overtake the reply
+        assert any(line.startswith("accepted zenoh-only-1 0") for line in lines)
+        assert any(line.startswith("report ") for line in lines)
+        assert any(line.startswith("finished zenoh-only-1 0 {'x_cm': ") for line in lines)
+        assert "ended: True" in lines
