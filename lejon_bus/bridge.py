@@ -119,7 +119,7 @@ class Channel(Generic[T]):
         """Hand an item to the loop; False once closed (the item is not taken)."""
         if self.delivery is Delivery.RELIABLE:
             while not self._space.acquire(timeout=0.1):
-                if self._closed:
+                if self._closed or self._loop.is_closed():  # nobody will ever read: do not hang zenoh
                     return False
         with self._lock:
             if self._closed:

@@ -73,7 +73,8 @@ async def _serve(args: argparse.Namespace) -> int:
         )
         running = await stack.enter_async_context(context)
     except zenoh.ZError as error:
-        print(f"lejon: cannot join the bus: {error}", file=sys.stderr)
+        detail = str(error).split(" at /")[0].strip()  # zenoh appends its source location
+        print(f"lejon: cannot join the bus: {detail}", file=sys.stderr)
         return 3
     stopped = asyncio.create_task(stop.wait())
     failed = asyncio.create_task(running.failed())
