@@ -8,14 +8,17 @@ from pathlib import Path
 
 import msgspec
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from lejon_bus.figures import compose
 from lejon_bus.kinematics import Constants
 from lejon_bus.profile import load_profile
+from schemas.common import Pose
 from schemas.figures import Curve, Figure, Rotate, Translate
 from schemas.profile import ControllerName, DriveParameters
 from services.cli.main import main
-from services.harness import simulate, simulate_batch
+from services.harness import relative, simulate, simulate_batch
 
 DIDI = load_profile("didi")
 
@@ -168,3 +171,13 @@ def test_cli_refuses_a_bad_path_file(tmp_path: Path, capsys: pytest.CaptureFixtu
     file.write_text('[{"type": "translate", "distance_cm": "far"}]')
     code, _, err = run_cli(["simulate", "--path", str(file)], capsys)
     assert code == 2 and "invalid path[0].distance_cm:" in err
+
+
+finite = st.floats(min_value=-1e3, max_value=1e3, allow_nan=False)
+
+
+@given(finite, finite, finite, finite, finite, finite)
+def test_relative_undoes_compose(bx: float, by: float, bt: float, x: float, y: float, t: float) -> None:
+    base, local = Pose(bx, by, bt), Pose(x, y, t)
+    back = relative(base, compose(base, local))
+    assert (back.x_cm, back.y_cm, back.theta_deg) == pytest.approx((x, y, t), abs=1e-6)
