@@ -262,6 +262,8 @@ def daemon() -> Any:
         yield d
     finally:
         d.stop_all()
+        for name in d.logs:  # shown by pytest when the test failed
+            print(f"----- {name} (exit {d.procs[name].returncode}) -----\n{d.log(name)}")
 
 
 @pytest.fixture

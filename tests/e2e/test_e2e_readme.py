@@ -32,10 +32,12 @@ async def test_the_zenoh_only_example_submits_and_follows_a_figure(in_process: A
         async with asyncio.timeout(30):
             out, err = await proc.communicate()
         assert proc.returncode == 0, err.decode()
-        lines = out.decode().splitlines()
-        reply = 'reply {"type":"accepted","command_id":"zenoh-only-1","queue_position":0,"figure_count":1}'
-        assert reply in lines  # the events may overtake the reply
-        assert any(line.startswith("accepted zenoh-only-1 0") for line in lines)
-        assert any(line.startswith("report ") for line in lines)
-        assert any(line.startswith("finished zenoh-only-1 0 {'x_cm': ") for line in lines)
-        assert "ended: True" in lines
+        text = out.decode()  # callbacks print from zenoh's threads: lines may interleave, not strings
+        assert (
+            'reply {"type":"accepted","command_id":"zenoh-only-1","queue_position":0,"figure_count":1}'
+            in text
+        )
+        assert "accepted zenoh-only-1 0" in text
+        assert "report 1 {'x_cm': " in text
+        assert "finished zenoh-only-1 0 {'x_cm': " in text
+        assert "ended: True" in text
