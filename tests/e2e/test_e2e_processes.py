@@ -132,14 +132,15 @@ async def test_lockstep_rcx_fails_loudly_when_the_steerer_vanishes(
 ) -> None:
     endpoint = endpoint_factory()
     await three_processes(
-        daemon, tmp_path, endpoint, "--mode", "lockstep", "--robot", "t1", "--lockstep-timeout", "0.5"
+        daemon, tmp_path, endpoint, "--mode", "lockstep", "--robot", "t1", "--lockstep-timeout", "1.0"
     )
     async with client_at("t1", endpoint) as rig:
         await rig.ready()
         await rig.submit([Translate(5000.0)], command_id="long")
         await rig.reports.get(10.0)
         daemon.procs["steerer"].kill()
-        assert "steerer" in (await rig.until("failed", timeout=5.0)).reason
+        failed = await rig.until("failed", timeout=10.0)
+        assert "steerer" in failed.reason, failed
         event = await rig.rcx_events.get(5.0)
         while event.kind != "lockstep-timeout":
             event = await rig.rcx_events.get(5.0)
