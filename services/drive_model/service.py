@@ -70,9 +70,8 @@ class DriveModelService:
     def publish(self, effects: list[Effect]) -> None:
         for effect in effects:
             if isinstance(effect, MotionEvent):
-                log.info(
-                    "%s %s[%d] %s", effect.kind, effect.command_id, effect.figure_index, effect.reason or ""
-                )
+                reason = f" ({effect.reason})" if effect.reason else ""
+                log.info("%s %s[%d]%s", effect.kind, effect.command_id, effect.figure_index, reason)
                 self.bus.publish(self.keys.event(effect.kind), effect)
             elif isinstance(effect, MotionReport):
                 self.bus.publish(self.keys.report, effect)
