@@ -18,12 +18,15 @@ from __future__ import annotations
 
 import asyncio
 import collections
+import logging
 from collections.abc import AsyncIterator, Sequence
 from typing import Any
 
 import zenoh
 
-from lejon_bus.bridge import Bus, ErrorReply, NoReply, PresenceChange, Subscription
+from lejon_bus.bridge import Bus, ErrorReply, NoReply, PresenceChange, Raw, Subscription
+from lejon_bus.codec import decode
+from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import Keys
 from lejon_bus.session import BusOptions
 from schemas.drive import (
@@ -46,6 +49,8 @@ from schemas.drive import (
 )
 from schemas.figures import Figure
 from schemas.rcx import TruthPose
+
+log = logging.getLogger("lejon.client")
 
 DEFAULT_TIMEOUT_S = 2.0
 UNCLAIMED_PATHS = 256
@@ -126,6 +131,29 @@ class PathHandle:
                 self._check()
                 self._changed.clear()
                 await self._changed.wait()
+
+
+class Activity:
+    """An async iterator of MotionEvent | MotionReport, decoded by key from one raw subscription."""
+
+    def __init__(self, sub: Subscription[Raw]) -> None:
+        self._sub = sub
+
+    def __aiter__(self) -> Activity:
+        return self
+
+    async def __anext__(self) -> MotionEvent | MotionReport:
+        async for raw in self._sub:
+            try:
+                if "/drive/event/" in raw.key:
+                    return decode(raw.payload, MotionEvent)
+                return decode(raw.payload, MotionReport)
+            except InvalidInput as error:
+                log.warning("refused message on %s: %s: %s", raw.key, error.field, error.rule)
+        raise StopAsyncIteration
+
+    async def close(self) -> None:
+        await self._sub.close()
 
 
 class LejonClient:
@@ -229,6 +257,12 @@ class LejonClient:
     def reports(self) -> Subscription[MotionReport]:
         """Every MotionReport from now on; telemetry: a slow reader loses the oldest."""
         return self._track(self.bus.subscribe(self.keys.report, MotionReport))
+
+    def activity(self) -> Activity:
+        """Reports and events from now on, in the order the drive-model published them (one
+        subscription on `drive/**`: separate `events()` and `reports()` streams may interleave)."""
+        sub = self._track(self.bus.subscribe_raw(self.keys.key("drive/**")))
+        return Activity(sub)
 
     def truth(self) -> Subscription[TruthPose]:
         """The simulator's ground-truth pose of every sample (simulator only)."""

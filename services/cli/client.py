@@ -201,23 +201,13 @@ def state_text(state: DriveState) -> str:
 
 
 async def _watch(client: LejonClient, args: argparse.Namespace) -> int:
-    streams: list[Any] = [client.events()] + ([] if args.events else [client.reports()])
-    lines: asyncio.Queue[MotionEvent | MotionReport] = asyncio.Queue()
-
-    async def pump(stream: Any) -> None:
-        async for message in stream:
-            await lines.put(message)
-
-    tasks = [asyncio.create_task(pump(s)) for s in streams]
-    try:
-        printed = 0
-        while args.count is None or printed < args.count:
-            message = await lines.get()
-            print(event_line(message, args.json), flush=True)
-            printed += 1
-    finally:
-        for task in tasks:
-            task.cancel()
+    stream = client.events() if args.events else client.activity()
+    printed = 0
+    async for message in stream:
+        print(event_line(message, args.json), flush=True)
+        printed += 1
+        if printed == args.count:
+            break
     return EXIT_OK
 
 

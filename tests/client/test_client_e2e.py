@@ -176,3 +176,24 @@ async def test_clear_and_reset_pose(daemon: BusOptions) -> None:
         assert await client.reset_pose() == Done("IDLE", [])
         state = await client.state()
     assert (state.pose.x_cm, state.pose.y_cm, state.pose.theta_deg) == (0.0, 0.0, 0.0)
+
+
+@pytest.mark.asyncio
+async def test_activity_keeps_the_publication_order_of_reports_and_events(daemon: BusOptions) -> None:
+    async with LejonClient("didi", daemon) as client:
+        activity = client.activity()
+        handle = await client.submit([Translate(20.0), Rotate(-90.0)], "ordered")
+        await handle.finished(WAIT_S)
+        seen: list[tuple[str, int]] = []
+        async with asyncio.timeout(WAIT_S):
+            async for message in activity:
+                kind = message.kind if isinstance(message, MotionEvent) else "report"
+                seen.append((kind, message.figure_index))
+                if seen[-1] == ("finished", 1):
+                    break
+    events = [s for s in seen if s[0] != "report"]
+    assert events == [("accepted", 0), ("started", 0), ("finished", 0), ("started", 1), ("finished", 1)]
+    for index in (0, 1):  # every report of a figure lies between its started and its finished
+        start, end = seen.index(("started", index)), seen.index(("finished", index))
+        reports = [i for i, s in enumerate(seen) if s == ("report", index)]
+        assert reports and start < min(reports) and max(reports) < end
