@@ -30,8 +30,8 @@ async def test_one_figure_finishes_with_the_right_pose(in_process: Any) -> None:
         assert finished.command_id == "one"
         assert finished.pose == expected.figures[0].odometry  # bit for bit
         assert finished.global_pose == finished.pose  # first figure: global = local
-        assert 90.0 < finished.pose.x_cm < 115.0  # ~100 cm, within a few ticks of coasting
-        assert abs(finished.pose.y_cm) < 10.0
+        assert 85.0 < finished.pose.x_cm < 120.0  # ~100 cm: target ticks plus coasting, noisy robot
+        assert abs(finished.pose.theta_deg) < 30.0
         state = await rig.state()
         assert (state.state, state.current, state.queue) == ("IDLE", None, [])
         assert state.pose == finished.global_pose

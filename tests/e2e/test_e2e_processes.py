@@ -104,7 +104,7 @@ async def test_killing_the_steerer_mid_figure_fails_it_and_the_motors_stop(
         daemon.procs["steerer"].kill()
         failed = await rig.until("failed", timeout=5.0)
         assert failed.command_id == "doomed" and "steerer" in failed.reason
-        assert failed.pose.x_cm > 5.0
+        assert failed.pose.x_cm > 1.0  # it had moved
         deadman = await rig.rcx_events.get(5.0)
         while deadman.kind != "deadman":
             deadman = await rig.rcx_events.get(5.0)

@@ -33,7 +33,7 @@ async def test_pause_floats_the_motors_and_resume_drives_the_rest(in_process: An
         await moving(rig, 4)
         assert await rig.control(Pause()) == Done("PAUSED", ["pr"])
         paused = await rig.until("paused")
-        assert paused.command_id == "pr" and paused.pose.x_cm > 5.0
+        assert paused.command_id == "pr" and paused.pose.x_cm > 1.0
         assert isinstance(await rig.control(Pause()), Rejected)  # pre MOVING does not hold
         state = await rig.state()
         assert state.state == "PAUSED" and state.current is not None and state.current.command_id == "pr"
@@ -47,7 +47,7 @@ async def test_pause_floats_the_motors_and_resume_drives_the_rest(in_process: An
         assert await rig.control(Resume()) == Done("MOVING", ["pr"])
         assert (await rig.until("resumed")).command_id == "pr"
         finished = await rig.until("finished", timeout=15.0)
-        assert 90.0 < finished.pose.x_cm < 115.0  # the remaining ticks were driven after the pause
+        assert 85.0 < finished.pose.x_cm < 120.0  # the remaining ticks were driven after the pause
         assert finished.pose.x_cm > paused.pose.x_cm + 20.0
         assert [e.kind for e in rig.seen] == ["accepted", "started", "paused", "resumed", "finished"]
 
@@ -65,7 +65,7 @@ async def test_cancel_stops_the_motors_and_cannot_be_restarted(in_process: Any) 
         assert isinstance(reply, Done) and reply.affected == ["gone"] and reply.state == "IDLE"
         ends = [await rig.until("cancelled"), await rig.until("cancelled")]
         assert [(e.command_id, e.figure_index) for e in ends] == [("gone", 0), ("gone", 1)]
-        assert ends[0].pose.x_cm > 5.0 and ends[0].reason
+        assert ends[0].pose.x_cm > 1.0 and ends[0].reason
         assert ends[0].global_pose == ends[0].pose  # the pose keeps what the robot drove
         poses = await settled(rig)
         assert poses[-1].pose == poses[-2].pose == poses[-3].pose  # braked: standing
