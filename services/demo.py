@@ -46,6 +46,10 @@ COURSE_ID = "demo-course"
 TRUTH_WAIT_S = 2.0
 
 
+class DemoFailed(RuntimeError):
+    """The daemon's services stopped before the course ended."""
+
+
 @dataclass(frozen=True)
 class Row:
     """One figure of the course: how it ended and its three end poses (global, cm and degrees)."""
@@ -101,7 +105,9 @@ async def run_demo(
     truth_arrived = asyncio.Event()
     run = DemoRun(rows=[])
     async with (
-        running_services(robot, profile, mode=mode, seed=seed, bus=daemon_bus, controller=controller),
+        running_services(
+            robot, profile, mode=mode, seed=seed, bus=daemon_bus, controller=controller
+        ) as daemon,
         LejonClient(robot, BusOptions.for_client(connect=(endpoint,))) as client,
     ):
         truth_sub, reports = client.truth(), client.reports()
@@ -120,15 +126,26 @@ async def run_demo(
             client.bus.spawn(follow_truth(), "demo truth"),
             client.bus.spawn(follow_reports(), "demo reports"),
         ]
-        handle = await client.submit(list(course), COURSE_ID)
-        async for event in handle.stream(timeout=timeout):
-            run.events.append(event)
-            on_event(event)
-        ends = await handle.finished(timeout=timeout)
-        wanted = {e.seq + 1 for e in ends if e.seq is not None}
-        await _wait_for(lambda: wanted <= truth.keys(), truth_arrived, TRUTH_WAIT_S)
-        for task in followers:
-            task.cancel()
+
+        async def drive() -> list[MotionEvent]:
+            handle = await client.submit(list(course), COURSE_ID)
+            async for event in handle.stream(timeout=timeout):
+                run.events.append(event)
+                on_event(event)
+            ends = await handle.finished(timeout=timeout)
+            wanted = {e.seq + 1 for e in ends if e.seq is not None}
+            await _wait_for(lambda: wanted <= truth.keys(), truth_arrived, TRUTH_WAIT_S)
+            return ends
+
+        driving, failing = asyncio.ensure_future(drive()), asyncio.ensure_future(daemon.failed())
+        try:
+            await asyncio.wait({driving, failing}, return_when=asyncio.FIRST_COMPLETED)
+            if not driving.done():  # a service died (e.g. a lockstep timeout): say so, do not hang
+                raise DemoFailed(f"the embedded daemon failed: {failing.result()!r}")
+            ends = driving.result()
+        finally:
+            for task in (driving, failing, *followers):
+                task.cancel()
     run.rows = rows_of(course, ends, truth)
     return run
 

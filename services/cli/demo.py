@@ -29,16 +29,20 @@ def _demo(args: argparse.Namespace) -> int:
     mode = "lockstep" if args.lockstep else "realtime"
     print(f"lejon demo: robot {args.robot} ({args.profile}, {mode}, seed {args.seed}), "
           f"{len(demo.COURSE)} figures of the seed 4.3 test course")  # fmt: skip
-    run = asyncio.run(
-        demo.run_demo(
-            robot=args.robot,
-            profile=args.profile,
-            lockstep=args.lockstep,
-            seed=args.seed,
-            controller=args.controller,
-            on_event=lambda event: print(event_line(event, args.json), flush=True),
+    try:
+        run = asyncio.run(
+            demo.run_demo(
+                robot=args.robot,
+                profile=args.profile,
+                lockstep=args.lockstep,
+                seed=args.seed,
+                controller=args.controller,
+                on_event=lambda event: print(event_line(event, args.json), flush=True),
+            )
         )
-    )
+    except demo.DemoFailed as error:
+        print(f"lejon demo: {error}", file=sys.stderr)
+        return 1
     print()
     print(demo.table(run.rows))
     print(demo.closure(run.rows))

@@ -1,6 +1,10 @@
 """`lejon demo --lockstep`: the course, the table's numbers against the in-process harness, the PNG."""
 
+import asyncio
+import contextlib
+from collections.abc import AsyncIterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -8,9 +12,10 @@ from lejon_bus.figures import compose, path_target_poses
 from lejon_bus.profile import load_profile
 from schemas.common import Pose
 from schemas.drive import MotionEvent
-from services import demo
+from services import demo, runner
 from services.cli.main import main
 from services.harness import simulate
+from services.rcx_sim.service import LockstepTimeout
 
 DIDI = load_profile("didi")
 SEED = 5
@@ -78,3 +83,24 @@ def test_lejon_demo_prints_events_table_and_writes_the_png(
     assert text[-2].startswith("closure: odometry ends ")
     assert text[-1] == f"plot: {out}"
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.asyncio
+async def test_a_failing_daemon_ends_the_demo_with_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A service that dies (e.g. the RCX's lockstep timeout) ends the demo at once, not at its timeout."""
+    real = runner.running_services
+
+    @contextlib.asynccontextmanager
+    async def dying(*args: Any, **kwargs: Any) -> AsyncIterator[runner.Running]:
+        kwargs["services"] = "drive-model,rcx-sim"  # no steerer: no figure can run
+        async with real(*args, **kwargs) as running:
+
+            async def failed() -> BaseException:
+                return LockstepTimeout("no motor command for sample 0 within 0.3 s")
+
+            running.failed = failed  # type: ignore[method-assign]
+            yield running
+
+    monkeypatch.setattr(demo, "running_services", dying)
+    with pytest.raises(demo.DemoFailed, match="the embedded daemon failed: LockstepTimeout"):
+        await asyncio.wait_for(demo.run_demo(lockstep=True, timeout=30.0), 10.0)
