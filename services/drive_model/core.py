@@ -189,8 +189,9 @@ class DriveModelCore:
         # In PAUSED the steerer reached the target before it saw our pause (a race on the bus): the
         # figure is finished all the same, so it ends as from MOVING.
         self._state = next_state(State.MOVING, Action.FINISH)
-        finished = self._event("finished", msg.command_id, msg.figure_index, msg.pose)
-        effects: list[Effect] = [msgspec.structs.replace(finished, seq=msg.seq)]
+        effects: list[Effect] = [
+            self._event("finished", msg.command_id, msg.figure_index, msg.pose, seq=msg.seq)
+        ]
         self._end_figure(msg.pose)
         return effects + self._start_next()
 
@@ -210,15 +211,7 @@ class DriveModelCore:
     def shutdown(self, reason: str) -> list[Effect]:
         """Stop the running figure and cancel every remaining one; accept nothing afterwards."""
         self._closed = True
-        effects: list[Effect] = []
-        if self._current is not None:
-            if self._state is not State.IDLE:
-                self._state = next_state(self._state, Action.CANCEL)
-                effects += self._abort("cancelled", reason)
-            else:
-                effects += self._drop_current(self._index, reason)
-        effects += self._drop_queued(list(self._queue), reason)
-        return effects
+        return self._cancel_current(reason) + self._drop_queued(list(self._queue), reason)
 
     # -- the use cases --------------------------------------------------------------------------------
 
@@ -350,9 +343,15 @@ class DriveModelCore:
         return self._current
 
     def _event(
-        self, kind: EventKind, command_id: str, index: int, local: Pose, reason: str = ""
+        self,
+        kind: EventKind,
+        command_id: str,
+        index: int,
+        local: Pose,
+        reason: str = "",
+        seq: int | None = None,
     ) -> MotionEvent:
-        return MotionEvent(kind, command_id, index, local, compose(self._base, local), reason)
+        return MotionEvent(kind, command_id, index, local, compose(self._base, local), reason, seq)
 
     def _done(self, affected: list[str]) -> Done:
         return Done(_MOTION_STATE[self._state], affected)
