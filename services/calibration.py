@@ -233,7 +233,7 @@ def _table(
     head = "| P | " + " | ".join(f"{t}{unit} seed M | sim M | seed B | sim B" for t in targets)
     if extra:
         head = "| P | " + " | ".join(f"{t}{unit} seed M | sim M | sim B | sim abs θ" for t in targets)
-    cols = head.count("|") - 1
+    cols = head.count("|")
     lines = [f"**{title}**", "", head + " |", "|" + " --- |" * cols]
     for power in POWERS:
         row = [c for c in cells if c.power == power]

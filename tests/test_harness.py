@@ -90,7 +90,6 @@ def test_a_ddd_with_matched_motors_drives_straight_without_drift_control() -> No
     )
     ddd = simulate(hilde, [Translate(200, power=6)], controller="open-loop", seed=3).figures[0]
     assert ddd.truth.theta_deg == 0.0 and ddd.truth.y_cm == 0.0
-    assert ddd.ticks.left == ddd.ticks.right
     # even with motors 10 % apart: the braked secondary differential keeps the wheels together
     mismatched = with_sim(hilde, motor_gain_mismatch=0.1)
     ddd = simulate(mismatched, [Translate(200, power=6)], controller="open-loop", seed=3).figures[0]

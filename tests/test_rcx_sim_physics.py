@@ -37,7 +37,7 @@ def test_ppt1_speed_by_hand() -> None:
 
 @pytest.mark.parametrize("power", [0, 3, 7])
 def test_a_driven_wheel_settles_at_the_ppt1_speed_scaled_by_the_battery(power: int) -> None:
-    profile = with_sim(DIDI, battery=0.8)
+    profile = with_sim(DIDI, battery=0.8, motor_lag_ms=100.0)
     batch = RcxSimBatch(profile, [0], noise=False)
     drive(batch, FORWARD, power, 30)  # 3 s ≫ the motor lag
     assert batch.speed[0].tolist() == pytest.approx([0.8 * ppt1_speed(DIDI, power)] * 2, rel=1e-6)
@@ -74,14 +74,14 @@ def test_gear_play_loses_the_backlash_on_every_reversal() -> None:
 
 
 def test_ticks_are_lost_above_the_counters_rate() -> None:
-    fast = with_sim(DIDI, sensor_max_rate=40.0, slip_sd=0.0)
+    fast = with_sim(DIDI, sensor_max_rate=40.0, slip_sd=0.0, backlash_ticks=0.0)
     batch = RcxSimBatch(fast, [1], noise=True)
     start_counted, start_wheel = batch.counted.copy(), batch.wheel.copy()
     drive(batch, FORWARD, 7, 20)
     counted, travelled = (batch.counted - start_counted)[0], (batch.wheel - start_wheel)[0]
     assert travelled[0] > 100  # ~75 ticks/s for 2 s
     assert counted[0] <= 40.0 * 2.0 + 1e-9  # at most 40 ticks/s were counted
-    normal = RcxSimBatch(with_sim(DIDI, slip_sd=0.0), [1], noise=True)
+    normal = RcxSimBatch(with_sim(DIDI, slip_sd=0.0, backlash_ticks=0.0), [1], noise=True)
     c0, w0 = normal.counted.copy(), normal.wheel.copy()
     drive(normal, FORWARD, 7, 20)
     assert (normal.counted - c0)[0].tolist() == pytest.approx((normal.wheel - w0)[0].tolist())

@@ -37,7 +37,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
     p = sub.add_parser("calibrate", help="the simulator against the seed's tables 4.1-4.4 (markdown)")
     p.add_argument("--profile", default="didi", metavar="NAME|PATH")
-    p.add_argument("--seeds", type=int, default=10, help="robots (seeds 0..N-1) per table cell")
+    p.add_argument("--seeds", type=int, default=30, help="robots (seeds 0..N-1) per table cell")
     p.set_defaults(func=_calibrate)
 
 
@@ -121,7 +121,7 @@ def _calibrate(args: argparse.Namespace) -> int:
         raise InvalidInput("seeds", f"must be at least 1, got {args.seeds}")
     profile = load_profile(args.profile)
     command = "lejon calibrate" if args.profile == "didi" else f"lejon calibrate --profile {args.profile}"
-    if args.seeds != 10:
+    if args.seeds != 30:
         command += f" --seeds {args.seeds}"
     print(markdown(calibrate(profile, args.seeds), command), end="")
     return 0

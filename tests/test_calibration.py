@@ -1,0 +1,48 @@
+"""The calibration against the seed's tables: the README's table is what `lejon calibrate` prints."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from lejon_bus.profile import load_profile
+from services.calibration import ANGLES, DISTANCES, POWERS, TABLE_4_1, TABLE_4_3, calibrate
+from services.cli.main import main
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def test_seed_tables_are_complete() -> None:
+    assert set(TABLE_4_1) == set(POWERS) and set(TABLE_4_3) == set(POWERS)
+    assert all(len(row) == len(DISTANCES) for row in TABLE_4_1.values())
+    assert all(len(row) == len(ANGLES) for row in TABLE_4_3.values())
+    # spot checks against the printed tables
+    assert TABLE_4_1[2][0] == (58.6, 57) and TABLE_4_1[7][3] == (397.8, 401.4)
+    assert TABLE_4_3[4][1] == (143, 147.2) and TABLE_4_3[0][3] == (386.4, 395.6)
+
+
+def test_calibration_compares_every_cell_with_means_over_the_seeds() -> None:
+    cal = calibrate(load_profile("didi"), seeds=2)
+    assert len(cal.translate) == 32 and len(cal.rotate) == 32
+    cell = next(c for c in cal.translate if c.power == 3 and c.target == 200)
+    assert (cell.seed_m, cell.seed_b) == (204.4, 204.8)
+    worst = max(max(abs(c.sim_m - c.seed_m), abs(c.sim_b - c.seed_b)) for c in cal.translate)  # type: ignore[operator]
+    assert cal.translate_deviation() == pytest.approx(worst)
+    seed_m, _, _, _ = cal.rotate_overshoot()[90.0]
+    assert seed_m == pytest.approx(sum(TABLE_4_3[p][1][0] for p in POWERS) / 8 - 90)
+
+
+def readme_section() -> str:
+    text = README.read_text(encoding="utf-8")
+    match = re.search(r"<!-- section: simulator -->(.*)<!-- end section: simulator -->", text, re.DOTALL)
+    assert match, "the README has no simulator section"
+    return match.group(1)
+
+
+def test_the_readme_table_is_what_the_command_prints(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["calibrate"]) == 0
+    printed = capsys.readouterr().out
+    assert "means over 30 seeds" in printed
+    assert printed in readme_section()
