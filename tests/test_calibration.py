@@ -7,9 +7,13 @@ from pathlib import Path
 
 import pytest
 
+from lejon_bus.figures import plan
 from lejon_bus.profile import load_profile
+from schemas.figures import Rotate
 from services.calibration import ANGLES, DISTANCES, POWERS, TABLE_4_1, TABLE_4_3, calibrate
 from services.cli.main import main
+from services.rcx_sim.core import RcxSimCore
+from services.steerer.core import SteererCore
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 
@@ -46,3 +50,22 @@ def test_the_readme_table_is_what_the_command_prints(capsys: pytest.CaptureFixtu
     printed = capsys.readouterr().out
     assert "means over 30 seeds" in printed
     assert printed in readme_section()
+
+
+def test_calibrated_didi_coasts_about_3_ticks_after_a_rotation() -> None:
+    # Seed 4.2.2: "Nachrollen von 3 ticks" after the motors stop in a ROTATE.
+    profile = load_profile("didi")
+    sim, steerer = RcxSimCore(profile, 0, noise=False), SteererCore(profile)
+    steerer.setup("c", 0, plan(Rotate(360, power=7), profile))
+    steerer.move()
+    s, at_stop = sim.sample(), None
+    for _ in range(200):
+        step = steerer.on_sample(s)
+        s = sim.step(step.command)
+        if at_stop is None and all(m.mode == "stop" for m in step.command.motors):
+            assert step.odometry is not None
+            at_stop = step.odometry.ticks.right
+        if step.finished:
+            break
+    assert step.finished is not None and at_stop is not None
+    assert 2 <= step.finished.ticks.right - at_stop <= 4
