@@ -58,7 +58,7 @@ class SimParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     under load. Measure: ticks per sample after a start from rest (63 % of the final speed)."""
     brake_decel: PositiveFloat = 700.0
     """Deceleration of a wheel with its motor braked (mode stop), in ticks/s². It sets the
-    coasting after a stop, s = v²/(2a) (about 3 ticks on DIDI at full speed, seed 4.2.2).
+    coasting after a stop, s = v²/(2a) (DIDI: about 3 ticks after a ROTATE, seed 4.2.2).
     Measure: coasting ticks after a stop from a known speed."""
     float_decel: PositiveFloat = 150.0
     """Deceleration of a wheel with its motor floating, in ticks/s² (rolling friction only).
