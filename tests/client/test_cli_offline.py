@@ -1,5 +1,6 @@
 """The client CLI without a daemon: exit 3 within the timeout, bad input refused (exit 2) first."""
 
+import json
 import time
 from pathlib import Path
 
@@ -8,8 +9,10 @@ import zenoh
 
 from lejon_bus.errors import InvalidInput
 from lejon_bus.session import BusOptions, make_config
+from schemas.common import Pose
+from schemas.drive import CurrentFigure, DriveState, MotionEvent, MotionReport, QueuedPath
 from schemas.figures import Curve, Rotate, Translate
-from services.cli.client import load_path
+from services.cli.client import event_line, load_path, state_text
 from services.cli.main import main
 
 
@@ -86,3 +89,32 @@ def test_a_missing_path_file_exits_2(
 ) -> None:
     assert main(["path", str(tmp_path / "none.json"), "--connect", endpoint]) == 2
     assert "lejon: invalid file: cannot be read (No such file or directory" in capsys.readouterr().err
+
+
+def test_state_and_event_lines() -> None:
+    state = DriveState(
+        state="PAUSED",
+        current=CurrentFigure("a", 1, Curve(30.0, -90.0, power=6)),
+        queue=[QueuedPath("b", [Translate(50.0), Rotate(45.5)])],
+        pose=Pose(120.5, -3.25, 92.0),
+        local_pose=Pose(10.0, 0.0, 2.0),
+        steerer_alive=True,
+        rcx_alive=False,
+    )
+    assert state_text(state).splitlines() == [
+        "state    PAUSED  (steerer alive, rcx absent)",
+        "current  a #1 curve(radius_cm=30, angle_deg=-90, power=6)",
+        "queued   b: translate(distance_cm=50), rotate(angle_deg=45.5)",
+        "pose     x   120.50 cm  y    -3.25 cm  θ    92.00°  "
+        "(local x    10.00 cm  y     0.00 cm  θ     2.00°)",
+    ]
+    report = MotionReport("a", 1, 7, "MOVING", Pose(1.0), Pose(2.0), 0.25, -1.5)
+    assert json.loads(event_line(report, as_json=True)) == {
+        "kind": "report", "command_id": "a", "figure_index": 1, "time_base": 7, "state": "MOVING",
+        "pose": {"x_cm": 1.0, "y_cm": 0.0, "theta_deg": 0.0},
+        "global_pose": {"x_cm": 2.0, "y_cm": 0.0, "theta_deg": 0.0},
+        "lateral_error_cm": 0.25, "directional_error_deg": -1.5,
+    }  # fmt: skip
+    event = MotionEvent("failed", "a", 1, Pose(1.0), Pose(2.0), "steerer not alive")
+    assert event_line(event, as_json=False).endswith("(steerer not alive)")
+    assert event_line(event, as_json=False).startswith("failed    a #1  local x     1.00 cm")
