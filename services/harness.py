@@ -27,10 +27,13 @@ from services.steerer.engine import FigureArrays, SteererEngine
 
 MAX_TIME_BASES = 100_000
 """A figure that has not finished after this many time bases is a failure, not a hang."""
+STALL_TIME_BASES = 100
+"""A figure whose wheels have not moved for this many time bases is stuck (a level that cannot
+move the robot, e.g. NXT power 0)."""
 
 
 class SimulationStuck(RuntimeError):
-    """A figure did not finish within MAX_TIME_BASES (e.g. a power level that cannot move)."""
+    """A figure stalled or did not finish within MAX_TIME_BASES."""
 
 
 @dataclass(frozen=True)
@@ -87,13 +90,19 @@ def simulate(
         start_truth = sim.truth().pose
         steerer.setup("sim", i, params)
         steerer.move()
-        steps = 0
+        steps = still = 0
+        ticks = None
         while True:
             step = steerer.on_sample(sample)
             sample = sim.step(step.command)
             steps += 1
             if step.finished:
                 break
+            moved = step.odometry is None or step.odometry.ticks != ticks
+            ticks = step.odometry.ticks if step.odometry else None
+            still = 0 if moved else still + 1
+            if still > STALL_TIME_BASES:
+                raise SimulationStuck(f"figures[{i}]: the wheels stopped moving before the target ticks")
             if steps > MAX_TIME_BASES:
                 raise SimulationStuck(f"figures[{i}]: not finished after {MAX_TIME_BASES} time bases")
         done = step.finished

@@ -18,7 +18,7 @@ from schemas.common import Pose
 from schemas.figures import Curve, Figure, Rotate, Translate
 from schemas.profile import ControllerName, DriveParameters
 from services.cli.main import main
-from services.harness import relative, simulate, simulate_batch
+from services.harness import SimulationStuck, relative, simulate, simulate_batch
 
 DIDI = load_profile("didi")
 
@@ -180,3 +180,13 @@ def test_relative_undoes_compose(bx: float, by: float, bt: float, x: float, y: f
     base, local = Pose(bx, by, bt), Pose(x, y, t)
     back = relative(base, compose(base, local))
     assert (back.x_cm, back.y_cm, back.theta_deg) == pytest.approx((x, y, t), abs=1e-6)
+
+
+def test_a_level_that_cannot_move_the_robot_fails_fast_instead_of_hanging(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    nxt = load_profile("nxt")  # NXT: no motion below power 9
+    with pytest.raises(SimulationStuck, match=r"figures\[0\]"):
+        simulate(nxt, [Translate(10, power=0)], noise=False)
+    code, _, err = run_cli(["simulate", "translate", "10", "--power", "0", "--profile", "nxt"], capsys)
+    assert code == 1 and "stopped moving" in err

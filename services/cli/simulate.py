@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any, get_args
 
@@ -16,7 +17,7 @@ from schemas.figures import Figure, FigurePath
 from schemas.profile import ControllerName
 from services.calibration import calibrate, markdown
 from services.cli.inspect import add_figure_arguments, figure_from_args, pose_dict
-from services.harness import FigureResult, SimulationResult, simulate
+from services.harness import FigureResult, SimulationResult, SimulationStuck, simulate
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -91,7 +92,13 @@ def _simulate(args: argparse.Namespace) -> int:
         raise InvalidInput("seed", f"must be a non-negative integer, got {args.seed}")
     profile = load_profile(args.profile)
     figures = _figures(args)
-    result = simulate(profile, figures, controller=args.controller, seed=args.seed, noise=not args.no_noise)
+    try:
+        result = simulate(
+            profile, figures, controller=args.controller, seed=args.seed, noise=not args.no_noise
+        )
+    except SimulationStuck as error:
+        print(f"lejon: simulate: {error}", file=sys.stderr)
+        return 1
     out = result_dict(result, args.path is not None)
     if args.json:
         print(json.dumps(out, indent=2))
