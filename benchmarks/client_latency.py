@@ -1,4 +1,4 @@
-"""Benchmark (prints figures, asserts nothing): `.venv/bin/python tests/client/bench_client.py`.
+"""Benchmark (prints figures, asserts nothing): `.venv/bin/python benchmarks/client_latency.py`.
 
 Client round trips to the embedded lockstep daemon over loopback TCP, a figure from submit to its
 finished event, and the drive-model core's report rate without a bus.
