@@ -49,6 +49,12 @@ class SimParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 
     internal_step_ms: Annotated[float, msgspec.Meta(gt=0, le=5)] = 5.0
     """Integration step of the physics; a divisor of the time base is best."""
+    command_latency_ms: NonNegativeFloat = 0.0
+    """Time from a sample to the moment the motor outputs computed for it take effect: the
+    brick reads the sensors, runs the steerer and sets the motors (LeJOS on the RCX interprets
+    bytecode, which takes tens of ms); until then the previous outputs drive. At most one time
+    base (more is clipped to it). Measure: log the sensor count at each sample and watch when a
+    wheel commanded to stop stops counting, or time the steerer's loop on the brick."""
     battery: Annotated[float, msgspec.Meta(gt=0, le=1.5)] = 1.0
     """Battery level as a factor on every motor's torque, hence on the PPT1 steady-state speed
     (1.0 = the full battery of table 1.6). Measure: ticks per time base at a power level, divided
@@ -57,9 +63,15 @@ class SimParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """Time constant of the first-order lag with which a driven wheel reaches its PPT1 speed
     under load. Measure: ticks per sample after a start from rest (63 % of the final speed)."""
     brake_decel: PositiveFloat = 700.0
-    """Deceleration of a wheel with its motor braked (mode stop), in ticks/s². It sets the
-    coasting after a stop, s = v²/(2a) (DIDI: about 3 ticks after a ROTATE, seed 4.2.2).
-    Measure: coasting ticks after a stop from a known speed."""
+    """Constant part of the deceleration of a wheel with its motor braked (mode stop), in
+    ticks/s² (friction and the brake's constant torque). Alone it sets the coasting after a
+    stop, s = v²/(2a); with `brake_time_constant_ms` both act (DIDI: about 3 ticks after a
+    ROTATE, seed 4.2.2). Measure: coasting ticks after a stop from a known speed."""
+    brake_time_constant_ms: NonNegativeFloat = 0.0
+    """The braked motor's back-EMF brake: a short-circuited DC motor brakes with a torque
+    proportional to its speed, so on top of `brake_decel` the speed decays as e^{−t/τ}; strong
+    at full speed, weak when slow (the coasting grows ∝ v, not v²). 0 = none. Measure: coasting
+    ticks after a stop from two or more speeds; s ≈ v·τ for the part that grows linearly."""
     float_decel: PositiveFloat = 150.0
     """Deceleration of a wheel with its motor floating, in ticks/s² (rolling friction only).
     Measure like `brake_decel`, floating the motors instead."""

@@ -145,3 +145,41 @@ def test_ddd_wheels_are_the_sum_and_difference_of_the_two_motors() -> None:
     batch.step(np.array([[STOP, FORWARD]]), np.array([[0, 5]]))
     speeds = batch.wheel_speeds()[0]
     assert speeds[1] == -speeds[0] > 0  # secondary only: opposite ways, a left turn
+
+
+def test_the_outputs_of_a_sample_take_effect_after_the_command_latency() -> None:
+    # A wheel at its steady speed v, braked: it runs on at v for the latency, then coasts v²/2a.
+    coasts = {}
+    for latency in (0.0, 40.0):
+        profile = with_sim(DIDI, command_latency_ms=latency, brake_decel=500.0, motor_lag_ms=100.0)
+        batch = RcxSimBatch(profile, [0], noise=False)
+        drive(batch, FORWARD, 7, 30)
+        v, at_stop = batch.speed[0, 0], batch.wheel[0, 0]
+        drive(batch, STOP, 0, 10)
+        coasts[latency] = batch.wheel[0, 0] - at_stop
+    assert coasts[0.0] == pytest.approx(v * v / (2 * 500.0), rel=0.02)
+    assert coasts[40.0] - coasts[0.0] == pytest.approx(v * 0.040, rel=1e-6)
+    # from rest: nothing moves before the first command takes effect (8 of 20 internal steps)
+    late = RcxSimBatch(with_sim(DIDI, command_latency_ms=40.0), [0], noise=False)
+    now = RcxSimBatch(DIDI, [0], noise=False)
+    drive(late, FORWARD, 7, 1)
+    drive(now, FORWARD, 7, 1)
+    assert 0.0 < late.wheel[0, 0] - 0.5 < now.wheel[0, 0] - 0.5
+
+
+@pytest.mark.parametrize("power", [2, 7])
+def test_the_back_emf_brake_makes_the_coasting_grow_with_the_speed_not_its_square(power: int) -> None:
+    # dv/dt = −v/τ (a_brake ≈ 0): the wheel coasts ∫ v e^{−t/τ} dt = v·τ after the stop.
+    profile = with_sim(DIDI, brake_decel=1e-6, brake_time_constant_ms=50.0, motor_lag_ms=100.0)
+    batch = RcxSimBatch(profile, [0], noise=False)
+    drive(batch, FORWARD, power, 30)
+    v, at_stop = batch.speed[0, 0], batch.wheel[0, 0]
+    drive(batch, STOP, 0, 20)
+    assert batch.speed[0, 0] < 1e-3 * v
+    assert batch.wheel[0, 0] - at_stop == pytest.approx(v * 0.050, rel=0.01)
+    # floating is not braked by the back-EMF: the same wheel coasts v²/2a on friction alone
+    floating = RcxSimBatch(profile, [0], noise=False)
+    drive(floating, FORWARD, power, 30)
+    start = floating.wheel[0, 0]
+    drive(floating, FLOAT, 0, 20)
+    assert floating.wheel[0, 0] - start == pytest.approx(v * v / (2 * profile.sim.float_decel), rel=0.02)

@@ -7,15 +7,19 @@ per wheel turn, eq. 1.2.5), ground travel in cm; every parameter is in the profi
 
 Motors (seed 1.3.3): a power level sets torque, not speed. A driven wheel approaches the PPT1
 speed of its level under load (eq. 1.3.4, scaled by battery and the motor's gain) with a
-first-order lag; braked (stop) or floating it decelerates at a constant rate until it rests, so
-the coasting after a stop grows with the square of the speed. DDD: the primary motor turns both
-wheels the same way, the secondary opposite ways (v_l = a − b, v_r = a + b, chapter 2.2).
+first-order lag; floating it decelerates at a constant rate (friction), braked (stop) at a
+constant rate plus the short-circuited motor's back-EMF, which is proportional to the speed:
+the coasting after a stop grows with v² from friction and with v from the back-EMF. The outputs
+computed for a sample take effect `command_latency_ms` later (the brick's own computing time).
+DDD: the primary motor turns both wheels the same way, the secondary opposite ways (v_l = a − b,
+v_r = a + b, chapter 2.2).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import get_args
 
 import numpy as np
@@ -38,6 +42,19 @@ def ppt1_speed(profile: DriveParameters, power: float) -> float:
     return per_period * 1000.0 / m.ks_time_base_ms
 
 
+@dataclass(frozen=True)
+class Outputs:
+    """Motor outputs as the physics sees them, per robot and motor (N, 2)."""
+
+    driven: npt.NDArray[np.bool_]
+    target: FloatArray
+    """The speed a driven wheel approaches (PPT1 under load), ticks/s."""
+    decel: FloatArray
+    """Constant deceleration of an undriven wheel per internal step, ticks/s."""
+    keep: FloatArray
+    """Factor on an undriven wheel's speed per internal step (the brake's back-EMF); 1 floating."""
+
+
 class RcxSimBatch:
     """N robots advancing in lockstep, one time base per `step`."""
 
@@ -50,6 +67,9 @@ class RcxSimBatch:
         self.substeps = max(1, round(profile.time_base_ms / sim.internal_step_ms))
         self.dt = profile.time_base_ms / 1000.0 / self.substeps
         self._lag = 1.0 - math.exp(-self.dt / (sim.motor_lag_ms / 1000.0))
+        tau = sim.brake_time_constant_ms / 1000.0
+        self._brake_keep = math.exp(-self.dt / tau) if tau > 0 else 1.0
+        """Speed kept per internal step by the braked motor's back-EMF (∝ speed)."""
         levels = range(profile.power_max + 1)
         self._speed = np.array([ppt1_speed(profile, p) for p in levels])
         self._rngs = [np.random.default_rng(np.random.SeedSequence(seed)) for seed in seeds]
@@ -85,6 +105,10 @@ class RcxSimBatch:
         self.origin = np.floor(self.counted)
         self.x, self.y, self.theta = np.zeros(n), np.zeros(n), np.zeros(n)
         self.seq = 0
+        self.latency_steps = min(self.substeps, round(sim.command_latency_ms / 1000.0 / self.dt))
+        """Internal steps of a time base that still run on the previous outputs."""
+        idle = np.full((n, 2), FLOAT, dtype=np.int64)
+        self._previous = self._drive(idle, np.zeros((n, 2), dtype=np.int64))
 
     @property
     def time_ms(self) -> float:
@@ -101,8 +125,8 @@ class RcxSimBatch:
             return np.stack([a - b, a + b], axis=1)
         return self.speed
 
-    def step(self, mode: IntArray, power: IntArray) -> IntArray:
-        """Apply (mode, power) arrays (N, 2) for one time base; returns the raw counts after it."""
+    def _drive(self, mode: IntArray, power: IntArray) -> Outputs:
+        """What the motor outputs (mode, power) do to the wheels on one internal step."""
         sim = self.profile.sim
         driven = (mode == FORWARD) | (mode == BACKWARD)
         direction = np.where(mode == FORWARD, 1.0, -1.0) * (-1.0 if self.profile.motors_reversed else 1.0)
@@ -116,15 +140,27 @@ class RcxSimBatch:
         share = np.abs(wheels[:, 1] - wheels[:, 0]) / np.where(spread > 0, spread, 1.0)
         target = target * (1.0 - (1.0 - sim.turn_speed_factor) * share)[:, None]
         decel = np.where(mode == STOP, sim.brake_decel, sim.float_decel) * self.dt
+        keep = np.where(mode == STOP, self._brake_keep, 1.0)
+        return Outputs(driven, target, decel, keep)
+
+    def step(self, mode: IntArray, power: IntArray) -> IntArray:
+        """Apply (mode, power) arrays (N, 2) for one time base; returns the raw counts after it.
+
+        The outputs take effect `command_latency_ms` into the time base; until then the previous
+        time base's outputs still drive the motors."""
+        current = self._drive(mode, power)
+        previous = self._previous
+        self._previous = current
 
         noise = None
         if self.slip > 0:
             noise = np.array([rng.standard_normal((self.substeps, 2)) for rng in self._rngs])
         for i in range(self.substeps):
-            lagged = self.speed + (target - self.speed) * self._lag
-            slowed = np.sign(self.speed) * np.maximum(np.abs(self.speed) - decel, 0.0)
+            out = previous if i < self.latency_steps else current
+            lagged = self.speed + (out.target - self.speed) * self._lag
+            slowed = np.sign(self.speed) * np.maximum(np.abs(self.speed) * out.keep - out.decel, 0.0)
             before = self.wheel_speeds()
-            self.speed = np.where(driven, lagged, slowed)
+            self.speed = np.where(out.driven, lagged, slowed)
             dw = (before + self.wheel_speeds()) * (self.dt / 2.0)
             self.wheel = self.wheel + dw
             ground = dw * self.cm_per_tick
