@@ -100,6 +100,14 @@ class Calibration:
         """Largest |sim − seed| over the M and B of every TRANSLATE cell of table 4.1."""
         return max(max(abs(c.sim_m - _f(c.seed_m)), abs(c.sim_b - _f(c.seed_b))) for c in self.translate)
 
+    def translate_within(self) -> int:
+        """TRANSLATE cells of table 4.1 whose M and B are both within the target of the seed's."""
+        return sum(
+            abs(c.sim_m - _f(c.seed_m)) <= TRANSLATE_TOLERANCE_CM
+            and abs(c.sim_b - _f(c.seed_b)) <= TRANSLATE_TOLERANCE_CM
+            for c in self.translate
+        )
+
     def rotate_overshoot(self) -> dict[float, tuple[float, float, float, float]]:
         """Per angle: mean overshoot over the power levels, (seed M, sim M, seed B, sim B)."""
         out = {}
@@ -201,7 +209,8 @@ def markdown(cal: Calibration, command: str = "lejon calibrate") -> str:
     lines += _table(cal.translate, DISTANCES, "TRANSLATE x (cm), lejon2006 — table 4.1", "cm")
     lines.append(
         f"Largest deviation of a TRANSLATE cell (M or B): {cal.translate_deviation():.1f} cm "
-        f"(target ±{TRANSLATE_TOLERANCE_CM:g} cm)."
+        f"(target ±{TRANSLATE_TOLERANCE_CM:g} cm); {cal.translate_within()} of {len(cal.translate)} cells "
+        "within the target in both M and B."
     )
     lines.append("")
     lines += _table(cal.rotate, ANGLES, "ROTATE θ (°), lejon2006 — table 4.3", "°")

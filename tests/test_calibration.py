@@ -34,6 +34,8 @@ def test_calibration_compares_every_cell_with_means_over_the_seeds() -> None:
     assert (cell.seed_m, cell.seed_b) == (204.4, 204.8)
     worst = max(max(abs(c.sim_m - c.seed_m), abs(c.sim_b - c.seed_b)) for c in cal.translate)  # type: ignore[operator]
     assert cal.translate_deviation() == pytest.approx(worst)
+    within = [c for c in cal.translate if max(abs(c.sim_m - c.seed_m), abs(c.sim_b - c.seed_b)) <= 3.0]  # type: ignore[operator]
+    assert cal.translate_within() == len(within)
     seed_m, _, _, _ = cal.rotate_overshoot()[90.0]
     assert seed_m == pytest.approx(sum(TABLE_4_3[p][1][0] for p in POWERS) / 8 - 90)
 

@@ -49,13 +49,11 @@ def test_without_noise_odometry_meets_truth_within_the_quantisation(
     result = simulate(profile, [figure], controller=controller, noise=False).figures[0]
     # Each wheel's count is off by less than a tick, so θ by less than q_θ = 1/DTPD (eq. 1.2.10).
     assert abs(result.truth.theta_deg - result.odometry.theta_deg) <= k.q_theta_curve_deg
-    # Open loop the speeds are smooth and x, y stay within q_s = 1/TPC (eq. 1.2.9); under the PID the
-    # speed jumps inside a time base, and a heading known only to q_θ may bend the path by up to
-    # s · q_θ/2 over its length s.
-    slack = 0.0
-    if controller != "open-loop":
-        s = (abs(result.ticks.left) + abs(result.ticks.right)) / (2 * k.tpc)
-        slack = s * math.radians(k.q_theta_curve_deg) / 2
+    # x, y within q_s = 1/TPC (eq. 1.2.9) plus the bend of a heading known only to q_θ along the way,
+    # up to s · q_θ/2 over the length s (open loop too: whether the per-sample rounding cancels
+    # depends on the motor dynamics, e.g. 1.1 cm off on the 100 cm curve with DIDI's calibration).
+    s = (abs(result.ticks.left) + abs(result.ticks.right)) / (2 * k.tpc)
+    slack = s * math.radians(k.q_theta_curve_deg) / 2
     assert abs(result.truth.x_cm - result.odometry.x_cm) <= k.q_s_cm + slack
     assert abs(result.truth.y_cm - result.odometry.y_cm) <= k.q_s_cm + slack
 

@@ -47,7 +47,9 @@ def test_a_driven_wheel_settles_at_the_ppt1_speed_scaled_by_the_battery(power: i
 
 
 def test_coasting_after_a_stop_is_v_squared_over_2a() -> None:
-    profile = with_sim(DIDI, brake_decel=500.0, float_decel=100.0)
+    profile = with_sim(
+        DIDI, brake_decel=500.0, float_decel=100.0, brake_time_constant_ms=0.0, command_latency_ms=0.0
+    )
     for mode, decel in ((STOP, 500.0), (FLOAT, 100.0)):
         batch = RcxSimBatch(profile, [0], noise=False)
         drive(batch, FORWARD, 7, 30)
@@ -151,7 +153,13 @@ def test_the_outputs_of_a_sample_take_effect_after_the_command_latency() -> None
     # A wheel at its steady speed v, braked: it runs on at v for the latency, then coasts v²/2a.
     coasts = {}
     for latency in (0.0, 40.0):
-        profile = with_sim(DIDI, command_latency_ms=latency, brake_decel=500.0, motor_lag_ms=100.0)
+        profile = with_sim(
+            DIDI,
+            command_latency_ms=latency,
+            brake_decel=500.0,
+            brake_time_constant_ms=0.0,
+            motor_lag_ms=100.0,
+        )
         batch = RcxSimBatch(profile, [0], noise=False)
         drive(batch, FORWARD, 7, 30)
         v, at_stop = batch.speed[0, 0], batch.wheel[0, 0]
@@ -161,7 +169,7 @@ def test_the_outputs_of_a_sample_take_effect_after_the_command_latency() -> None
     assert coasts[40.0] - coasts[0.0] == pytest.approx(v * 0.040, rel=1e-6)
     # from rest: nothing moves before the first command takes effect (8 of 20 internal steps)
     late = RcxSimBatch(with_sim(DIDI, command_latency_ms=40.0), [0], noise=False)
-    now = RcxSimBatch(DIDI, [0], noise=False)
+    now = RcxSimBatch(with_sim(DIDI, command_latency_ms=0.0), [0], noise=False)
     drive(late, FORWARD, 7, 1)
     drive(now, FORWARD, 7, 1)
     assert 0.0 < late.wheel[0, 0] - 0.5 < now.wheel[0, 0] - 0.5
@@ -170,7 +178,9 @@ def test_the_outputs_of_a_sample_take_effect_after_the_command_latency() -> None
 @pytest.mark.parametrize("power", [2, 7])
 def test_the_back_emf_brake_makes_the_coasting_grow_with_the_speed_not_its_square(power: int) -> None:
     # dv/dt = −v/τ (a_brake ≈ 0): the wheel coasts ∫ v e^{−t/τ} dt = v·τ after the stop.
-    profile = with_sim(DIDI, brake_decel=1e-6, brake_time_constant_ms=50.0, motor_lag_ms=100.0)
+    profile = with_sim(
+        DIDI, brake_decel=1e-6, brake_time_constant_ms=50.0, motor_lag_ms=100.0, command_latency_ms=0.0
+    )
     batch = RcxSimBatch(profile, [0], noise=False)
     drive(batch, FORWARD, power, 30)
     v, at_stop = batch.speed[0, 0], batch.wheel[0, 0]

@@ -110,8 +110,11 @@ async def test_killing_the_steerer_mid_figure_fails_it_and_the_motors_stop(
             deadman = await rig.rcx_events.get(5.0)
         while rig.truth.get_nowait() is not None:
             pass
-        poses = [await rig.truth.get(2.0) for _ in range(8)]
-        assert poses[-1].pose == poses[-2].pose == poses[-3].pose  # floated, coasted out, standing
+        # floated, coasted out (how long depends on the calibrated float deceleration), standing
+        poses = [await rig.truth.get(2.0) for _ in range(3)]
+        while not poses[-1].pose == poses[-2].pose == poses[-3].pose and len(poses) < 40:
+            poses.append(await rig.truth.get(2.0))
+        assert poses[-1].pose == poses[-2].pose == poses[-3].pose, f"still moving after {len(poses)} poses"
         # no figure starts while the steerer is absent; it starts when a steerer comes back
         assert await rig.submit([Translate(10.0)], command_id="later") == Accepted("later", 0, 1)
         state = await rig.state()
