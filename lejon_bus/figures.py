@@ -118,6 +118,14 @@ def compose(base: Pose, local: Pose) -> Pose:
     )
 
 
+def relative(base: Pose, pose: Pose) -> Pose:
+    """`pose` seen from `base`: the inverse of `compose`, so compose(base, relative(base, p)) == p."""
+    t = math.radians(base.theta_deg)
+    c, s = math.cos(t), math.sin(t)
+    dx, dy = pose.x_cm - base.x_cm, pose.y_cm - base.y_cm
+    return Pose(c * dx + s * dy, -s * dx + c * dy, pose.theta_deg - base.theta_deg)
+
+
 def path_target_poses(figures: Iterable[Figure], start: Pose | None = None) -> list[Pose]:
     """The global target pose after each figure, each relative to the end of the one before."""
     pose = start or Pose()

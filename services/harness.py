@@ -7,13 +7,12 @@ same engine and physics, for the calibration and the evaluation.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from lejon_bus.figures import compose, plan
+from lejon_bus.figures import compose, plan, relative
 from lejon_bus.kinematics import FloatArray
 from lejon_bus.odometry import OdometryMethod
 from schemas.common import Pose, WheelPair
@@ -58,14 +57,6 @@ class SimulationResult:
     ticks: WheelPair
     steps: int
     sim_time_s: float
-
-
-def relative(base: Pose, pose: Pose) -> Pose:
-    """`pose` seen from `base`: the inverse of `compose`, base ⊖ pose."""
-    t = math.radians(base.theta_deg)
-    c, s = math.cos(t), math.sin(t)
-    dx, dy = pose.x_cm - base.x_cm, pose.y_cm - base.y_cm
-    return Pose(c * dx + s * dy, -s * dx + c * dy, pose.theta_deg - base.theta_deg)
 
 
 def simulate(

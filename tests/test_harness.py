@@ -11,14 +11,14 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from lejon_bus.figures import compose
+from lejon_bus.figures import compose, relative
 from lejon_bus.kinematics import Constants
 from lejon_bus.profile import load_profile
 from schemas.common import Pose
 from schemas.figures import Curve, Figure, Rotate, Translate
 from schemas.profile import ControllerName, DriveParameters
 from services.cli.main import main
-from services.harness import SimulationStuck, relative, simulate, simulate_batch
+from services.harness import SimulationStuck, simulate, simulate_batch
 
 DIDI = load_profile("didi")
 
