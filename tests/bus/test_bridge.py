@@ -274,7 +274,7 @@ def test_no_callback_reaches_a_closed_loop(endpoint: str, caplog: pytest.LogCapt
             bus = await Bus.open(BusOptions.for_daemon(listen=(endpoint,)))
             publisher_ready.set()
             seq = 0
-            while not stop.is_set():
+            while not stop.is_set() and seq < 20_000:  # bounded: stops by itself if the test fails
                 bus.publish(K.motors, SensorSample(seq=seq, time_ms=0.0, ticks_left=0, ticks_right=0))
                 seq += 1
                 await asyncio.sleep(0.001)
