@@ -9,7 +9,9 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import signal
 import sys
+import threading
 import tomllib
 from collections.abc import Awaitable, Callable
 from pathlib import Path
@@ -86,6 +88,10 @@ def _run(command: Command, args: argparse.Namespace) -> int:
     args.figures = args.prepare(args) if getattr(args, "prepare", None) else []  # refused before connecting
 
     async def main() -> int:
+        # SIGTERM leaves like Ctrl-C does: the task is cancelled, so the session closes on the way out
+        task = asyncio.current_task()
+        if task is not None and threading.current_thread() is threading.main_thread():
+            asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, task.cancel)
         async with LejonClient(
             args.robot, BusOptions.from_args(args, "client"), timeout=args.timeout
         ) as client:
@@ -101,6 +107,8 @@ def _run(command: Command, args: argparse.Namespace) -> int:
         return EXIT_NO_DAEMON
     except KeyboardInterrupt:
         return EXIT_OK if args.command == "watch" else 130  # watch runs until Ctrl-C
+    except asyncio.CancelledError:  # SIGTERM
+        return EXIT_OK if args.command == "watch" else 143
 
 
 # -- paths ------------------------------------------------------------------------------------------

@@ -51,3 +51,34 @@ async def test_killing_the_daemon_ends_every_wait(endpoint: str) -> None:
         if daemon.returncode is None:
             daemon.kill()
         await asyncio.wait_for(daemon.wait(), 5.0)
+
+
+@pytest.mark.asyncio
+async def test_sigterm_ends_watch_cleanly(daemon: BusOptions, endpoint: str) -> None:
+    """`lejon watch` under a service manager: SIGTERM closes its session and exits 0, like Ctrl-C."""
+    watch = await asyncio.create_subprocess_exec(
+        *[sys.executable, "-m", "services.cli.main", "watch", "--events", "--connect", endpoint],
+        cwd=ROOT,
+        stdout=asyncio.subprocess.PIPE,
+        stderr=asyncio.subprocess.PIPE,
+    )
+    try:
+        async with LejonClient("didi", BusOptions.for_client(connect=(endpoint,))) as client:
+            async with asyncio.timeout(WAIT_S):  # submit until watch shows an event: it is subscribed
+                while True:
+                    handle = await client.submit([Translate(5.0)])
+                    await handle.finished(timeout=WAIT_S)
+                    try:
+                        line = await asyncio.wait_for(watch.stdout.readline(), 0.5)  # type: ignore[union-attr]
+                    except TimeoutError:
+                        continue
+                    assert line.startswith(b"accepted") or line.startswith(b"started")
+                    break
+        watch.send_signal(signal.SIGTERM)
+        async with asyncio.timeout(5.0):
+            await watch.wait()
+        assert watch.returncode == 0
+    finally:
+        if watch.returncode is None:
+            watch.kill()
+            await watch.wait()
