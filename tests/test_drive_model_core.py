@@ -371,6 +371,28 @@ def test_losing_the_steerer_fails_the_figure_and_cancels_the_rest_of_its_path() 
     assert events(core.on_presence(steerer=True, rcx=True)) == [("started", "b", 0)]
 
 
+def test_a_stalled_figure_fails_and_the_next_path_starts() -> None:
+    core = live()
+    submit(core, T100, R90, cid="a")
+    submit(core, C50, cid="b")
+    core.on_odometry(odo("a", 0, Pose(12.0)))
+    effects = core.on_stalled("no odometry")
+    assert effects[0] == SteerCancel("a", 0)
+    assert events(effects) == [("failed", "a", 0), ("cancelled", "a", 1), ("started", "b", 0)]
+    failed = effects[1]
+    assert isinstance(failed, MotionEvent) and (failed.reason, failed.pose) == ("no odometry", Pose(12.0))
+    assert core.drive_state().pose == Pose(12.0)  # the robot did drive that far
+
+
+def test_a_stall_outside_moving_changes_nothing() -> None:
+    core = live()
+    assert core.on_stalled("no odometry") == []  # IDLE
+    submit(core, T100, cid="a")
+    core.control(Pause())
+    assert core.on_stalled("no odometry") == []  # PAUSED: no odometry is expected
+    assert core.drive_state().state == "PAUSED"
+
+
 def test_losing_both_names_both() -> None:
     core = live()
     submit(core, T100, cid="a")

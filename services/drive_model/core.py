@@ -208,6 +208,15 @@ class DriveModelCore:
         self._state = next_state(self._state, Action.FAIL)
         return self._abort("failed", f"{' and '.join(missing)} not alive")
 
+    def on_stalled(self, reason: str) -> list[Effect]:
+        """No odometry for a moving figure although steerer and RCX look alive: a hung loop keeps its
+        liveliness token for the whole lease, so the adapter's watchdog says so. The figure fails, and
+        the next path starts: if the loop stays stuck it fails the same way, so every figure ends."""
+        if self._state is not State.MOVING:
+            return []
+        self._state = next_state(self._state, Action.FAIL)
+        return self._abort("failed", reason) + self._start_next()
+
     def shutdown(self, reason: str) -> list[Effect]:
         """Stop the running figure and cancel every remaining one; accept nothing afterwards."""
         self._closed = True

@@ -10,6 +10,7 @@ the rule and never reaches the core. Everything runs on the loop, so the core ne
 
 from __future__ import annotations
 
+import asyncio
 import logging
 
 from lejon_bus.bridge import Bus, PresenceChange
@@ -31,6 +32,8 @@ from services.drive_model.core import DriveModelCore, Effect
 log = logging.getLogger("lejon.drive-model")
 
 NAME = "drive-model"
+STALL_TIMEOUT_S = 2.0
+"""A moving figure without odometry for this long fails (20 of DIDI's time bases)."""
 RCX_SERVICES = frozenset({"rcx-sim", "rcx"})
 """Either the simulator or, later, a hardware bridge under `alive/rcx`."""
 
@@ -47,11 +50,16 @@ class DriveModelService:
         profile: DriveParameters,
         controller: ControllerName | None = None,
         id_prefix: str = "cmd",
+        stall_timeout_s: float = STALL_TIMEOUT_S,
     ) -> None:
         self.bus = bus
         self.keys = keys
         self.core = DriveModelCore(profile, controller, id_prefix)
         self.alive: set[str] = set()
+        self.stall_timeout_s = stall_timeout_s
+        self._heard = 0.0
+        """Loop time of the last odometry (or of the last moment nothing was moving)."""
+        self._watchdog_task: asyncio.Task[None] | None = None
 
     def start(self) -> None:
         """Declare the queryables, the subscriptions and the watcher, then the token."""
@@ -65,6 +73,8 @@ class DriveModelService:
         )
         bus.handle(bus.watch_alive(keys.alive_all), self._presence, "drive-model presence")
         bus.declare_token(keys.alive(NAME))
+        self._heard = bus.loop.time()
+        self._watchdog_task = bus.loop.create_task(self._watchdog(), name="drive-model watchdog")
         log.info("drive-model up for robot %s", keys.robot)
 
     def publish(self, effects: list[Effect]) -> None:
@@ -89,7 +99,25 @@ class DriveModelService:
         return reply
 
     def _odometry(self, msg: SteerOdometry) -> None:
+        self._heard = self.bus.loop.time()
         self.publish(self.core.on_odometry(msg))
+
+    async def _watchdog(self) -> None:
+        """Fail a moving figure that gets no odometry: the steerer's or the RCX's loop is stuck
+        (ZENOH-NOTES: a hung process keeps its liveliness token alive; only the loop can tell)."""
+        while True:
+            await asyncio.sleep(self.stall_timeout_s / 4)
+            now = self.bus.loop.time()
+            if self.core.drive_state().state != "MOVING":
+                self._heard = now
+            elif now - self._heard > self.stall_timeout_s:
+                self._heard = now
+                reason = f"no odometry for {self.stall_timeout_s:g} s while moving (steerer or RCX stalled)"
+                log.warning(reason)
+                try:
+                    self.publish(self.core.on_stalled(reason))
+                except Exception:  # the watchdog must outlive any one failure
+                    log.exception("drive-model watchdog")
 
     def _finished(self, msg: SteeringFinished) -> None:
         self.publish(self.core.on_finished(msg))
@@ -106,4 +134,6 @@ class DriveModelService:
 
     async def shutdown(self, reason: str) -> None:
         """End the running figure with `cancelled` (and every queued one), stop the steerer."""
+        if self._watchdog_task is not None:
+            self._watchdog_task.cancel()
         self.publish(self.core.shutdown(reason))
