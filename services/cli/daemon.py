@@ -14,11 +14,13 @@ import logging
 import os
 import signal
 import sys
+from typing import get_args
 
 import zenoh
 
 from lejon_bus.keys import SERVICES
 from lejon_bus.session import BusOptions, add_bus_arguments
+from schemas.profile import ControllerName
 from services.rcx_sim.service import LOCKSTEP_TIMEOUT_S
 from services.runner import STOP_REASON, parse_services, running_services
 
@@ -38,7 +40,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--mode", choices=["realtime", "lockstep"], default="realtime")
     p.add_argument("--seed", type=int, default=0, metavar="S")
     p.add_argument("--no-noise", action="store_true", help="an ideal simulated robot")
-    p.add_argument("--controller", choices=["open-loop", "lejon2006", "ppt1"], default=None)
+    p.add_argument(
+        "--controller", choices=get_args(ControllerName), default=None, help="default: the profile's"
+    )
     p.add_argument("--lockstep-timeout", type=float, default=LOCKSTEP_TIMEOUT_S, metavar="S")
     p.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
     add_bus_arguments(p, "daemon")

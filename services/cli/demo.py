@@ -7,7 +7,9 @@ import asyncio
 import logging
 import sys
 from pathlib import Path
+from typing import get_args
 
+from schemas.profile import ControllerName
 from services import demo
 from services.cli.client import event_line
 
@@ -19,7 +21,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--robot", default="didi", metavar="ID")
     p.add_argument("--profile", default="didi", metavar="NAME|PATH")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="the simulated robot's random seed")
-    p.add_argument("--controller", choices=["open-loop", "lejon2006", "ppt1"], default=None)
+    p.add_argument(
+        "--controller", choices=get_args(ControllerName), default=None, help="default: the profile's"
+    )
     p.add_argument("--json", action="store_true", help="events as JSON lines")
     p.set_defaults(func=_demo)
 
