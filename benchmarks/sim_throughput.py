@@ -38,7 +38,8 @@ def main() -> None:
     print(f"DIDI, TRANSLATE {args.distance:g} cm at P5, {args.robots} robots (seeds 0..{args.robots - 1})")
     print(f"one at a time: {single_steps} robot-time-bases in {single_s:.2f} s = {single_rate:,.0f} per s")
     print(f"batch:         {batch_steps} robot-time-bases in {batch_s:.2f} s = {batch_rate:,.0f} per s")
-    print(f"batch / one at a time: {batch_rate / single_rate:.1f}x (same steps: {batch_steps == single_steps})")
+    same = batch_steps == single_steps
+    print(f"batch / one at a time: {batch_rate / single_rate:.1f}x (same steps: {same})")
 
 
 if __name__ == "__main__":
