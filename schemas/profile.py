@@ -9,6 +9,7 @@ import msgspec
 from schemas.common import NonNegativeFloat, NonNegativeInt, PositiveFloat, PositiveInt
 
 ControllerName = Literal["open-loop", "lejon2006", "ppt1"]
+StopRule = Literal["tick", "sample"]
 DriveType = Literal["dd", "ddd"]
 
 
@@ -130,6 +131,11 @@ class DriveParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     pid: Pid
     ppt1: Ppt1
     controller: ControllerName = "lejon2006"
+    stop: StopRule = "tick"
+    """How a wheel stops at its target: `tick`, the brick brakes it on the target tick (each motor
+    command carries the ticks left, `stop_after`); `sample`, the steerer brakes it on the first
+    sample at or past the target, up to one time base's ticks late (the 2006 Steerer's timer;
+    for a bridge whose brick cannot count to a limit by itself)."""
     ports: Ports = Ports()
     sim: SimParameters = SimParameters()
 

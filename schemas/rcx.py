@@ -6,7 +6,7 @@ from typing import Literal
 
 import msgspec
 
-from schemas.common import NonNegativeInt, Pose
+from schemas.common import NonNegativeInt, Pose, WheelPair
 
 MotorMode = Literal["forward", "backward", "stop", "float"]
 
@@ -39,6 +39,10 @@ class MotorCommand(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """The steerer has no figure to drive. In lockstep the RCX does not step past `seq` on an
     idle command: it waits (without timeout) for a non-idle command of the same `seq`, so that a
     figure starts on the same sample however long the drive-model took to send it."""
+    stop_after: WheelPair | None = None
+    """Ticks each wheel's sensor may still count after sample `seq` before the brick brakes that
+    wheel's motor by itself, on the tick (a sensor listener; NXT/EV3: a tacho limit). DDD: both
+    motors, once the two counts add up to the sum. None: the outputs hold for the whole time base."""
 
 
 class TruthPose(msgspec.Struct, frozen=True, forbid_unknown_fields=True):

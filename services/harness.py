@@ -140,7 +140,7 @@ def simulate_batch(
     raw = sim.raw()
     while not done.all():
         out = engine.step(raw, ~done)
-        raw = sim.step(out.mode, out.power)
+        raw = sim.step(out.mode, out.power, out.stop_after)
         steps = np.where(done, steps, steps + 1)
         truth = np.where(out.finished, np.stack([sim.x, sim.y, sim.theta]), truth)
         done = done | out.finished

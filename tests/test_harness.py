@@ -91,10 +91,12 @@ def test_a_ddd_with_matched_motors_drives_straight_without_drift_control() -> No
     # even with motors 10 % apart: the braked secondary differential keeps the wheels together
     mismatched = with_sim(hilde, motor_gain_mismatch=0.1)
     ddd = simulate(mismatched, [Translate(200, power=6)], controller="open-loop", seed=3).figures[0]
-    assert ddd.truth.theta_deg == 0.0
+    assert ddd.truth.theta_deg == 0.0 and ddd.truth.y_cm == 0.0
     didi = with_sim(DIDI, motor_gain_mismatch=0.1, motor_gain_sd=0.0, slip_sd=0.0, wheel_diameter_sd=0.0)
     dd = simulate(didi, [Translate(200, power=6)], controller="open-loop", seed=3).figures[0]
-    assert dd.truth.theta_deg > 10.0  # a DD with the same motors turns towards its weaker left wheel
+    # a DD with the same motors curves towards its weaker left wheel (and turns back at the end,
+    # when the stronger one has stopped at its target and the weaker catches up)
+    assert dd.truth.y_cm > 50.0
 
 
 def test_a_path_composes_the_local_poses_and_headings_stay_unwrapped() -> None:

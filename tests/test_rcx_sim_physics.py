@@ -10,6 +10,7 @@ import pytest
 
 from lejon_bus.errors import InvalidInput
 from lejon_bus.profile import load_profile
+from schemas.common import WheelPair
 from schemas.profile import DriveParameters
 from schemas.rcx import MotorCommand, MotorOutput
 from services.rcx_sim.core import RcxSimCore
@@ -193,3 +194,63 @@ def test_the_back_emf_brake_makes_the_coasting_grow_with_the_speed_not_its_squar
     start = floating.wheel[0, 0]
     drive(floating, FLOAT, 0, 20)
     assert floating.wheel[0, 0] - start == pytest.approx(v * v / (2 * profile.sim.float_decel), rel=0.02)
+
+
+def instant_brake(profile: DriveParameters) -> DriveParameters:
+    """A brake that stops the wheel within one internal step: what it counts is where it braked."""
+    return with_sim(profile, brake_decel=1e6, brake_time_constant_ms=0.0, command_latency_ms=0.0)
+
+
+def test_stop_after_brakes_each_motor_on_its_tick_within_the_time_base() -> None:
+    profile = instant_brake(DIDI)
+    free, limited = RcxSimBatch(profile, [0], noise=False), RcxSimBatch(profile, [0], noise=False)
+    for batch in (free, limited):
+        drive(batch, FORWARD, 7, 20)  # steady at ~7 ticks per time base
+    before = limited.raw()[0].copy()
+    forward = np.full((1, 2), FORWARD)
+    free.step(forward, np.full((1, 2), 7))
+    limited.step(forward, np.full((1, 2), 7), np.array([[2, 5]]))
+    assert (abs(free.raw()[0] - before) >= 6).all()  # a whole time base at speed
+    assert abs(limited.raw()[0] - before).tolist() == [2, 5]  # braked on the 2nd and the 5th tick
+    assert (limited.speed[0] == 0.0).all()
+    # a limit of 0 brakes at once, even during the command latency (the brick's own reaction):
+    # the wheel rolls only its braking distance, not the ~3 ticks of the 40 ms latency
+    late = RcxSimBatch(with_sim(profile, command_latency_ms=40.0), [0], noise=False)
+    drive(late, FORWARD, 7, 20)
+    held = late.raw()[0].copy()
+    late.step(forward, np.full((1, 2), 7), np.array([[0, 0]]))
+    assert (abs(late.raw()[0] - held) <= 1).all() and (late.speed[0] == 0.0).all()
+
+
+def test_a_ddd_brakes_both_motors_when_the_two_counts_add_up() -> None:
+    hilde = instant_brake(load_profile("hilde"))
+    batch = RcxSimBatch(hilde, [0], noise=False)
+    drive_primary = (np.array([[FORWARD, STOP]]), np.array([[5, 0]]))
+    for _ in range(20):
+        batch.step(*drive_primary)
+    before = batch.raw()[0].copy()
+    batch.step(*drive_primary, np.array([[7, 0]]))  # 7 ticks in all, whichever wheel counts them
+    counted = abs(batch.raw()[0] - before)
+    assert counted.sum() in (7, 8) and (batch.speed[0] == 0.0).all()
+
+
+def test_a_late_command_counts_its_stop_after_from_its_own_sample() -> None:
+    # realtime: the RCX applies the last command again when the next one is late
+    sim = RcxSimCore(instant_brake(DIDI), 0, noise=False)
+    run = MotorCommand(0, (MotorOutput("forward", 7), MotorOutput("forward", 7)))
+    for _ in range(20):
+        s = sim.step(msgspec.structs.replace(run, seq=sim.seq))
+    limited = MotorCommand(s.seq, run.motors, stop_after=WheelPair(9, 9))
+    sim.step(limited)
+    sim.step(limited)  # the same command once more: only the rest of its 9 ticks
+    end = sim.sample()
+    assert (abs(end.ticks_left - s.ticks_left), abs(end.ticks_right - s.ticks_right)) == (9, 9)
+
+
+def test_a_negative_stop_after_is_refused_and_changes_nothing() -> None:
+    sim = RcxSimCore(DIDI, 0)
+    bad = MotorCommand(0, (MotorOutput("forward", 3), MotorOutput("forward", 3)), stop_after=WheelPair(-1, 4))
+    with pytest.raises(InvalidInput) as error:
+        sim.step(bad)
+    assert error.value.field == "stop_after" and "0" in error.value.rule
+    assert sim.seq == 0 and sim.sample().ticks_left == 0

@@ -8,10 +8,13 @@ import msgspec
 import pytest
 
 from lejon_bus.figures import plan
+from lejon_bus.kinematics import Constants
 from lejon_bus.profile import load_profile
+from schemas.common import WheelPair
 from schemas.figures import Curve, Figure, Rotate, Translate
 from schemas.profile import DriveParameters
 from schemas.rcx import MotorCommand, SensorSample
+from schemas.steer import SteeringFinished
 from services.rcx_sim.core import RcxSimCore
 from services.steerer.core import SteererBusy, SteererCore, SteererStateError, SteerStep
 
@@ -119,17 +122,35 @@ def test_each_wheel_stops_at_its_target_and_the_coasting_is_counted(figure: Figu
     assert len(finished) == 1 and finished[0] is steps[-1]
     end = steps[-1].finished
     assert end is not None and steps[-1].odometry is not None
+    # every command tells the brick the ticks each wheel has left, so it brakes on the target tick
+    for step in steps[:-1]:
+        assert step.odometry is not None and step.command.stop_after is not None
+        travelled = step.odometry.ticks
+        assert step.command.stop_after == WheelPair(
+            max(target.left - abs(travelled.left), 0), max(target.right - abs(travelled.right), 0)
+        )
     assert abs(end.ticks.left) >= target.left and abs(end.ticks.right) >= target.right
-    braked = [i for i, s in enumerate(steps) if all(m.mode == "stop" for m in s.command.motors)]
-    first = braked[0]
-    stop_ticks = steps[first].odometry
-    assert stop_ticks is not None
-    coast = (
-        abs(end.ticks.left) + abs(end.ticks.right) - abs(stop_ticks.ticks.left) - abs(stop_ticks.ticks.right)
-    )
-    assert coast > 0  # the robot rolled on after the stop, and the odometry saw it
+    coast = abs(end.ticks.left) - target.left + abs(end.ticks.right) - target.right
+    # braked on the tick, the robot rolled on (less than a time base's ticks), and the odometry saw it
+    assert 0 < coast <= 2 * DIDI.max_ticks_per_time_base
     assert steps[-2].odometry is not None and steps[-2].odometry.ticks == end.ticks  # at rest at the end
     assert end.pose == steps[-1].odometry.pose
+
+
+def test_the_sample_stop_rule_brakes_on_the_first_sample_at_the_target() -> None:
+    # The 2006 Steerer's timer: no stop_after; a wheel runs on until a sample shows it at its
+    # target, so it ends up to one time base's ticks (plus its coasting) past.
+    profile = msgspec.structs.replace(DIDI, stop="sample")
+    figure = Translate(50, power=7)
+    steps = run(profile, figure)
+    target = plan(figure, profile).target_ticks
+    assert all(s.command.stop_after is None for s in steps)
+    for step in steps:
+        assert step.odometry is not None
+        at_target = step.odometry.ticks.left >= target.left
+        assert (step.command.motors[0].mode == "stop") == at_target
+    end = steps[-1].finished
+    assert end is not None and target.left <= end.ticks.left <= target.left + 2 * DIDI.max_ticks_per_time_base
 
 
 def test_finished_is_reported_once_then_idle() -> None:
@@ -167,19 +188,62 @@ def drive_with_pause(profile: DriveParameters, figure: Figure, pause_at: int, fl
     raise AssertionError("figure did not finish")
 
 
-def test_pause_then_resume_ends_where_the_uninterrupted_figure_ends() -> None:
-    figure = Translate(100, power=5)
+PAUSES = [(0.25, 5), (0.45, 12), (0.6, 1)]
+"""(when, as a share of the uninterrupted figure's samples; time bases the robot floats)."""
+
+
+def ends_within_one_tick(
+    figure: Figure, when: float, float_steps: int
+) -> tuple[SteeringFinished, SteeringFinished]:
     plain = drive_with_pause(DIDI, figure, -1, 0).finished
-    lockstep = drive_with_pause(DIDI, figure, 6, 0).finished  # the RCX holds the sample while paused
-    floating = drive_with_pause(DIDI, figure, 6, 5).finished  # the robot coasts, motors floating
-    assert plain is not None and lockstep is not None and floating is not None
-    assert lockstep.pose == plain.pose and lockstep.ticks == plain.ticks
-    # Floating, the robot coasts while paused; the remaining ticks are kept, so it still ends at
-    # the target, off only by where the last sample falls (at most the ticks of one time base).
-    target = plan(figure, DIDI).target_ticks.left
-    assert floating.ticks.left >= target and floating.ticks.right >= target
-    assert abs(floating.ticks.left - plain.ticks.left) <= DIDI.max_ticks_per_time_base
-    assert abs(floating.pose.x_cm - plain.pose.x_cm) <= DIDI.max_ticks_per_time_base / 1.2126
+    assert plain is not None
+    pause_at = round(when * plain.time_base)
+    lockstep = drive_with_pause(DIDI, figure, pause_at, 0).finished  # the RCX holds the sample
+    floating = drive_with_pause(DIDI, figure, pause_at, float_steps).finished  # it coasts, floating
+    assert lockstep is not None and floating is not None
+    assert lockstep == msgspec.structs.replace(plain, seq=lockstep.seq)  # as if never paused
+    # Floating, the robot coasts while paused; the remaining ticks are kept and the brick brakes
+    # each wheel on its target tick, so the wheels end within one tick.
+    target = plan(figure, DIDI).target_ticks
+    assert abs(floating.ticks.left) >= target.left and abs(floating.ticks.right) >= target.right
+    assert abs(floating.ticks.left - plain.ticks.left) <= 1
+    assert abs(floating.ticks.right - plain.ticks.right) <= 1
+    return plain, floating
+
+
+@pytest.mark.parametrize("figure", [Translate(100, power=5), Rotate(360, power=7), Rotate(-90, power=2)])
+@pytest.mark.parametrize(("when", "float_steps"), PAUSES)
+def test_pause_then_resume_ends_where_the_uninterrupted_figure_ends(
+    figure: Figure, when: float, float_steps: int
+) -> None:
+    plain, floating = ends_within_one_tick(figure, when, float_steps)
+    k = Constants.of(DIDI)
+    assert (
+        math.dist((floating.pose.x_cm, floating.pose.y_cm), (plain.pose.x_cm, plain.pose.y_cm))
+        <= 2 * k.q_s_cm
+    )
+    assert abs(floating.pose.theta_deg - plain.pose.theta_deg) <= k.q_theta_rotate_deg
+
+
+@pytest.mark.parametrize(("when", "float_steps"), PAUSES)
+def test_a_paused_curve_ends_on_its_target_ticks(when: float, float_steps: int) -> None:
+    # Both wheels end within one tick; the path between does not: the seed's controller holds a
+    # drift *per time base*, and while the motors float the wheels coast off the curve's ratio.
+    ends_within_one_tick(Curve(40, 120, power=6), when, float_steps)
+
+
+@pytest.mark.parametrize("figure", [Translate(30, power=7), Rotate(180, power=7)])
+def test_a_pause_anywhere_ends_on_target_and_never_past_the_uninterrupted_end(figure: Figure) -> None:
+    # Near its end a paused wheel coasts into its target while floating and is braked there at
+    # a crawl: it ends on the target tick, short of the uninterrupted end by that end's coasting.
+    plain = drive_with_pause(DIDI, figure, -1, 0).finished
+    assert plain is not None
+    target = plan(figure, DIDI).target_ticks
+    for pause_at in range(1, plain.time_base):
+        floating = drive_with_pause(DIDI, figure, pause_at, 3).finished
+        assert floating is not None
+        assert target.left <= abs(floating.ticks.left) <= abs(plain.ticks.left) + 1
+        assert target.right <= abs(floating.ticks.right) <= abs(plain.ticks.right) + 1
 
 
 def test_idle_commands_never_step_the_lockstep_loop() -> None:

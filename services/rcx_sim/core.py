@@ -7,10 +7,12 @@ import math
 import numpy as np
 
 from lejon_bus.errors import InvalidInput
-from schemas.common import Pose
+from schemas.common import Pose, WheelPair
 from schemas.profile import DriveParameters
 from schemas.rcx import MotorCommand, SensorSample, TruthPose
-from services.rcx_sim.physics import MODES, RcxSimBatch
+from services.rcx_sim.physics import MODES, IntArray, RcxSimBatch
+
+KEPT_SAMPLES = 16
 
 
 class RcxSimCore:
@@ -19,6 +21,8 @@ class RcxSimCore:
     def __init__(self, profile: DriveParameters, seed: int = 0, noise: bool = True) -> None:
         self.profile = profile
         self._batch = RcxSimBatch(profile, [seed], noise)
+        self._counts: dict[int, IntArray] = {0: self._batch.raw()[0]}
+        """Raw counts of the recent samples: `stop_after` counts from the sample it answers."""
 
     @property
     def seq(self) -> int:
@@ -37,10 +41,28 @@ class RcxSimCore:
                 raise InvalidInput(
                     f"motors[{i}].power", f"must be a power level from {p.power_min} to {p.power_max}"
                 )
+        limit = command.stop_after
+        if limit is not None and min(limit.left, limit.right) < 0:
+            raise InvalidInput("stop_after", "ticks must be >= 0")
         mode = np.array([[MODES.index(m.mode) for m in command.motors]], dtype=np.int64)
         power = np.array([[m.power for m in command.motors]], dtype=np.int64)
-        self._batch.step(mode, power)
+        self._batch.step(mode, power, None if limit is None else self._remaining(command.seq, limit))
+        self._counts[self._batch.seq] = self._batch.raw()[0]
+        self._counts.pop(self._batch.seq - KEPT_SAMPLES, None)
         return self.sample()
+
+    def _remaining(self, seq: int, limit: WheelPair) -> IntArray:
+        """`stop_after` of sample `seq` as ticks left from now (a command may be applied again when
+        the next one is late); a sample too old to know has nothing left: brake."""
+        then = self._counts.get(seq)
+        if then is None:
+            return np.zeros((1, 2), dtype=np.int64)
+        counted = np.abs(self._batch.raw()[0] - then)
+        left = np.array([limit.left, limit.right], dtype=np.int64)
+        if self.profile.drive == "ddd":
+            total = max(int(left.sum() - counted.sum()), 0)
+            return np.array([[total, 0]], dtype=np.int64)
+        return np.asarray(np.maximum(left - counted, 0), dtype=np.int64).reshape(1, 2)
 
     def truth(self) -> TruthPose:
         """The exact pose of the axle midpoint now, global, heading unwrapped."""

@@ -108,7 +108,10 @@ class RcxSimBatch:
         self.latency_steps = min(self.substeps, round(sim.command_latency_ms / 1000.0 / self.dt))
         """Internal steps of a time base that still run on the previous outputs."""
         idle = np.full((n, 2), FLOAT, dtype=np.int64)
-        self._previous = self._drive(idle, np.zeros((n, 2), dtype=np.int64))
+        zero = np.zeros((n, 2), dtype=np.int64)
+        self._previous = self._drive(idle, zero)
+        self._brake = self._drive(np.full((n, 2), STOP, dtype=np.int64), zero)
+        """What a motor that braked by itself (at its `stop_after` count) does."""
 
     @property
     def time_ms(self) -> float:
@@ -143,20 +146,30 @@ class RcxSimBatch:
         keep = np.where(mode == STOP, self._brake_keep, 1.0)
         return Outputs(driven, target, decel, keep)
 
-    def step(self, mode: IntArray, power: IntArray) -> IntArray:
+    def step(self, mode: IntArray, power: IntArray, stop_after: IntArray | None = None) -> IntArray:
         """Apply (mode, power) arrays (N, 2) for one time base; returns the raw counts after it.
 
         The outputs take effect `command_latency_ms` into the time base; until then the previous
-        time base's outputs still drive the motors."""
+        time base's outputs still drive the motors. `stop_after` (N, 2, −1 for none): the brick
+        brakes a motor by itself on the internal step its wheel's sensor has counted that many
+        ticks since the sample (DDD: both motors, when the two counts add up to the sum) — a
+        sensor listener, not the steerer's next sample."""
         current = self._drive(mode, power)
         previous = self._previous
         self._previous = current
+        limit = np.full((self.n, 2), -1, dtype=np.int64) if stop_after is None else stop_after
+        armed = limit >= 0
+        if self.profile.drive == "ddd":
+            armed = np.repeat(armed.all(axis=1, keepdims=True), 2, axis=1)
+            limit = np.repeat(limit.sum(axis=1, keepdims=True), 2, axis=1)
+        start = np.floor(self.counted)
+        braked = armed & (limit <= 0)
 
         noise = None
         if self.slip > 0:
             noise = np.array([rng.standard_normal((self.substeps, 2)) for rng in self._rngs])
         for i in range(self.substeps):
-            out = previous if i < self.latency_steps else current
+            out = _where(braked, self._brake, previous if i < self.latency_steps else current)
             lagged = self.speed + (out.target - self.speed) * self._lag
             slowed = np.sign(self.speed) * np.maximum(np.abs(self.speed) * out.keep - out.decel, 0.0)
             before = self.wheel_speeds()
@@ -173,5 +186,20 @@ class RcxSimBatch:
             sensor = np.clip(self.sensor, self.wheel - half, self.wheel + half)
             self.counted = self.counted + np.clip(sensor - self.sensor, -self.max_step, self.max_step)
             self.sensor = sensor
+            counted = np.abs(np.floor(self.counted) - start)
+            if self.profile.drive == "ddd":
+                counted = np.repeat(counted.sum(axis=1, keepdims=True), 2, axis=1)
+            braked = braked | (armed & (counted >= limit))
         self.seq += 1
         return self.raw()
+
+
+def _where(mask: npt.NDArray[np.bool_], yes: Outputs, no: Outputs) -> Outputs:
+    if not mask.any():
+        return no
+    return Outputs(
+        np.where(mask, yes.driven, no.driven),
+        np.where(mask, yes.target, no.target),
+        np.where(mask, yes.decel, no.decel),
+        np.where(mask, yes.keep, no.keep),
+    )

@@ -68,6 +68,9 @@ class SteererCore:
         self._phase = Phase.IDLE
         self._figure: tuple[str, int] | None = None
         self._idle = (_FLOAT, _FLOAT)
+        self._paused_at: int | None = None
+        """The first sample answered while paused: the motors floated from there (realtime)."""
+        self._resuming = False
 
     @property
     def active(self) -> tuple[str, int] | None:
@@ -96,7 +99,7 @@ class SteererCore:
     def move(self) -> None:
         """Start the set-up figure (on the next sample) or resume the paused one."""
         if self._phase is Phase.PAUSED:
-            self._engine.resume()
+            self._resuming = True
         elif self._phase is not Phase.SETUP:
             raise SteererStateError(f"move: no figure is set up or paused (phase {self._phase.value})")
         self._phase = Phase.MOVING
@@ -107,6 +110,7 @@ class SteererCore:
             raise SteererStateError(f"pause: no figure is moving (phase {self._phase.value})")
         self._phase = Phase.PAUSED
         self._idle = (_FLOAT, _FLOAT)
+        self._paused_at = None
 
     def cancel(self) -> None:
         """Motors stop (brake), the figure is dropped."""
@@ -116,7 +120,21 @@ class SteererCore:
 
     def on_sample(self, sample: SensorSample) -> SteerStep:
         if self._phase is not Phase.MOVING or self._figure is None:
-            return SteerStep(MotorCommand(sample.seq, self._idle, idle=True), None, None)
+            if self._phase is not Phase.PAUSED:
+                return SteerStep(MotorCommand(sample.seq, self._idle, idle=True), None, None)
+            if self._paused_at is None:
+                self._paused_at = sample.seq
+            raw = np.array([[sample.ticks_left, sample.ticks_right]], dtype=np.int64)
+            limit = self._engine.stop_after_at(raw)[0]
+            stop_after = WheelPair(int(limit[0]), int(limit[1])) if (limit >= 0).all() else None
+            command = MotorCommand(sample.seq, self._idle, idle=True, stop_after=stop_after)
+            return SteerStep(command, None, None)
+        if self._resuming:
+            # The motors restart from rest only if the RCX stepped on a floating answer; in
+            # lockstep it held the sample, and the figure goes on as if never paused.
+            if self._paused_at is not None and sample.seq > self._paused_at:
+                self._engine.resume()
+            self._resuming = False
         raw = np.array([[sample.ticks_left, sample.ticks_right]], dtype=np.int64)
         out = self._engine.step(raw, np.ones(1, dtype=np.bool_))
         motors = (
@@ -137,4 +155,6 @@ class SteererCore:
             self._phase = Phase.IDLE
             self._figure = None
             self._idle = (_FLOAT, _FLOAT)
-        return SteerStep(MotorCommand(sample.seq, motors), odometry, finished)
+        limit = out.stop_after[0]
+        stop_after = WheelPair(int(limit[0]), int(limit[1])) if (limit >= 0).all() else None
+        return SteerStep(MotorCommand(sample.seq, motors, stop_after=stop_after), odometry, finished)

@@ -3,11 +3,15 @@
 Per sample: odometry (1.3.2), target-tick check, drift error (eq. 1.3.2), controller, actuation.
 Pure and deterministic: arrays in, arrays out; `SteererCore` is its N = 1 facade.
 
-How a figure ends ("bei Übereinstimmung der gemessenen Ticks mit den Zielticks", seed 3.1): on
-the first sample where a wheel's direction-normalised ticks D·T reach its target G, that wheel is
-braked and stays braked; from then on the controller is frozen and the other wheel keeps its
-set-up power until it reaches its own target (drift control is meaningless with one wheel
-stopped). A DDD cannot stop one wheel alone, so it brakes both motors when the wheels' summed
+How a figure ends ("bei Übereinstimmung der gemessenen Ticks mit den Zielticks", seed 3.1):
+each command tells the brick how many ticks each wheel has left to its target G (`stop_after`),
+and the brick brakes that wheel's motor on the tick it gets there, not on the next sample (the
+RotationNavigator's polling loop did the same). The profile's `stop = "sample"` is the 2006
+Steerer's timer instead: a wheel is braked on the first sample at or past G, up to one time
+base's ticks late, by where the sample falls. From the first sample that shows a
+wheel at its target, the steerer keeps it braked, the controller is frozen and the other wheel
+keeps its set-up power until it reaches its own target (drift control is meaningless with one
+wheel stopped). A DDD cannot stop one wheel alone: both motors brake when the wheels' summed
 progress reaches the summed targets. The figure is finished on the first sample after both
 wheels are braked that shows no tick change: the coasting belongs to the figure's odometry.
 """
@@ -64,6 +68,8 @@ class EngineStep:
     power: IntArray
     error: FloatArray
     finished: BoolArray
+    stop_after: IntArray
+    """Per wheel: the brick brakes the motor by itself after this many more ticks (−1: no limit)."""
 
 
 class SteererEngine:
@@ -146,7 +152,26 @@ class SteererEngine:
         finished = mask & was_stopped.all(axis=1) & (d == 0).all(axis=1)
         self.done = self.done | finished
         self.fresh = np.where(mask, False, self.fresh)
-        return EngineStep(mode, power, self.error.copy(), finished)
+        return EngineStep(mode, power, self.error.copy(), finished, self._stop_after(progress, braked))
+
+    def stop_after_at(self, raw: IntArray) -> IntArray:
+        """`stop_after` for a sample that is not stepped (paused): a wheel that coasts into its
+        target while the motors float is braked there too. Changes nothing."""
+        d = np.where(self.started[:, None], self._sign * (raw - self.last), 0)
+        progress = self.figure.direction * (self.travel + d)
+        return self._stop_after(progress, self.stopped | (progress >= self.figure.target))
+
+    def _stop_after(self, progress: IntArray, braked: BoolArray) -> IntArray:
+        """Per wheel, the ticks left to its target, for the brick to brake on the tick (−1: none,
+        the `sample` stop rule)."""
+        if self.profile.stop == "sample":
+            return np.full((self.n, 2), -1, dtype=np.int64)
+        remaining = np.maximum(self.figure.target - progress, 0)
+        if self.profile.drive == "ddd":
+            total = np.maximum(self.figure.target.sum(axis=1) - progress.sum(axis=1), 0)
+            remaining = np.stack([total, np.zeros_like(total)], axis=1)
+            braked = braked.any(axis=1, keepdims=True) | np.zeros((1, 2), dtype=np.bool_)
+        return np.where(braked, 0, remaining)
 
     def _operating_power(self) -> FloatArray:
         """The regulated motor's set-up level: the operating point of eq. 1.3.5."""
