@@ -3,7 +3,10 @@
 Runs every cell of tables 4.1 (TRANSLATE, lejon2006) and 4.3 (ROTATE, lejon2006) and the
 RotationNavigator baseline of tables 4.2/4.4 (open-loop) on a batch of robots, many seeds per
 cell, and sets the simulator's means beside the seed's: M is the measured (here: ground truth)
-value, B the value the drive computed (here: the steerer's odometry). Pure: no I/O.
+value, B the value the drive computed (here: the steerer's odometry, or the navigator's own
+estimate). Each table runs the stop rule of its 2006 software: lejON's Steerer checked the
+target ticks in its timer (`stop = "sample"`), the RotationNavigator polled the sensors in a
+loop (`stop = "tick"`, the default). Pure: no I/O.
 """
 
 from __future__ import annotations
@@ -11,9 +14,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import msgspec
 import numpy as np
 
-from lejon_bus.kinematics import FloatArray
+from lejon_bus.kinematics import Constants, FloatArray
 from schemas.figures import Figure, Rotate, Translate
 from schemas.profile import ControllerName, DriveParameters
 from services.harness import BatchResult, simulate_batch
@@ -46,16 +50,17 @@ TABLE_4_3: dict[int, tuple[tuple[float, float], ...]] = {
     7: ((74.4, 74.4), (115.4, 116), (208.6, 214.8), (397.8, 409.2)),
 }
 
-# Table 4.2: TRANSLATE with the RotationNavigator, measured x for 50 and 200 cm (B ≈ target).
-TABLE_4_2_X: dict[int, tuple[float, float]] = {
-    0: (43, 168),
-    1: (45.33, 171),
-    2: (47, 170),
-    3: (46.67, 174),
-    4: (47.67, 173.67),
-    5: (48, 173.67),
-    6: (47.67, 174),
-    7: (47.67, 175),
+# Table 4.2: TRANSLATE with the RotationNavigator, per power level: (M x, B x, M y, M θ) for
+# 50 and 200 cm (B y = B θ = 0: the navigator does not see them).
+TABLE_4_2: dict[int, tuple[tuple[float, float, float, float], ...]] = {
+    0: ((43, 49, 0.67, 0), (168, 199, -1.33, 0)),
+    1: ((45.33, 50.3, -0.67, 0), (171, 200, -5, -1.67)),
+    2: ((47, 50.67, 0, -3.33), (170, 200.67, 1, 0)),
+    3: ((46.67, 50.67, -1, -3.33), (174, 201, -9, -1.67)),
+    4: ((47.67, 51, 0, -3.33), (173.67, 200.67, -14, -3.33)),
+    5: ((48, 51, -1.67, -5), (173.67, 200.67, 0.67, 1.67)),
+    6: ((47.67, 49, -1.67, -1.67), (174, 200.67, -13.33, -3.33)),
+    7: ((47.67, 50.67, -4.67, -5), (175, 201.67, 1.67, 5)),
 }
 
 # Table 4.4: ROTATE with the RotationNavigator, measured heading (None: not evaluated).
@@ -69,6 +74,13 @@ TABLE_4_4: dict[int, tuple[float | None, ...]] = {
     6: (59, 103.33, 181.67, 331.67),
     7: (58, 99, 180, 338.33),
 }
+
+NAVIGATOR_WHEEL_DIAMETER_CM = 7.97
+"""The wheel diameter the RotationNavigator of tables 4.2/4.4 computed with (fitted): its runs
+ended 12-14 % short in translation and in rotation alike, while it reported the target. One
+constant explains both tables. It is a setting of the 2006 baseline run (a wheel diameter, or
+equally a gear ratio or counts per turn, 14 % off), not a property of DIDI: the simulated robot
+is the same one that drives tables 4.1/4.3."""
 
 TRANSLATE_TOLERANCE_CM = 3.0
 ROTATE_TOLERANCE_DEG = 10.0
@@ -138,6 +150,8 @@ def _cells(
         part = slice(i * seeds, (i + 1) * seeds)
         extra = {
             "y_cm": float(np.mean(result.truth_y[part])),
+            "abs_y_cm": float(np.mean(np.abs(result.truth_y[part]))),
+            "theta_deg": float(np.mean(result.truth_theta_deg[part])),
             "abs_theta_deg": float(np.mean(np.abs(result.truth_theta_deg[part]))),
             "odo_y_cm": float(np.mean(result.odo_y[part])),
             "abs_odo_theta_deg": float(np.mean(np.abs(result.odo_theta_deg[part]))),
@@ -163,15 +177,34 @@ def _run(
     make: type[Translate] | type[Rotate],
     seeds: int,
     controller: ControllerName,
+    navigator: bool = False,
 ) -> list[Cell]:
+    """B is the steerer's odometry, or with `navigator` the RotationNavigator's own estimate."""
     figures: list[Figure] = []
     for power, target, _, _ in cells:
         figures.extend([make(target, power=power)] * seeds)
     seed_list = [s for _ in cells for s in range(seeds)]
     result = simulate_batch(profile, figures, seed_list, controller=controller)
     if make is Translate:
-        return _cells(result, cells, seeds, result.truth_x, result.odo_x)
-    return _cells(result, cells, seeds, result.truth_theta_deg, result.odo_theta_deg)
+        b = navigator_distance(profile, result) if navigator else result.odo_x
+        return _cells(result, cells, seeds, result.truth_x, b)
+    b = np.repeat([float(t) for _, t, _, _ in cells], seeds) if navigator else result.odo_theta_deg
+    return _cells(result, cells, seeds, result.truth_theta_deg, b)
+
+
+def navigator_setup(profile: DriveParameters, wheel_diameter_cm: float) -> DriveParameters:
+    """The same robot under a navigator that computes with another wheel diameter: its target
+    ticks and its estimate scale by D/D_nav, the physical wheel stays what it is."""
+    scale = profile.sim.rolling_diameter_scale * profile.wheel_diameter_cm / wheel_diameter_cm
+    sim = msgspec.structs.replace(profile.sim, rolling_diameter_scale=scale)
+    return msgspec.structs.replace(profile, wheel_diameter_cm=wheel_diameter_cm, stop="tick", sim=sim)
+
+
+def navigator_distance(profile: DriveParameters, result: BatchResult) -> FloatArray:
+    """The RotationNavigator's estimate of a TRANSLATE: the mean of the wheel ticks over TPC,
+    straight ahead (it does not see a heading change, table 4.2: B y = B θ = 0). For a ROTATE it
+    adds the commanded angle (table 4.4: B = the target)."""
+    return np.asarray(result.ticks.mean(axis=1) / Constants.of(profile).tpc, dtype=np.float64)
 
 
 def calibrate(profile: DriveParameters, seeds: int = 10) -> Calibration:
@@ -183,15 +216,17 @@ def calibrate(profile: DriveParameters, seeds: int = 10) -> Calibration:
         (p, float(a), TABLE_4_3[p][j][0], TABLE_4_3[p][j][1]) for p in POWERS for j, a in enumerate(ANGLES)
     ]
     open_translate = [
-        (p, float(d), TABLE_4_2_X[p][j], float(d)) for p in POWERS for j, d in enumerate((50, 200))
+        (p, float(d), TABLE_4_2[p][j][0], TABLE_4_2[p][j][1]) for p in POWERS for j, d in enumerate((50, 200))
     ]
     open_rotate = [(p, float(a), TABLE_4_4[p][j], float(a)) for p in POWERS for j, a in enumerate(ANGLES)]
+    lejon = msgspec.structs.replace(profile, stop="sample")  # the 2006 Steerer's timer (3.3.4)
+    nav = navigator_setup(profile, NAVIGATOR_WHEEL_DIAMETER_CM)  # a polling loop: the tick
     return Calibration(
         seeds,
-        _run(profile, translate, Translate, seeds, "lejon2006"),
-        _run(profile, rotate, Rotate, seeds, "lejon2006"),
-        _run(profile, open_translate, Translate, seeds, "open-loop"),
-        _run(profile, open_rotate, Rotate, seeds, "open-loop"),
+        _run(lejon, translate, Translate, seeds, "lejon2006"),
+        _run(lejon, rotate, Rotate, seeds, "lejon2006"),
+        _run(nav, open_translate, Translate, seeds, "open-loop", navigator=True),
+        _run(nav, open_rotate, Rotate, seeds, "open-loop", navigator=True),
     )
 
 
@@ -225,35 +260,46 @@ def markdown(cal: Calibration, command: str = "lejon calibrate") -> str:
     )
     lines.append("")
     lines.append(
-        "Open loop (the RotationNavigator's character, tables 4.2/4.4): seed M | sim M | sim B, "
-        "and the simulator's mean |θ| at the end of a TRANSLATE."
+        "Open loop — the RotationNavigator of tables 4.2/4.4: the `open-loop` steerer (no drift "
+        "control, each wheel braked on its target tick) computing with the navigator's wheel "
+        f"diameter {NAVIGATOR_WHEEL_DIAMETER_CM:g} cm; B is the navigator's own estimate (straight ahead, "
+        "the commanded angle)."
     )
     lines.append("")
-    lines += _table(
-        cal.open_translate, (50, 200), "TRANSLATE x (cm), open-loop — table 4.2", "cm", extra=True
-    )
+    lines += _table(cal.open_translate, (50, 200), "TRANSLATE x (cm), open-loop — table 4.2", "cm")
+    lines += _character(cal.open_translate)
     lines += _table(cal.open_rotate, ANGLES, "ROTATE θ (°), open-loop — table 4.4", "°")
     return "\n".join(lines) + "\n"
 
 
-def _table(
-    cells: list[Cell], targets: Sequence[int], title: str, unit: str, extra: bool = False
-) -> list[str]:
+def _character(cells: list[Cell]) -> list[str]:
+    """What the navigator does not see: y and θ at the end of its TRANSLATE (seed: means of 3 runs)."""
+    head = "| P | " + " | ".join(
+        f"{d}cm seed y | sim y | sim abs y | seed θ | sim θ | sim abs θ" for d in (50, 200)
+    )
+    lines = ["**TRANSLATE y (cm) and θ (°), open-loop — table 4.2 (B y = B θ = 0)**", "", head + " |"]
+    lines.append("|" + " --- |" * head.count("|"))
+    for power in POWERS:
+        parts = []
+        for j, c in enumerate(c for c in cells if c.power == power):
+            _, _, seed_y, seed_theta = TABLE_4_2[power][j]
+            e = c.extra
+            parts.append(
+                f"{seed_y:.1f} | {e['y_cm']:.1f} | {e['abs_y_cm']:.1f} | "
+                f"{seed_theta:.1f} | {e['theta_deg']:.1f} | {e['abs_theta_deg']:.1f}"
+            )
+        lines.append(f"| {power} | " + " | ".join(parts) + " |")
+    lines.append("")
+    return lines
+
+
+def _table(cells: list[Cell], targets: Sequence[int], title: str, unit: str) -> list[str]:
     head = "| P | " + " | ".join(f"{t}{unit} seed M | sim M | seed B | sim B" for t in targets)
-    if extra:
-        head = "| P | " + " | ".join(f"{t}{unit} seed M | sim M | sim B | sim abs θ" for t in targets)
     cols = head.count("|")
     lines = [f"**{title}**", "", head + " |", "|" + " --- |" * cols]
     for power in POWERS:
         row = [c for c in cells if c.power == power]
-        parts = []
-        for c in row:
-            if extra:
-                parts.append(
-                    f"{_num(c.seed_m)} | {c.sim_m:.1f} | {c.sim_b:.1f} | {c.extra['abs_theta_deg']:.1f}"
-                )
-            else:
-                parts.append(f"{_num(c.seed_m)} | {c.sim_m:.1f} | {_num(c.seed_b)} | {c.sim_b:.1f}")
+        parts = [f"{_num(c.seed_m)} | {c.sim_m:.1f} | {_num(c.seed_b)} | {c.sim_b:.1f}" for c in row]
         lines.append(f"| {power} | " + " | ".join(parts) + " |")
     lines.append("")
     return lines

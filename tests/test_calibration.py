@@ -55,19 +55,19 @@ def test_the_readme_table_is_what_the_command_prints(capsys: pytest.CaptureFixtu
 
 
 def test_calibrated_didi_coasts_about_3_ticks_after_a_rotation() -> None:
-    # Seed 4.2.2: "Nachrollen von 3 ticks" after the motors stop in a ROTATE.
+    # Seed 4.2.2: "Nachrollen von 3 ticks" after the motors stop in a ROTATE. The brick brakes each
+    # wheel on its target tick, so what the wheel counts past the target is its coasting.
     profile = load_profile("didi")
     sim, steerer = RcxSimCore(profile, 0, noise=False), SteererCore(profile)
-    steerer.setup("c", 0, plan(Rotate(360, power=7), profile))
+    params = plan(Rotate(360, power=7), profile)
+    steerer.setup("c", 0, params)
     steerer.move()
-    s, at_stop = sim.sample(), None
+    s = sim.sample()
     for _ in range(200):
         step = steerer.on_sample(s)
         s = sim.step(step.command)
-        if at_stop is None and all(m.mode == "stop" for m in step.command.motors):
-            assert step.odometry is not None
-            at_stop = step.odometry.ticks.right
         if step.finished:
             break
-    assert step.finished is not None and at_stop is not None
-    assert 2 <= step.finished.ticks.right - at_stop <= 4
+    assert step.finished is not None
+    assert 2 <= step.finished.ticks.right - params.target_ticks.right <= 4
+    assert 2 <= -step.finished.ticks.left - params.target_ticks.left <= 4
