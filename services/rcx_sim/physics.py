@@ -195,6 +195,7 @@ class RcxSimBatch:
 
 
 def _where(mask: npt.NDArray[np.bool_], yes: Outputs, no: Outputs) -> Outputs:
+    """Per motor: `yes` where mask, else `no`."""
     if not mask.any():
         return no
     return Outputs(

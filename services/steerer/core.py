@@ -17,7 +17,7 @@ from schemas.common import Pose, WheelPair
 from schemas.profile import ControllerName, DriveParameters
 from schemas.rcx import MotorCommand, MotorOutput, SensorSample
 from schemas.steer import SteeringFinished, SteeringParameters, SteerOdometry
-from services.steerer.actuation import MODES
+from services.steerer.actuation import MODES, IntArray
 from services.steerer.controllers import make_controller
 from services.steerer.engine import FigureArrays, SteererEngine
 
@@ -125,10 +125,8 @@ class SteererCore:
             if self._paused_at is None:
                 self._paused_at = sample.seq
             raw = np.array([[sample.ticks_left, sample.ticks_right]], dtype=np.int64)
-            limit = self._engine.stop_after_at(raw)[0]
-            stop_after = WheelPair(int(limit[0]), int(limit[1])) if (limit >= 0).all() else None
-            command = MotorCommand(sample.seq, self._idle, idle=True, stop_after=stop_after)
-            return SteerStep(command, None, None)
+            limit = _stop_after(self._engine.stop_after_at(raw)[0])
+            return SteerStep(MotorCommand(sample.seq, self._idle, idle=True, stop_after=limit), None, None)
         if self._resuming:
             # The motors restart from rest only if the RCX stepped on a floating answer; in
             # lockstep it held the sample, and the figure goes on as if never paused.
@@ -155,6 +153,10 @@ class SteererCore:
             self._phase = Phase.IDLE
             self._figure = None
             self._idle = (_FLOAT, _FLOAT)
-        limit = out.stop_after[0]
-        stop_after = WheelPair(int(limit[0]), int(limit[1])) if (limit >= 0).all() else None
-        return SteerStep(MotorCommand(sample.seq, motors, stop_after=stop_after), odometry, finished)
+        command = MotorCommand(sample.seq, motors, stop_after=_stop_after(out.stop_after[0]))
+        return SteerStep(command, odometry, finished)
+
+
+def _stop_after(limit: IntArray) -> WheelPair | None:
+    """The engine's per-wheel limits on the wire; −1 (the sample stop rule) is no limit."""
+    return WheelPair(int(limit[0]), int(limit[1])) if (limit >= 0).all() else None

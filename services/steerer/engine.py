@@ -8,12 +8,12 @@ each command tells the brick how many ticks each wheel has left to its target G 
 and the brick brakes that wheel's motor on the tick it gets there, not on the next sample (the
 RotationNavigator's polling loop did the same). The profile's `stop = "sample"` is the 2006
 Steerer's timer instead: a wheel is braked on the first sample at or past G, up to one time
-base's ticks late, by where the sample falls. From the first sample that shows a
-wheel at its target, the steerer keeps it braked, the controller is frozen and the other wheel
-keeps its set-up power until it reaches its own target (drift control is meaningless with one
-wheel stopped). A DDD cannot stop one wheel alone: both motors brake when the wheels' summed
-progress reaches the summed targets. The figure is finished on the first sample after both
-wheels are braked that shows no tick change: the coasting belongs to the figure's odometry.
+base's ticks late, by where the sample falls. From the first sample that shows a wheel at its
+target, the steerer keeps it braked, the controller is frozen and the other wheel keeps its
+set-up power until it reaches its own target (drift control is meaningless with one wheel
+stopped). A DDD cannot stop one wheel alone: both motors brake when the wheels' summed progress
+reaches the summed targets. The figure is finished on the first sample after both wheels are
+braked that shows no tick change: the coasting belongs to the figure's odometry.
 """
 
 from __future__ import annotations
