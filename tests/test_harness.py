@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from lejon_bus.figures import compose, relative
+from lejon_bus.figures import compose, plan, relative
 from lejon_bus.kinematics import Constants
 from lejon_bus.profile import load_profile
 from schemas.common import Pose
@@ -129,6 +129,17 @@ def test_cli_simulate_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert (
         run_cli(["simulate", "translate", "100", "--power", "4", "--seed", "3", "--json"], capsys)[1] == out
     )
+
+
+def test_cli_simulate_stop_rule(capsys: pytest.CaptureFixture[str]) -> None:
+    args = ["simulate", "rotate", "90", "--power", "7", "--no-noise", "--json"]
+    tick = json.loads(run_cli([*args, "--stop", "tick"], capsys)[1])
+    sample = json.loads(run_cli([*args, "--stop", "sample"], capsys)[1])
+    assert tick == json.loads(run_cli(args, capsys)[1])  # tick is DIDI's own
+    target = plan(Rotate(90, power=7), DIDI).target_ticks.right
+    # the sample stop runs on to the next sample: more ticks past, a bigger overshoot
+    assert target <= tick["ticks"]["right"] < sample["ticks"]["right"]
+    assert 90 < tick["odometry"]["theta_deg"] < sample["odometry"]["theta_deg"]
 
 
 def test_cli_simulate_path(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

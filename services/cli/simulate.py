@@ -14,7 +14,7 @@ from lejon_bus.errors import InvalidInput
 from lejon_bus.profile import load_profile
 from schemas.common import WheelPair
 from schemas.figures import Figure, FigurePath
-from schemas.profile import ControllerName
+from schemas.profile import ControllerName, StopRule
 from services.calibration import calibrate, markdown
 from services.cli.inspect import add_figure_arguments, figure_from_args, pose_dict
 from services.harness import FigureResult, SimulationResult, SimulationStuck, simulate
@@ -31,6 +31,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--path", type=Path, default=None, metavar="FILE", help="JSON list of figures")
     p.add_argument("--profile", default="didi", metavar="NAME|PATH")
     p.add_argument("--controller", choices=get_args(ControllerName), default=None)
+    p.add_argument(
+        "--stop", choices=get_args(StopRule), default=None, help="stop rule (default: the profile's)"
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-noise", action="store_true", help="the ideal robot: no mismatch, slip, play, loss")
     p.add_argument("--json", action="store_true")
@@ -91,6 +94,8 @@ def _simulate(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise InvalidInput("seed", f"must be a non-negative integer, got {args.seed}")
     profile = load_profile(args.profile)
+    if args.stop is not None:
+        profile = msgspec.structs.replace(profile, stop=args.stop)
     figures = _figures(args)
     try:
         result = simulate(
