@@ -153,8 +153,6 @@ def _cells(
             "abs_y_cm": float(np.mean(np.abs(result.truth_y[part]))),
             "theta_deg": float(np.mean(result.truth_theta_deg[part])),
             "abs_theta_deg": float(np.mean(np.abs(result.truth_theta_deg[part]))),
-            "odo_y_cm": float(np.mean(result.odo_y[part])),
-            "abs_odo_theta_deg": float(np.mean(np.abs(result.odo_theta_deg[part]))),
         }
         cells.append(
             Cell(
@@ -185,10 +183,11 @@ def _run(
         figures.extend([make(target, power=power)] * seeds)
     seed_list = [s for _ in cells for s in range(seeds)]
     result = simulate_batch(profile, figures, seed_list, controller=controller)
+    targets = np.repeat([t for _, t, _, _ in cells], seeds).astype(np.float64)
     if make is Translate:
-        b = navigator_distance(profile, result) if navigator else result.odo_x
+        b = navigator_estimate(profile, result, make, targets) if navigator else result.odo_x
         return _cells(result, cells, seeds, result.truth_x, b)
-    b = np.repeat([float(t) for _, t, _, _ in cells], seeds) if navigator else result.odo_theta_deg
+    b = navigator_estimate(profile, result, make, targets) if navigator else result.odo_theta_deg
     return _cells(result, cells, seeds, result.truth_theta_deg, b)
 
 
@@ -200,10 +199,14 @@ def navigator_setup(profile: DriveParameters, wheel_diameter_cm: float) -> Drive
     return msgspec.structs.replace(profile, wheel_diameter_cm=wheel_diameter_cm, stop="tick", sim=sim)
 
 
-def navigator_distance(profile: DriveParameters, result: BatchResult) -> FloatArray:
-    """The RotationNavigator's estimate of a TRANSLATE: the mean of the wheel ticks over TPC,
-    straight ahead (it does not see a heading change, table 4.2: B y = B θ = 0). For a ROTATE it
-    adds the commanded angle (table 4.4: B = the target)."""
+def navigator_estimate(
+    profile: DriveParameters, result: BatchResult, make: type[Translate] | type[Rotate], targets: FloatArray
+) -> FloatArray:
+    """The RotationNavigator's own estimate: for a TRANSLATE the mean of the wheel ticks over TPC,
+    straight ahead (it does not see a heading change, table 4.2: B y = B θ = 0); for a ROTATE the
+    commanded angle (table 4.4: B = the target)."""
+    if make is Rotate:
+        return targets
     return np.asarray(result.ticks.mean(axis=1) / Constants.of(profile).tpc, dtype=np.float64)
 
 

@@ -153,9 +153,7 @@ def test_cli_simulate_path(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     assert code == 0
     data = json.loads(out)
     assert len(data["figures"]) == 2 and data["steps"] == sum(f["steps"] for f in data["figures"])
-    assert (
-        data["theta_deg" if False else "odometry"]["theta_deg"] == data["figures"][1]["odometry"]["theta_deg"]
-    )
+    assert data["odometry"]["theta_deg"] == data["figures"][1]["odometry"]["theta_deg"]  # global poses
 
 
 @pytest.mark.parametrize(
