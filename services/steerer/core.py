@@ -93,6 +93,7 @@ class SteererCore:
             raise SteererBusy(self._figure)
         chosen = make_controller(self.profile, controller or self.controller)
         self._engine.start(FigureArrays.of([params]), chosen)
+        self._resuming = False
         self._figure = (command_id, figure_index)
         self._phase = Phase.SETUP
 
