@@ -83,6 +83,24 @@ async def test_lockstep_over_the_bus_equals_the_harness_bit_for_bit(
 
 
 @pytest.mark.asyncio
+async def test_a_pause_in_lockstep_changes_nothing_of_the_figure(in_process: Any) -> None:
+    # The RCX holds the sample while the steerer answers it idle; after the resume the steerer
+    # answers that same sample, so the figure ends as if never paused, bit for bit.
+    figure = Translate(400.0, power=2)
+    expected = simulate(DIDI, [figure], seed=12).figures[0]
+    async with in_process(mode="lockstep", seed=12) as rig:
+        await rig.submit([figure], command_id="held")
+        while (await rig.reports.get(5.0)).time_base < 10:
+            pass
+        assert await rig.control(Pause()) == Done("PAUSED", ["held"])
+        await rig.until("paused")
+        assert await rig.control(Resume()) == Done("MOVING", ["held"])
+        finished = await rig.until("finished", timeout=20.0)
+        assert finished.pose == expected.odometry
+        assert [e.kind for e in rig.seen] == ["accepted", "started", "paused", "resumed", "finished"]
+
+
+@pytest.mark.asyncio
 async def test_a_retried_submit_is_not_queued_twice(in_process: Any) -> None:
     async with in_process(mode="lockstep", seed=4) as rig:
         first = await rig.submit([Translate(30.0), Rotate(45.0)], command_id="retry-1")
