@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cache
 
 import msgspec
 import numpy as np
@@ -21,59 +22,21 @@ from lejon_bus.kinematics import Constants, FloatArray
 from schemas.figures import Figure, Rotate, Translate
 from schemas.profile import ControllerName, DriveParameters
 from services.harness import BatchResult, simulate_batch
+from services.measurements import Measurement, read_table
 
 POWERS = tuple(range(8))
 DISTANCES = (50, 100, 200, 400)
 ANGLES = (45, 90, 180, 360)
 
-# Table 4.1: TRANSLATE with lejON, x in cm, per power level 0..7: (M, B) for 50, 100, 200, 400 cm.
-TABLE_4_1: dict[int, tuple[tuple[float, float], ...]] = {
-    0: ((55, 54), (107, 106.4), (202.6, 203.2), (399.8, 403)),
-    1: ((57.6, 55), (105.8, 103.6), (204, 205), (399.8, 403.6)),
-    2: ((58.6, 57), (105, 104), (204.6, 205), (398.8, 403)),
-    3: ((56.8, 54.8), (105, 103.8), (204.4, 204.8), (399.6, 403.4)),
-    4: ((56.2, 54.4), (106.4, 105.4), (203.2, 203.8), (400.4, 403.6)),
-    5: ((56, 54.2), (107.6, 106.4), (203.4, 204.4), (399.4, 403.8)),
-    6: ((57, 55), (107, 106), (203.2, 204.6), (398.8, 402.2)),
-    7: ((57, 55.4), (106.4, 105.6), (204.2, 205.6), (397.8, 401.4)),
-}
+SeedCell = tuple[int, float, float | None, float | None]
+"""(power, target, seed M, seed B) of one cell of a seed table."""
 
-# Table 4.3: ROTATE with lejON, heading in degrees: (M, B) for 45, 90, 180, 360°.
-TABLE_4_3: dict[int, tuple[tuple[float, float], ...]] = {
-    0: ((68.4, 71.6), (133.4, 133), (209.4, 216.4), (386.4, 395.6)),
-    1: ((68.4, 71.8), (135.6, 134.4), (201.2, 203), (385.6, 394.2)),
-    2: ((84.4, 84.2), (120, 121.2), (212.2, 213), (395.6, 405.4)),
-    3: ((95.4, 96.8), (132.4, 136.6), (222.6, 227.6), (382.6, 388.6)),
-    4: ((94, 98), (143, 147.2), (226.6, 225.6), (388, 397.4)),
-    5: ((74.2, 77.2), (114, 116), (210.2, 213.2), (395.4, 406.6)),
-    6: ((69.8, 68.2), (110, 114), (208, 212.2), (406.4, 417.4)),
-    7: ((74.4, 74.4), (115.4, 116), (208.6, 214.8), (397.8, 409.2)),
-}
 
-# Table 4.2: TRANSLATE with the RotationNavigator, per power level: (M x, B x, M y, M θ) for
-# 50 and 200 cm (B y = B θ = 0: the navigator does not see them).
-TABLE_4_2: dict[int, tuple[tuple[float, float, float, float], ...]] = {
-    0: ((43, 49, 0.67, 0), (168, 199, -1.33, 0)),
-    1: ((45.33, 50.3, -0.67, 0), (171, 200, -5, -1.67)),
-    2: ((47, 50.67, 0, -3.33), (170, 200.67, 1, 0)),
-    3: ((46.67, 50.67, -1, -3.33), (174, 201, -9, -1.67)),
-    4: ((47.67, 51, 0, -3.33), (173.67, 200.67, -14, -3.33)),
-    5: ((48, 51, -1.67, -5), (173.67, 200.67, 0.67, 1.67)),
-    6: ((47.67, 49, -1.67, -1.67), (174, 200.67, -13.33, -3.33)),
-    7: ((47.67, 50.67, -4.67, -5), (175, 201.67, 1.67, 5)),
-}
+@cache
+def seed_table(name: str) -> tuple[Measurement, ...]:
+    """A seed table shipped as package data (services/data/NAME.csv)."""
+    return tuple(read_table(name))
 
-# Table 4.4: ROTATE with the RotationNavigator, measured heading (None: not evaluated).
-TABLE_4_4: dict[int, tuple[float | None, ...]] = {
-    0: (148.33, None, None, None),
-    1: (50, 95, 213.3, 385),
-    2: (50, 98.3, 188.3, 341.6),
-    3: (53.3, 101.6, 180, 331.6),
-    4: (55.67, 100, 183.33, 330),
-    5: (55.67, 101.67, 181.67, 330),
-    6: (59, 103.33, 181.67, 331.67),
-    7: (58, 99, 180, 338.33),
-}
 
 NAVIGATOR_WHEEL_DIAMETER_CM = 7.97
 """The wheel diameter the RotationNavigator of tables 4.2/4.4 computed with (fitted): its runs
@@ -140,7 +103,7 @@ def _f(value: float | None) -> float:
 
 def _cells(
     result: BatchResult,
-    figures: Sequence[tuple[int, float, float | None, float | None]],
+    figures: Sequence[SeedCell],
     seeds: int,
     m: FloatArray,
     b: FloatArray,
@@ -171,7 +134,7 @@ def _cells(
 
 def _run(
     profile: DriveParameters,
-    cells: Sequence[tuple[int, float, float | None, float | None]],
+    cells: Sequence[SeedCell],
     make: type[Translate] | type[Rotate],
     seeds: int,
     controller: ControllerName,
@@ -211,17 +174,12 @@ def navigator_estimate(
 
 
 def calibrate(profile: DriveParameters, seeds: int = 10) -> Calibration:
-    """Every cell of tables 4.1–4.4 on `seeds` robots (seeds 0..seeds−1) each."""
-    translate = [
-        (p, float(d), TABLE_4_1[p][j][0], TABLE_4_1[p][j][1]) for p in POWERS for j, d in enumerate(DISTANCES)
-    ]
-    rotate = [
-        (p, float(a), TABLE_4_3[p][j][0], TABLE_4_3[p][j][1]) for p in POWERS for j, a in enumerate(ANGLES)
-    ]
-    open_translate = [
-        (p, float(d), TABLE_4_2[p][j][0], TABLE_4_2[p][j][1]) for p in POWERS for j, d in enumerate((50, 200))
-    ]
-    open_rotate = [(p, float(a), TABLE_4_4[p][j], float(a)) for p in POWERS for j, a in enumerate(ANGLES)]
+    """Every cell of tables 4.1–4.4 (services/data) on `seeds` robots (seeds 0..seeds−1) each."""
+    translate = [(r.power, r.size, r.m[0], r.b[0]) for r in seed_table("table_4_1")]
+    rotate = [(r.power, r.size, r.m[2], r.b[2]) for r in seed_table("table_4_3")]
+    open_translate = [(r.power, r.size, r.m[0], r.b[0]) for r in seed_table("table_4_2")]
+    # the navigator's B is the commanded angle, also where the seed did not evaluate M (n.e.)
+    open_rotate = [(r.power, r.size, r.m[2], r.size) for r in seed_table("table_4_4")]
     lejon = msgspec.structs.replace(profile, stop="sample")  # the 2006 Steerer's timer (3.3.4)
     nav = navigator_setup(profile, NAVIGATOR_WHEEL_DIAMETER_CM)  # a polling loop: the tick
     return Calibration(
@@ -282,14 +240,15 @@ def _character(cells: list[Cell]) -> list[str]:
     )
     lines = ["**TRANSLATE y (cm) and θ (°), open-loop — table 4.2 (B y = B θ = 0)**", "", head + " |"]
     lines.append("|" + " --- |" * head.count("|"))
+    seed = {(r.power, r.size): r.m for r in seed_table("table_4_2")}
     for power in POWERS:
         parts = []
-        for j, c in enumerate(c for c in cells if c.power == power):
-            _, _, seed_y, seed_theta = TABLE_4_2[power][j]
+        for c in (c for c in cells if c.power == power):
+            _, seed_y, seed_theta = seed[(power, c.target)]
             e = c.extra
             parts.append(
-                f"{seed_y:.1f} | {e['y_cm']:.1f} | {e['abs_y_cm']:.1f} | "
-                f"{seed_theta:.1f} | {e['theta_deg']:.1f} | {e['abs_theta_deg']:.1f}"
+                f"{_num(seed_y)} | {e['y_cm']:.1f} | {e['abs_y_cm']:.1f} | "
+                f"{_num(seed_theta)} | {e['theta_deg']:.1f} | {e['abs_theta_deg']:.1f}"
             )
         lines.append(f"| {power} | " + " | ".join(parts) + " |")
     lines.append("")

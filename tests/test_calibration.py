@@ -10,7 +10,7 @@ import pytest
 from lejon_bus.figures import plan
 from lejon_bus.profile import load_profile
 from schemas.figures import Rotate
-from services.calibration import ANGLES, DISTANCES, POWERS, TABLE_4_1, TABLE_4_3, calibrate
+from services.calibration import ANGLES, DISTANCES, POWERS, calibrate, seed_table
 from services.cli.main import main
 from services.rcx_sim.core import RcxSimCore
 from services.steerer.core import SteererCore
@@ -19,12 +19,13 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 
 
 def test_seed_tables_are_complete() -> None:
-    assert set(TABLE_4_1) == set(POWERS) and set(TABLE_4_3) == set(POWERS)
-    assert all(len(row) == len(DISTANCES) for row in TABLE_4_1.values())
-    assert all(len(row) == len(ANGLES) for row in TABLE_4_3.values())
+    t41 = {(r.power, r.size): (r.m[0], r.b[0]) for r in seed_table("table_4_1")}
+    t43 = {(r.power, r.size): (r.m[2], r.b[2]) for r in seed_table("table_4_3")}
+    assert set(t41) == {(p, d) for p in POWERS for d in DISTANCES}
+    assert set(t43) == {(p, a) for p in POWERS for a in ANGLES}
     # spot checks against the printed tables
-    assert TABLE_4_1[2][0] == (58.6, 57) and TABLE_4_1[7][3] == (397.8, 401.4)
-    assert TABLE_4_3[4][1] == (143, 147.2) and TABLE_4_3[0][3] == (386.4, 395.6)
+    assert t41[2, 50] == (58.6, 57) and t41[7, 400] == (397.8, 401.4)
+    assert t43[4, 90] == (143, 147.2) and t43[0, 360] == (386.4, 395.6)
 
 
 def test_calibration_compares_every_cell_with_means_over_the_seeds() -> None:
@@ -37,7 +38,7 @@ def test_calibration_compares_every_cell_with_means_over_the_seeds() -> None:
     within = [c for c in cal.translate if max(abs(c.sim_m - c.seed_m), abs(c.sim_b - c.seed_b)) <= 3.0]  # type: ignore[operator]
     assert cal.translate_within() == len(within)
     seed_m, _, _, _ = cal.rotate_overshoot()[90.0]
-    assert seed_m == pytest.approx(sum(TABLE_4_3[p][1][0] for p in POWERS) / 8 - 90)
+    assert seed_m == pytest.approx((133.4 + 135.6 + 120 + 132.4 + 143 + 114 + 110 + 115.4) / 8 - 90)
 
 
 def readme_section() -> str:
