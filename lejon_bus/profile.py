@@ -31,13 +31,18 @@ def parse_profile(text: str, source: str = "profile") -> DriveParameters:
         raise InvalidInput.from_msgspec(error) from error
 
 
-def load_profile(name_or_path: str) -> DriveParameters:
-    """A shipped profile by name (`didi`, `hilde`, `nxt`) or a user's profile by path."""
+def profile_text(name_or_path: str) -> tuple[str, str]:
+    """The TOML text of a shipped profile by name or of a user's file by path, and its source."""
     shipped = _SHIPPED / f"{name_or_path}.toml"
     if "/" not in name_or_path and shipped.is_file():
-        return parse_profile(shipped.read_text(encoding="utf-8"), name_or_path)
+        return shipped.read_text(encoding="utf-8"), name_or_path
     path = Path(name_or_path)
     if not path.is_file():
         known = ", ".join(shipped_profiles())
         raise InvalidInput("profile", f"no shipped profile or file named {name_or_path!r} (shipped: {known})")
-    return parse_profile(path.read_text(encoding="utf-8"), str(path))
+    return path.read_text(encoding="utf-8"), str(path)
+
+
+def load_profile(name_or_path: str) -> DriveParameters:
+    """A shipped profile by name (`didi`, `hilde`, `nxt`) or a user's profile by path."""
+    return parse_profile(*profile_text(name_or_path))

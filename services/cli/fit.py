@@ -1,0 +1,154 @@
+"""`lejon fit`: the simulated robot's `[sim]` parameters fitted to a measurement table."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TextIO, get_args
+
+from lejon_bus.errors import InvalidInput
+from lejon_bus.profile import parse_profile, profile_text
+from services.fit import (
+    BOUNDS,
+    Progress,
+    Residual,
+    Search,
+    fit,
+    parse_parameters,
+    residuals,
+    simulate_table,
+    with_parameters,
+)
+from services.measurements import SHIPPED, Measurement, read_tables
+from services.profile_patch import patch_profile
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser("fit", help="fit the simulator's [sim] parameters to a measurement table")
+    p.add_argument("--profile", default="didi", metavar="NAME|PATH")
+    p.add_argument(
+        "--measurements",
+        nargs="+",
+        required=True,
+        metavar="FILE",
+        help=f"CSV tables (docs/calibration.md), or shipped ones: {', '.join(SHIPPED)}, seed (= 4.1-4.4)",
+    )
+    p.add_argument(
+        "--parameters",
+        nargs="+",
+        default=list(BOUNDS),
+        metavar="NAME[=LO:HI]",
+        help="the [sim] parameters to fit (default: all of the physical ones with default bounds)",
+    )
+    p.add_argument("--runs", type=int, default=10, help="simulated runs (seeds 0..N-1) per cell")
+    p.add_argument("--budget", type=float, default=240.0, metavar="S", help="time budget in seconds")
+    p.add_argument("--seed", type=int, default=0, help="the optimiser's random seed")
+    p.add_argument(
+        "--search",
+        choices=get_args(Search),
+        default="local",
+        help="local: start near the profile's values (a refit); global: over the whole bounds",
+    )
+    p.add_argument("--out", type=Path, default=None, metavar="PROFILE.toml", help="write the fitted profile")
+    p.set_defaults(func=_fit)
+
+
+class Bar:
+    """A progress line on stderr: share of the time budget, evaluations, generation, best loss."""
+
+    def __init__(self, budget: float, stream: TextIO | None = None) -> None:
+        self.budget, self.t0, self.shown = budget, time.monotonic(), 0.0
+        self.stream = sys.stderr if stream is None else stream
+
+    def __call__(self, p: Progress) -> None:
+        now = time.monotonic() - self.t0
+        if now - self.shown < 0.5 and p.evaluations > 1:
+            return
+        self.shown = now
+        share = min(1.0, now / self.budget)
+        bar = "#" * round(share * 30)
+        self.stream.write(
+            f"\rfit [{bar:<30}] {now:5.0f}/{self.budget:g} s  eval {p.evaluations}  "
+            f"generation {p.generation}  loss {p.best_loss:.4f} "
+        )
+        self.stream.flush()
+
+    def close(self) -> None:
+        self.stream.write("\n")
+        self.stream.flush()
+
+
+def residual_table(rows: Sequence[Measurement], before: list[Residual], after: list[Residual]) -> list[str]:
+    """Every measured value: the residual (simulated − measured) before and after the fit."""
+    lines = [
+        "| cell | value | measured | before | after | residual before | residual after |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for b, a in zip(before, after, strict=True):
+        flag = "" if a.within else " ✗"
+        lines.append(
+            f"| {rows[b.row].label()} | {b.quantity} | {b.measured:g} | {b.simulated:.1f} "
+            f"| {a.simulated:.1f} | {b.residual:+.1f} | {a.residual:+.1f}{flag} |"
+        )
+    return lines
+
+
+def _fit(args: argparse.Namespace) -> int:
+    if args.runs < 1:
+        raise InvalidInput("runs", f"must be at least 1, got {args.runs}")
+    if not args.budget > 0:
+        raise InvalidInput("budget", f"must be a positive number of seconds, got {args.budget}")
+    if args.seed < 0:
+        raise InvalidInput("seed", f"must be a non-negative integer, got {args.seed}")
+    text, source = profile_text(args.profile)
+    profile = parse_profile(text, source)
+    rows = read_tables(args.measurements)
+    bounds = parse_parameters(args.parameters)
+    deadline = time.monotonic() + args.budget
+    bar = Bar(args.budget)
+    t0 = time.monotonic()
+    result = fit(
+        profile,
+        rows,
+        bounds,
+        runs=args.runs,
+        seed=args.seed,
+        out_of_time=lambda: time.monotonic() > deadline,
+        progress=bar,
+        search=args.search,
+    )
+    bar.close()
+    elapsed = time.monotonic() - t0
+    fitted = with_parameters(profile, result.best)
+    before = residuals(rows, simulate_table(with_parameters(profile, result.start), rows, args.runs))
+    after = residuals(rows, simulate_table(fitted, rows, args.runs))
+    print(
+        f"`lejon fit --profile {args.profile} --measurements {' '.join(args.measurements)}` — "
+        f"{len(rows)} cells, {args.runs} runs each, {args.search} search, seed {args.seed}: "
+        f"{result.evaluations} evaluations, "
+        f"{result.generations} generations in {elapsed:.0f} s "
+        f"({'converged' if result.converged else 'stopped by the budget or the generations'})"
+    )
+    print()
+    print("| parameter | bounds | before | after |")
+    print("| --- | --- | --- | --- |")
+    for name, (lo, hi) in bounds.items():
+        print(f"| {name} | {lo:g}..{hi:g} | {result.start[name]:.5g} | {result.best[name]:.5g} |")
+    print()
+    print(
+        f"Loss {result.start_loss:.4f} → {result.best_loss:.4f}; values within ±3 cm / ±10°: "
+        f"{sum(r.within for r in before)} → {sum(r.within for r in after)} of {len(after)}."
+    )
+    print()
+    print("\n".join(residual_table(rows, before, after)))
+    if args.out is not None:
+        patched = patch_profile(text, "sim", result.best, str(args.out))
+        try:
+            args.out.write_text(patched, encoding="utf-8")
+        except OSError as error:
+            raise InvalidInput("out", f"cannot be written ({error.strerror})") from error
+        print(f"\nwrote {args.out}", file=sys.stderr)
+    return 0

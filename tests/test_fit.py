@@ -1,0 +1,168 @@
+"""`lejon fit`: the measurement tables, the profile patch, and a fit that recovers known parameters."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from lejon_bus.errors import InvalidInput
+from lejon_bus.profile import load_profile, parse_profile, profile_text
+from schemas.figures import Curve, Rotate, Translate
+from services.cli.main import main
+from services.fit import fit, parse_parameters, residuals, simulate_table, with_parameters
+from services.measurements import COLUMNS, Measurement, parse_table, read_table, read_tables
+from services.profile_patch import patch_profile
+
+HEADER = ",".join(COLUMNS)
+
+
+def test_the_shipped_seed_tables_hold_every_cell() -> None:
+    t41, t42, t43, t44, t45 = (read_table(f"table_4_{n}") for n in range(1, 6))
+    assert (len(t41), len(t42), len(t43), len(t44), len(t45)) == (32, 16, 32, 32, 16)
+    # spot checks against the printed tables (seed 4.2) and issue 10's curve columns
+    cell = next(r for r in t41 if r.power == 2 and r.size == 50)
+    assert (cell.m, cell.b, cell.controller, cell.stop, cell.runs) == (
+        (58.6, None, None),
+        (57, None, None),
+        "lejon2006",
+        "sample",
+        5,
+    )
+    assert next(r for r in t43 if r.power == 4 and r.size == 90).m[2] == 143
+    nav = next(r for r in t42 if r.power == 4 and r.size == 200)
+    assert (nav.m, nav.b, nav.controller, nav.stop) == (
+        (173.67, -14, -3.33),
+        (200.67, 0, 0),
+        "rotation-navigator",
+        "tick",
+    )
+    assert next(r for r in t44 if r.power == 0 and r.size == 90).m == (None, None, None)  # n.e.
+    curve = next(r for r in t45 if r.power == 5 and r.size == 180)
+    assert curve.figure == Curve(50, 180, power=5) and curve.b == (20.8, 118.6, 150)
+    assert len(read_tables(["seed"])) == 112
+
+
+@pytest.mark.parametrize(
+    ("row", "field", "rule"),
+    [
+        ("spin,50,3,lejon2006,sample,1,,,,,,5", "t:2.figure", "must be translate, rotate or curve"),
+        ("curve,50,3,lejon2006,sample,1,,,,,,5", "t:2.size", "a curve takes RADIUS ANGLE"),
+        ("translate,0,3,lejon2006,sample,1,,,,,,5", "t:2.size", "must not be zero"),
+        ("translate,50,-1,lejon2006,sample,1,,,,,,5", "t:2.power", "non-negative integer"),
+        ("translate,50,3,pid,sample,1,,,,,,5", "t:2.controller", "must be one of"),
+        ("curve,50 45,3,rotation-navigator,tick,1,,,,,,5", "t:2.controller", "translate and rotate only"),
+        ("translate,50,3,lejon2006,soon,1,,,,,,5", "t:2.stop", "must be one of tick, sample"),
+        ("translate,50,3,lejon2006,sample,abc,,,,,,5", "t:2.m_x_cm", "must be a number or empty"),
+        ("translate,50,3,lejon2006,sample,nan,,,,,,5", "t:2.m_x_cm", "must be finite"),
+        ("translate,50,3,lejon2006,sample,1,,,,,,0", "t:2.runs", "positive integer"),
+        ("translate,50,3,lejon2006,sample,1,,,,,5", "t:2", "must have 12 columns"),
+    ],
+)
+def test_a_bad_cell_names_its_line_and_column(row: str, field: str, rule: str) -> None:
+    with pytest.raises(InvalidInput) as error:
+        parse_table(f"{HEADER}\n{row}\n", "t")
+    assert error.value.field == field and rule in error.value.rule
+
+
+def test_comments_and_a_wrong_header() -> None:
+    rows = parse_table(f"# a note\n{HEADER}\n\n# another\nrotate,90,2,ppt1,tick,,,95,,,92,4\n", "t")
+    assert rows == [Measurement(Rotate(90, power=2), "ppt1", "tick", (None, None, 95), (None, None, 92), 4)]
+    with pytest.raises(InvalidInput, match="the header must be"):
+        parse_table("figure,size\n", "t")
+    with pytest.raises(InvalidInput, match="has no rows"):
+        parse_table(HEADER + "\n", "t")
+    with pytest.raises(InvalidInput) as error:
+        read_table("/nonexistent/table.csv")
+    assert error.value.field == "measurements"
+
+
+def test_patch_keeps_layout_and_comments_and_adds_missing_keys() -> None:
+    text, source = profile_text("didi")
+    out = patch_profile(text, "sim", {"battery": 0.95, "slip_sd": 0.04123456, "axle_sd": 0.02}, source)
+    profile = parse_profile(out)
+    assert (profile.sim.battery, profile.sim.slip_sd, profile.sim.axle_sd) == (0.95, 0.041235, 0.02)
+    assert "battery = 0.95                # torque factor on the PPT1 speeds of table 1.6" in out
+    assert len(out.splitlines()) == len(text.splitlines())  # every key was there: nothing added
+    added = patch_profile(
+        "\n".join(line for line in text.splitlines() if "slip_sd" not in line), "sim", {"slip_sd": 0.1}
+    )
+    assert parse_profile(added).sim.slip_sd == 0.1
+    top = patch_profile(text, None, {"axle_cm": 10.75})
+    assert parse_profile(top).axle_cm == 10.75 and parse_profile(top).sim == parse_profile(text).sim
+    with pytest.raises(InvalidInput) as error:
+        patch_profile(text, "sim", {"battery": 3.0})
+    assert error.value.field == "sim.battery"
+
+
+def test_parameters_take_default_or_given_bounds() -> None:
+    assert parse_parameters(["battery", "slip_sd=0:0.1"]) == {"battery": (0.7, 1.2), "slip_sd": (0.0, 0.1)}
+    for spec, rule in (
+        ("ticks_nominal", "not a physical"),
+        ("slip_sd", "no default bounds"),
+        ("battery=2:1", "LO < HI"),
+    ):
+        with pytest.raises(InvalidInput, match=rule):
+            parse_parameters([spec])
+
+
+def _table_of(profile_values: dict[str, float], runs: int) -> list[Measurement]:
+    """A table the simulator itself produced, with known parameters."""
+    cells = [Translate(200, power=5), Rotate(180, power=5)]
+    rows = [Measurement(f, "lejon2006", "sample", (None,) * 3, (None,) * 3, runs) for f in cells]
+    truth = with_parameters(load_profile("didi"), profile_values)
+    sims = simulate_table(truth, rows, runs)
+    return [
+        Measurement(r.figure, r.controller, r.stop, s.m, s.b, runs) for r, s in zip(rows, sims, strict=True)
+    ]
+
+
+def test_the_fit_recovers_known_parameters_from_a_simulated_table() -> None:
+    known = {"rolling_diameter_scale": 1.03, "axle_scale": 1.05}
+    rows = _table_of(known, runs=1)
+    bounds = {"rolling_diameter_scale": (0.9, 1.1), "axle_scale": (0.9, 1.2)}
+    result = fit(load_profile("didi"), rows, bounds, runs=1, seed=0, max_generations=12)
+    assert result.start_loss > 0.05  # the shipped DIDI does not fit this table
+    assert result.best_loss < 0.01 * result.start_loss
+    assert result.best == pytest.approx(known, rel=0.01)
+    assert all(
+        r.within
+        for r in residuals(rows, simulate_table(with_parameters(load_profile("didi"), result.best), rows, 1))
+    )
+
+
+def test_out_of_time_keeps_the_start_and_stops(tmp_path: Path) -> None:
+    rows = _table_of({"rolling_diameter_scale": 1.03}, runs=1)
+    result = fit(
+        load_profile("didi"),
+        rows,
+        {"rolling_diameter_scale": (0.9, 1.1)},
+        runs=1,
+        seed=0,
+        out_of_time=lambda: True,
+    )
+    assert result.evaluations == 1 and result.best == result.start and not result.converged
+
+
+def test_cli_writes_the_fitted_profile(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    table = tmp_path / "mine.csv"
+    rows = _table_of({"rolling_diameter_scale": 1.03}, runs=1)
+    table.write_text(
+        HEADER
+        + "\n"
+        + "".join(f"translate,200,5,lejon2006,sample,{r.m[0]},,,{r.b[0]},,,1\n" for r in rows[:1])
+    )
+    out = tmp_path / "fitted.toml"
+    argv = ["fit", "--measurements", str(table), "--parameters", "rolling_diameter_scale", "--runs", "1"]
+    assert main([*argv, "--budget", "2", "--out", str(out)]) == 0
+    printed = capsys.readouterr()
+    assert "| rolling_diameter_scale | 0.9..1.1 | 0.9997 |" in printed.out
+    assert "| translate 200 P5 lejon2006/sample | M x_cm |" in printed.out
+    assert "fit [" in printed.err and "eval 1 " in printed.err
+    loss = re.search(r"Loss ([\d.]+) → ([\d.]+)", printed.out)
+    assert loss and float(loss.group(2)) < float(loss.group(1))  # the budget gives DE a few evaluations
+    after = re.search(r"\| rolling_diameter_scale \| 0.9..1.1 \| 0.9997 \| ([\d.]+) \|", printed.out)
+    assert after and load_profile(str(out)).sim.rolling_diameter_scale == pytest.approx(float(after.group(1)))
+    assert main([*argv, "--runs", "0"]) == 2
+    assert main(["fit", "--measurements", "/nonexistent.csv"]) == 2
