@@ -62,18 +62,30 @@ def plan(figure: Figure, profile: DriveParameters, field: str = "figure") -> Ste
     check(figure, profile, field)
     k = Constants.of(profile)
     p_max = figure_power(figure, profile)
+    # per-wheel TPC (UMBmark): each wheel's ticks for its own travel; 1.0 scales by default
+    sl, sr = 1.0 / k.left_scale, 1.0 / k.right_scale
     if isinstance(figure, Translate):  # table 1.3
-        g = _ticks(figure.distance_cm * k.tpc)
+        g = figure.distance_cm * k.tpc
         d = 1 if figure.distance_cm > 0 else -1
-        return SteeringParameters(WheelPair(g, g), WheelPair(d, d), WheelPair(p_max, p_max), 0.0)
+        # drift setpoint: the right wheel's progress ahead of the left's per time base (0 nominally)
+        setpoint = velocity(profile, p_max) * (sr - sl) / ((sr + sl) / 2.0) if sr != sl else 0.0
+        return SteeringParameters(
+            WheelPair(_ticks(g * sl), _ticks(g * sr)), WheelPair(d, d), WheelPair(p_max, p_max), setpoint
+        )
     if isinstance(figure, Rotate):  # table 1.4
-        g = _ticks(figure.angle_deg * k.tpd)
+        g = figure.angle_deg * k.tpd
         d_left = -1 if figure.angle_deg > 0 else 1
-        return SteeringParameters(WheelPair(g, g), WheelPair(d_left, -d_left), WheelPair(p_max, p_max), 0.0)
+        return SteeringParameters(
+            WheelPair(_ticks(g * sl), _ticks(g * sr)),
+            WheelPair(d_left, -d_left),
+            WheelPair(p_max, p_max),
+            0.0,
+        )
     # CURVE, table 1.5: the outer wheel at P_max, the inner at the nearest level of eq. 1.3.1
-    r, l = figure.radius_cm, profile.axle_cm
+    r, l = figure.radius_cm, k.axle_cm
     arc = math.pi * abs(figure.angle_deg) / 180.0 * k.tpc
-    g_inner, g_outer = _ticks((r - l / 2.0) * arc), _ticks((r + l / 2.0) * arc)
+    s_inner, s_outer = (sl, sr) if figure.angle_deg > 0 else (sr, sl)
+    g_inner, g_outer = _ticks((r - l / 2.0) * arc * s_inner), _ticks((r + l / 2.0) * arc * s_outer)
     v_outer = velocity(profile, p_max)
     v_inner = v_outer * wheel_speed_ratio(r, l)
     p_inner = nearest_power(profile, v_inner)

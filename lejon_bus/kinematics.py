@@ -41,10 +41,23 @@ class Constants:
     """The derived odometric constants of one profile (seed 1.2.2, 1.2.3)."""
 
     axle_cm: float
+    """The axle the navigator computes with: the profile's effective axle, or the nominal one."""
     ticks_effective: float
     tpc: float
     dtpd: float
     tpd: float
+    left_scale: float = 1.0
+    right_scale: float = 1.0
+    """A wheel's diameter / the nominal one (UMBmark's correction; 1.0 unless the profile gives
+    per-wheel diameters): its TPC is tpc / scale, its travel per tick scale / tpc."""
+
+    @property
+    def tpc_left(self) -> float:
+        return self.tpc / self.left_scale
+
+    @property
+    def tpc_right(self) -> float:
+        return self.tpc / self.right_scale
 
     @property
     def q_s_cm(self) -> float:
@@ -65,13 +78,17 @@ class Constants:
     def of(cls, profile: DriveParameters) -> Constants:
         gear = profile.gear_teeth[0] / profile.gear_teeth[1]
         eff = ticks_effective(profile.ticks_nominal, gear)
-        tpc = ticks_per_cm(eff, profile.wheel_diameter_cm)
+        d = profile.wheel_diameter_cm
+        tpc = ticks_per_cm(eff, d)
+        axle = profile.axle_effective_cm or profile.axle_cm
         return cls(
-            axle_cm=profile.axle_cm,
+            axle_cm=axle,
             ticks_effective=eff,
             tpc=tpc,
-            dtpd=differential_ticks_per_degree(profile.axle_cm, tpc),
-            tpd=ticks_per_degree(profile.axle_cm, tpc),
+            dtpd=differential_ticks_per_degree(axle, tpc),
+            tpd=ticks_per_degree(axle, tpc),
+            left_scale=(profile.wheel_diameter_left_cm or d) / d,
+            right_scale=(profile.wheel_diameter_right_cm or d) / d,
         )
 
     def derived(self) -> dict[str, float]:

@@ -38,9 +38,10 @@ class PoseArrays:
 def increments(
     d_left: FloatArray | float, d_right: FloatArray | float, constants: Constants
 ) -> tuple[FloatArray, FloatArray]:
-    """ds = (dT_r + dT_l)/(2 TPC), dθ = (dT_r − dT_l)/(l · TPC) (seed 1.3.2)."""
-    left = np.asarray(d_left, dtype=np.float64)
-    right = np.asarray(d_right, dtype=np.float64)
+    """ds = (dT_r + dT_l)/(2 TPC), dθ = (dT_r − dT_l)/(l · TPC) (seed 1.3.2); each wheel's ticks
+    weighted by its diameter / the nominal one (per-wheel TPC, UMBmark; 1.0 by default)."""
+    left = np.asarray(d_left, dtype=np.float64) * constants.left_scale
+    right = np.asarray(d_right, dtype=np.float64) * constants.right_scale
     ds = (right + left) / (2.0 * constants.tpc)
     dtheta = (right - left) / (constants.axle_cm * constants.tpc)
     return ds, dtheta

@@ -136,6 +136,14 @@ class DriveParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     command carries the ticks left, `stop_after`); `sample`, the steerer brakes it on the first
     sample at or past the target, up to one time base's ticks late (the 2006 Steerer's timer;
     for a bridge whose brick cannot count to a limit by itself)."""
+    wheel_diameter_left_cm: PositiveFloat | None = None
+    """What the navigator takes the left wheel's diameter to be (UMBmark's correction of E_d);
+    None: `wheel_diameter_cm`. Odometry and figure planning only: the simulated robot's wheels
+    are the nominal ones with their `[sim]` draws."""
+    wheel_diameter_right_cm: PositiveFloat | None = None
+    """The same for the right wheel."""
+    axle_effective_cm: PositiveFloat | None = None
+    """What the navigator takes the axle to be (UMBmark's correction of E_b); None: `axle_cm`."""
     ports: Ports = Ports()
     sim: SimParameters = SimParameters()
 

@@ -113,6 +113,12 @@ class RcxSimBatch:
         self._brake = self._drive(np.full((n, 2), STOP, dtype=np.int64), zero)
         """What a motor that braked by itself (at its `stop_after` count) does."""
 
+    def geometry(self) -> tuple[FloatArray, FloatArray]:
+        """Each robot's true wheel diameters (N, 2: left, right) and effective axle (N,), in cm:
+        its own E_d = d_r/d_l and E_b = axle/axle_cm, to check a calibration against. Read-only."""
+        diameters = self.cm_per_tick * Constants.of(self.profile).ticks_effective / np.pi
+        return diameters.copy(), self.axle.copy()
+
     @property
     def time_ms(self) -> float:
         return self.seq * float(self.profile.time_base_ms)
