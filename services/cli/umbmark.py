@@ -1,0 +1,289 @@
+"""`lejon umbmark`: Borenstein & Feng's bidirectional square through the running daemon.
+
+A client of the daemon (lejon_bus.client): each run is one queued path of four legs and four
+90° turns, `--runs` clockwise then `--runs` counter-clockwise. The return error of a run is the
+true end position minus the odometric one, both relative to the run's start: the truth from
+the simulator's `rcx/truth` (the sample after the last figure's finished one: the robot has come
+to rest), or typed in by the user for a real robot (`--measure ask`: put the robot on the start
+mark facing +x before each run, and measure where it stopped). The formulas are in
+services/umbmark.py; `--out` writes the profile with the corrected wheel diameters and axle.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import math
+import sys
+from collections.abc import Awaitable, Callable
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+from lejon_bus.client import LejonClient, NoDaemon, Refused
+from lejon_bus.errors import InvalidInput
+from lejon_bus.profile import parse_profile, profile_text
+from lejon_bus.session import BusOptions, add_bus_arguments
+from schemas.common import Pose
+from schemas.profile import DriveParameters
+from services.profile_patch import patch_profile
+from services.umbmark import DIRECTIONS, Direction, Point, Umbmark, corrected_geometry, return_error, square
+
+TRUTH_WAIT_S = 5.0
+Ask = Callable[[Direction, int], Awaitable[Point]]
+
+
+class UmbmarkFailed(RuntimeError):
+    """A run did not finish, or the truth it needs did not arrive."""
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "umbmark", help="UMBmark: E_d and E_b from a bidirectional square (through the daemon)"
+    )
+    p.add_argument("--robot", default="didi", metavar="ID", help="robot id (default didi)")
+    p.add_argument(
+        "--profile", default=None, metavar="NAME|PATH", help="the daemon's profile (default: the robot id)"
+    )
+    p.add_argument("--side", type=float, default=100.0, metavar="CM", help="side of the square (default 100)")
+    p.add_argument("--runs", type=int, default=5, metavar="N", help="runs in each direction (default 5)")
+    p.add_argument(
+        "--power", type=int, default=None, metavar="P", help="power level (default: the profile's)"
+    )
+    p.add_argument("--measure", choices=("truth", "ask"), default="truth", help="the true end position")
+    p.add_argument(
+        "--out", type=Path, default=None, metavar="PROFILE.toml", help="write the corrected profile"
+    )
+    p.add_argument("--json", type=Path, default=None, metavar="FILE", help="write the return errors as JSON")
+    p.add_argument("--plot", type=Path, default=None, metavar="FILE.png", help="plot the return positions")
+    p.add_argument(
+        "--compare",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="an earlier run's --json, drawn in the plot",
+    )
+    p.add_argument(
+        "--timeout", type=float, default=600.0, metavar="S", help="limit for one run (default 600)"
+    )
+    add_bus_arguments(p, "client")
+    p.set_defaults(func=_umbmark)
+
+
+async def run_umbmark(
+    client: LejonClient,
+    side_cm: float,
+    runs: int,
+    axle_cm: float,
+    *,
+    power: int | None = None,
+    ask: Ask | None = None,
+    timeout: float = 600.0,
+    on_run: Callable[[Direction, int, Point], None] = lambda d, k, e: None,
+) -> Umbmark:
+    """Drive the runs through the daemon; `ask` gives the measured end position (relative to
+    the start mark) of a real robot, else the truth comes from `rcx/truth`."""
+    truth: dict[int, Pose] = {}
+    arrived = asyncio.Event()
+    follower = None
+    if ask is None:
+        sub = client.truth()
+
+        async def follow() -> None:
+            async for sample in sub:
+                truth[sample.seq] = sample.pose
+                arrived.set()
+
+        follower = client.bus.spawn(follow(), "umbmark truth")
+    try:
+        # at rest before the first run: the latest truth so far (realtime), or the first one the
+        # run brings (lockstep: the simulator steps only while a path runs)
+        truth_start: Pose | None = truth[max(truth)] if truth else None
+        errors: dict[Direction, list[Point]] = {"cw": [], "ccw": []}
+        for direction in DIRECTIONS:
+            for k in range(runs):
+                odometry_start = (await client.state()).pose
+                handle = await client.submit(square(side_cm, direction, power))
+                ends = await handle.finished(timeout=timeout)
+                if any(e.kind != "finished" for e in ends):
+                    raise UmbmarkFailed(f"{direction} run {k + 1}: a figure ended {ends[-1].kind}")
+                odometry_end = ends[-1].global_pose
+                if ask is None:
+                    rest = (ends[-1].seq or 0) + 1
+                    await _until(partial(truth.__contains__, rest), arrived, f"no truth of sample {rest}")
+                    if truth_start is None:
+                        truth_start = truth[min(truth)]
+                    truth_end = truth[rest]
+                    error = return_error(truth_start, truth_end, odometry_start, odometry_end)
+                    truth_start = truth_end
+                else:
+                    x, y = await ask(direction, k)
+                    error = return_error(Pose(), Pose(x, y, 0.0), odometry_start, odometry_end)
+                errors[direction].append(error)
+                on_run(direction, k, error)
+    finally:
+        if follower is not None:
+            follower.cancel()
+    return Umbmark(side_cm, axle_cm, tuple(errors["cw"]), tuple(errors["ccw"]))
+
+
+async def _until(ready: Callable[[], bool], changed: asyncio.Event, failure: str) -> None:
+    try:
+        async with asyncio.timeout(TRUTH_WAIT_S):
+            while not ready():
+                changed.clear()
+                await changed.wait()
+    except TimeoutError:
+        raise UmbmarkFailed(failure) from None
+
+
+async def _ask_user(direction: Direction, k: int) -> Point:
+    """The measured end position of a real robot, typed in (cm, relative to the start mark)."""
+    while True:
+        text = await asyncio.to_thread(
+            input, f"{direction} run {k + 1}: end position x y in cm from the start mark (x ahead, y left): "
+        )
+        try:
+            x, y = (float(v) for v in text.replace(",", " ").split())
+        except ValueError:
+            print("  two numbers, e.g. `3.5 -1.2`", file=sys.stderr)
+            continue
+        if math.isfinite(x) and math.isfinite(y):
+            input_ = "put the robot back on the start mark, facing +x, and press Enter: "
+            await asyncio.to_thread(input, input_)
+            return x, y
+
+
+def report(result: Umbmark, profile: DriveParameters) -> list[str]:
+    """The return errors, the centres of gravity and what the formulas make of them."""
+    lines = ["| direction | run | ε x (cm) | ε y (cm) |", "| --- | --- | --- | --- |"]
+    for direction, points in (("cw", result.cw), ("ccw", result.ccw)):
+        lines += [f"| {direction} | {k + 1} | {x:.2f} | {y:.2f} |" for k, (x, y) in enumerate(points)]
+    cw, ccw = result.cg_cw, result.cg_ccw
+    geometry = corrected_geometry(profile, result)
+    lines += [
+        "",
+        f"centre of gravity: cw ({cw[0]:.2f}, {cw[1]:.2f}) cm, ccw ({ccw[0]:.2f}, {ccw[1]:.2f}) cm",
+        f"E_max,syst = {result.e_max_syst_cm:.2f} cm",
+        f"α = {math.degrees(result.alpha_rad):.3f}° per turn, "
+        f"β = {math.degrees(result.beta_rad):.3f}° per leg",
+        f"E_d = D_R/D_L = {result.e_d:.5f}, E_b = {result.e_b:.5f}",
+        "corrected: " + ", ".join(f"{k} = {v:.4f}" for k, v in geometry.items()),
+    ]
+    return lines
+
+
+def as_json(result: Umbmark) -> dict[str, Any]:
+    return {
+        "side_cm": result.side_cm,
+        "axle_cm": result.axle_cm,
+        "cw": [list(p) for p in result.cw],
+        "ccw": [list(p) for p in result.ccw],
+        "e_max_syst_cm": result.e_max_syst_cm,
+        "e_d": result.e_d,
+        "e_b": result.e_b,
+    }
+
+
+def _from_json(path: Path) -> Umbmark:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        return Umbmark(
+            float(data["side_cm"]),
+            float(data["axle_cm"]),
+            tuple((float(x), float(y)) for x, y in data["cw"]),
+            tuple((float(x), float(y)) for x, y in data["ccw"]),
+        )
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise InvalidInput("compare", f"is not a readable `lejon umbmark --json` file ({error})") from None
+
+
+def plot(result: Umbmark, out: Path, compare: Umbmark | None = None) -> Path:
+    """The return positions of both directions and their centres of gravity (matplotlib, Agg)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle
+
+    fig, ax = plt.subplots(figsize=(6.5, 6.0))
+    runs = [("earlier", compare, 0.35), ("this run", result, 1.0)] if compare else [("", result, 1.0)]
+    for label, r, alpha in runs:
+        if r is None:
+            continue
+        for direction, points, colour in (("cw", r.cw, "tab:red"), ("ccw", r.ccw, "tab:blue")):
+            name = f"{direction} {label}".strip()
+            ax.scatter([p[0] for p in points], [p[1] for p in points], color=colour, alpha=alpha, label=name)
+            cg = r.cg_cw if direction == "cw" else r.cg_ccw
+            ax.scatter([cg[0]], [cg[1]], color=colour, alpha=alpha, marker="x", s=120)
+        ax.add_patch(Circle((0, 0), r.e_max_syst_cm, fill=False, linestyle="--", alpha=alpha, color="grey"))
+    ax.axhline(0, color="grey", lw=0.5)
+    ax.axvline(0, color="grey", lw=0.5)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("ε x (cm)")
+    ax.set_ylabel("ε y (cm)")
+    title = f"UMBmark {result.side_cm:g} cm: E_max,syst {result.e_max_syst_cm:.2f} cm"
+    if compare is not None:
+        title += f" (earlier {compare.e_max_syst_cm:.2f} cm)"
+    ax.set_title(title + "\n× centre of gravity, dashed: E_max,syst")
+    ax.legend(loc="best", fontsize="small")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def _umbmark(args: argparse.Namespace) -> int:
+    if not (math.isfinite(args.side) and args.side > 0):
+        raise InvalidInput("side", f"must be a positive number of cm, got {args.side}")
+    if args.runs < 1:
+        raise InvalidInput("runs", f"must be at least 1, got {args.runs}")
+    text, source = profile_text(args.profile or args.robot)
+    profile = parse_profile(text, source)
+    compare = _from_json(args.compare) if args.compare is not None else None
+    axle = profile.axle_effective_cm or profile.axle_cm
+    ask = _ask_user if args.measure == "ask" else None
+
+    def on_run(direction: Direction, k: int, e: Point) -> None:
+        print(f"{direction} run {k + 1}: ε = ({e[0]:.2f}, {e[1]:.2f}) cm", file=sys.stderr, flush=True)
+
+    async def main() -> Umbmark:
+        async with LejonClient(args.robot, BusOptions.from_args(args, "client")) as client:
+            return await run_umbmark(
+                client,
+                args.side,
+                args.runs,
+                axle,
+                power=args.power,
+                ask=ask,
+                timeout=args.timeout,
+                on_run=on_run,
+            )
+
+    try:
+        result = asyncio.run(main())
+    except Refused as error:
+        print(f"lejon: refused {error.field}: {error.rule}", file=sys.stderr)
+        return 2
+    except NoDaemon as error:
+        print(f"lejon: {error} (is `lejon run` running? see --connect)", file=sys.stderr)
+        return 3
+    except (UmbmarkFailed, TimeoutError) as error:
+        print(f"lejon: umbmark: {error or 'a run timed out'}", file=sys.stderr)
+        return 1
+    print(f"`lejon umbmark --side {args.side:g} --runs {args.runs}` on robot {args.robot} ({source})")
+    print()
+    print("\n".join(report(result, profile)))
+    if args.json is not None:
+        args.json.write_text(json.dumps(as_json(result), indent=2) + "\n", encoding="utf-8")
+    if args.plot is not None:
+        print(f"plot: {plot(result, args.plot, compare)}")
+    if args.out is not None:
+        patched = patch_profile(text, None, corrected_geometry(profile, result), str(args.out))
+        try:
+            args.out.write_text(patched, encoding="utf-8")
+        except OSError as error:
+            raise InvalidInput("out", f"cannot be written ({error.strerror})") from error
+        print(f"wrote {args.out}")
+    return 0

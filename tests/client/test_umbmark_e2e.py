@@ -1,0 +1,74 @@
+"""`lejon umbmark` through the daemon (lockstep DIDI over zenoh on loopback): a tiny square."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from pathlib import Path
+
+import pytest
+
+from lejon_bus.client import LejonClient
+from lejon_bus.profile import load_profile
+from lejon_bus.session import BusOptions
+from services.cli.main import main
+from services.cli.umbmark import run_umbmark
+from services.umbmark import simulate_umbmark
+
+DIDI = load_profile("didi")
+
+
+@pytest.mark.asyncio
+async def test_umbmark_over_the_bus_gives_the_harness_numbers(daemon: BusOptions, seed: int) -> None:
+    async with LejonClient("didi", daemon) as client:
+        result = await run_umbmark(client, 20.0, 1, DIDI.axle_cm, timeout=60.0)
+    expected = simulate_umbmark(DIDI, 20.0, 1, seed=seed)
+    assert len(result.cw) == len(result.ccw) == 1
+    # the second run starts where the first came to rest: the same numbers as the harness (the
+    # first run's start is the first truth the client saw: in lockstep the simulator's sample 0
+    # may go out before the client's subscription is matched)
+    assert result.ccw[0] == pytest.approx(expected.ccw[0], abs=1e-9)  # composed in another order
+    assert result.cw[0] == pytest.approx(expected.cw[0], abs=1.0)
+    assert 0 < result.e_max_syst_cm < 20.0
+
+
+@pytest.mark.asyncio
+async def test_umbmark_asks_for_a_real_robots_end_position(daemon: BusOptions) -> None:
+    asked: list[tuple[str, int]] = []
+
+    async def ask(direction: str, k: int) -> tuple[float, float]:
+        asked.append((direction, k))
+        return (1.0, -2.0) if direction == "cw" else (0.5, 0.5)
+
+    async with LejonClient("didi", daemon) as client:
+        result = await run_umbmark(client, 20.0, 1, DIDI.axle_cm, ask=ask, timeout=60.0)  # type: ignore[arg-type]
+    assert asked == [("cw", 0), ("ccw", 0)]
+    # the odometry of the first run starts at (0, 0): ε = typed − odometric end position
+    assert result.cw[0][0] != 1.0 and abs(result.cw[0][0] - 1.0) < 20.0
+
+
+def test_the_cli_writes_the_corrected_profile_the_json_and_the_plot(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], endpoint: str
+) -> None:
+    from services.runner import running_services
+
+    out, data, png = tmp_path / "didi-umb.toml", tmp_path / "umb.json", tmp_path / "umb.png"
+
+    async def scenario() -> int:
+        options = BusOptions.for_daemon(listen=(endpoint,))
+        async with running_services("didi", "didi", mode="lockstep", seed=3, bus=options):
+            argv = ["umbmark", "--side", "20", "--runs", "1", "--connect", endpoint]
+            return await asyncio.to_thread(
+                main, [*argv, "--out", str(out), "--json", str(data), "--plot", str(png)]
+            )
+
+    assert asyncio.run(scenario()) == 0
+    printed = capsys.readouterr().out
+    assert "E_max,syst = " in printed and "E_d = D_R/D_L = " in printed and "| cw | 1 |" in printed
+    fixed = load_profile(str(out))
+    recorded = json.loads(data.read_text())
+    assert fixed.axle_effective_cm == pytest.approx(DIDI.axle_cm * recorded["e_b"], rel=1e-4)
+    left, right = fixed.wheel_diameter_left_cm, fixed.wheel_diameter_right_cm
+    assert left is not None and right is not None and right / left == pytest.approx(recorded["e_d"], rel=1e-4)
+    assert fixed.sim == DIDI.sim and png.read_bytes()[:4] == b"\x89PNG"
+    assert main(["umbmark", "--runs", "0"]) == 2
