@@ -1,0 +1,99 @@
+"""UMBmark on simulated robots of seeds 0..N-1 (each its own E_d, E_b), truth as measurement, in
+process (services.umbmark.simulate_umbmark: the loop `lejon umbmark` drives through the daemon).
+
+    .venv/bin/python benchmarks/umbmark.py [--profile nxt] [--seeds 20] [--side 100] [--runs 5]
+
+Per seed: the simulator's true E_d = d_r/d_l and E_b (effective axle / nominal, over the mean
+rolling diameter / nominal: what a heading from ticks sees), UMBmark's estimates, E_max,syst
+before and after the correction (UMBmark again with the corrected profile, same robot), and the
+odometry error |true − odometric end position| of a TRANSLATE 400 cm before and after. Asserts
+nothing; the figures are noisy on a shared machine only in their run time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+
+from lejon_bus.profile import load_profile
+from schemas.figures import Translate
+from services.harness import simulate
+from services.rcx_sim.physics import RcxSimBatch
+from services.umbmark import corrected_geometry, simulate_umbmark, with_geometry
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--profile", default="nxt")
+    parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--side", type=float, default=100.0)
+    parser.add_argument("--runs", type=int, default=5)
+    args = parser.parse_args()
+    profile = load_profile(args.profile)
+    t0 = time.perf_counter()
+    print(
+        f"UMBmark {args.profile}, square {args.side:g} cm, {args.runs} runs per direction, "
+        f"seeds 0..{args.seeds - 1}"
+    )
+    print()
+    print(
+        "| seed | E_d−1 true | est | E_b−1 true | est | E_max,syst before | after | ratio "
+        "| T400 odo err before | after |"
+    )
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    rows = []
+    for seed in range(args.seeds):
+        diameters, axle = RcxSimBatch(profile, [seed]).geometry()
+        true_d = diameters[0, 1] / diameters[0, 0] - 1.0
+        true_b = (axle[0] / profile.axle_cm) / (diameters[0].mean() / profile.wheel_diameter_cm) - 1.0
+        before = simulate_umbmark(profile, args.side, args.runs, seed=seed)
+        fixed = with_geometry(profile, corrected_geometry(profile, before))
+        after = simulate_umbmark(fixed, args.side, args.runs, seed=seed)
+        t400 = []
+        for p in (profile, fixed):
+            end = simulate(p, [Translate(400.0)], seed=seed)
+            t400.append(math.hypot(end.truth.x_cm - end.odometry.x_cm, end.truth.y_cm - end.odometry.y_cm))
+        row = (
+            true_d,
+            before.e_d - 1.0,
+            true_b,
+            before.e_b - 1.0,
+            before.e_max_syst_cm,
+            after.e_max_syst_cm,
+            *t400,
+        )
+        rows.append(row)
+        print(
+            f"| {seed} | {row[0] * 1e3:+.2f}‰ | {row[1] * 1e3:+.2f}‰ "
+            f"| {row[2] * 1e3:+.2f}‰ | {row[3] * 1e3:+.2f}‰ "
+            f"| {row[4]:.2f} | {row[5]:.2f} | {row[4] / row[5]:.1f}× | {row[6]:.1f} | {row[7]:.1f} |",
+            flush=True,
+        )
+    a = np.array(rows)
+    within_d = np.abs(a[:, 1] - a[:, 0]) <= 0.2 * np.abs(a[:, 0])
+    within_b = np.abs(a[:, 3] - a[:, 2]) <= 0.2 * np.abs(a[:, 2])
+    print()
+    print(
+        f"E_max,syst mean {a[:, 4].mean():.2f} → {a[:, 5].mean():.2f} cm "
+        f"({a[:, 4].mean() / a[:, 5].mean():.1f}×), "
+        f"median per-seed ratio {np.median(a[:, 4] / a[:, 5]):.1f}×"
+    )
+    print(
+        f"E_d within 20 % of the true E_d−1: {within_d.sum()} of {len(a)}; median |est − true| "
+        f"{np.median(np.abs(a[:, 1] - a[:, 0])) * 1e3:.2f}‰ "
+        f"(true |E_d−1| median {np.median(np.abs(a[:, 0])) * 1e3:.2f}‰)"
+    )
+    print(
+        f"E_b within 20 % of the true E_b−1: {within_b.sum()} of {len(a)}; median |est − true| "
+        f"{np.median(np.abs(a[:, 3] - a[:, 2])) * 1e3:.2f}‰ "
+        f"(true |E_b−1| median {np.median(np.abs(a[:, 2])) * 1e3:.2f}‰)"
+    )
+    print(f"TRANSLATE 400 cm odometry error mean {a[:, 6].mean():.1f} → {a[:, 7].mean():.1f} cm")
+    print(f"({time.perf_counter() - t0:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
