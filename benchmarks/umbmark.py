@@ -5,9 +5,11 @@ process (services.umbmark.simulate_umbmark: the loop `lejon umbmark` drives thro
 
 Per seed: the simulator's true E_d = d_r/d_l and E_b (effective axle / nominal, over the mean
 rolling diameter / nominal: what a heading from ticks sees), UMBmark's estimates, E_max,syst
-before and after the correction (UMBmark again with the corrected profile, same robot), and the
-odometry error |true − odometric end position| of a TRANSLATE 400 cm before and after. Asserts
-nothing; the figures are noisy on a shared machine only in their run time.
+before and after the correction (UMBmark again with the corrected profile, same robot), its
+floor (the standard error of a centre of gravity after the correction: the run-to-run scatter
+that no correction of E_d and E_b takes out), and the odometry error |true − odometric end
+position| of a TRANSLATE 400 cm before and after. Asserts nothing; the figures are deterministic,
+only the run time is noisy on a shared machine.
 """
 
 from __future__ import annotations
@@ -25,6 +27,14 @@ from services.rcx_sim.physics import RcxSimBatch
 from services.umbmark import corrected_geometry, simulate_umbmark, with_geometry
 
 
+def standard_error(points: tuple[tuple[float, float], ...]) -> float:
+    """How far the centre of gravity of these runs may lie from its mean by chance alone (cm)."""
+    if len(points) < 2:
+        return math.nan
+    p = np.array(points)
+    return float(math.sqrt(p.var(axis=0, ddof=1).sum() / len(p)))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--profile", default="nxt")
@@ -40,10 +50,10 @@ def main() -> None:
     )
     print()
     print(
-        "| seed | E_d−1 true | est | E_b−1 true | est | E_max,syst before | after | ratio "
+        "| seed | E_d−1 true | est | E_b−1 true | est | E_max,syst before | after | ratio | floor "
         "| T400 odo err before | after |"
     )
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     rows = []
     for seed in range(args.seeds):
         diameters, axle = RcxSimBatch(profile, [seed]).geometry()
@@ -69,7 +79,8 @@ def main() -> None:
         print(
             f"| {seed} | {row[0] * 1e3:+.2f}‰ | {row[1] * 1e3:+.2f}‰ "
             f"| {row[2] * 1e3:+.2f}‰ | {row[3] * 1e3:+.2f}‰ "
-            f"| {row[4]:.2f} | {row[5]:.2f} | {row[4] / row[5]:.1f}× | {row[6]:.1f} | {row[7]:.1f} |",
+            f"| {row[4]:.2f} | {row[5]:.2f} | {row[4] / row[5]:.1f}× | {row[8]:.2f} "
+            f"| {row[6]:.1f} | {row[7]:.1f} |",
             flush=True,
         )
     a = np.array(rows)
@@ -90,6 +101,11 @@ def main() -> None:
         f"E_b within 20 % of the true E_b−1: {within_b.sum()} of {len(a)}; median |est − true| "
         f"{np.median(np.abs(a[:, 3] - a[:, 2])) * 1e3:.2f}‰ "
         f"(true |E_b−1| median {np.median(np.abs(a[:, 2])) * 1e3:.2f}‰)"
+    )
+    print(
+        f"floor (standard error of a centre of gravity after the correction, the non-systematic part "
+        f"UMBmark cannot take out with {args.runs} runs): mean {a[:, 8].mean():.2f} cm; "
+        f"E_max,syst after / floor: median {np.median(a[:, 5] / a[:, 8]):.1f}"
     )
     print(f"TRANSLATE 400 cm odometry error mean {a[:, 6].mean():.1f} → {a[:, 7].mean():.1f} cm")
     print(f"({time.perf_counter() - t0:.0f} s)")
