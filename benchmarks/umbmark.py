@@ -66,6 +66,7 @@ def main() -> None:
         for p in (profile, fixed):
             end = simulate(p, [Translate(400.0)], seed=seed)
             t400.append(math.hypot(end.truth.x_cm - end.odometry.x_cm, end.truth.y_cm - end.odometry.y_cm))
+        floor = max(standard_error(after.cw), standard_error(after.ccw))
         row = (
             true_d,
             before.e_d - 1.0,
@@ -74,6 +75,7 @@ def main() -> None:
             before.e_max_syst_cm,
             after.e_max_syst_cm,
             *t400,
+            floor,
         )
         rows.append(row)
         print(
