@@ -2,9 +2,11 @@
 process (services.umbmark.simulate_umbmark: the loop `lejon umbmark` drives through the daemon).
 
     .venv/bin/python benchmarks/umbmark.py [--profile nxt] [--seeds 20] [--side 100] [--runs 5]
+        [--iterations 1]
 
 Per seed: the simulator's true E_d = d_r/d_l and E_b (effective axle / nominal, over the mean
-rolling diameter / nominal: what a heading from ticks sees), UMBmark's estimates, E_max,syst
+rolling diameter / nominal: what a heading from ticks sees), UMBmark's estimates (the corrected
+profile's D_R/D_L and axle / nominal), E_max,syst
 before and after the correction (UMBmark again with the corrected profile, same robot), its
 floor (the standard error of a centre of gravity after the correction: the run-to-run scatter
 that no correction of E_d and E_b takes out), and the odometry error |true − odometric end
@@ -41,12 +43,13 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--side", type=float, default=100.0)
     parser.add_argument("--runs", type=int, default=5)
+    parser.add_argument("--iterations", type=int, default=1, help="corrections, each from the last UMBmark")
     args = parser.parse_args()
     profile = load_profile(args.profile)
     t0 = time.perf_counter()
     print(
         f"UMBmark {args.profile}, square {args.side:g} cm, {args.runs} runs per direction, "
-        f"seeds 0..{args.seeds - 1}"
+        f"seeds 0..{args.seeds - 1}, {args.iterations} correction(s)"
     )
     print()
     print(
@@ -59,9 +62,11 @@ def main() -> None:
         diameters, axle = RcxSimBatch(profile, [seed]).geometry()
         true_d = diameters[0, 1] / diameters[0, 0] - 1.0
         true_b = (axle[0] / profile.axle_cm) / (diameters[0].mean() / profile.wheel_diameter_cm) - 1.0
-        before = simulate_umbmark(profile, args.side, args.runs, seed=seed)
-        fixed = with_geometry(profile, corrected_geometry(profile, before))
-        after = simulate_umbmark(fixed, args.side, args.runs, seed=seed)
+        before = after = simulate_umbmark(profile, args.side, args.runs, seed=seed)
+        fixed = profile
+        for _ in range(args.iterations):  # UMBmark again on the corrected profile, corrected again
+            fixed = with_geometry(fixed, corrected_geometry(fixed, after))
+            after = simulate_umbmark(fixed, args.side, args.runs, seed=seed)
         t400 = []
         for p in (profile, fixed):
             end = simulate(p, [Translate(400.0)], seed=seed)
@@ -69,9 +74,9 @@ def main() -> None:
         floor = max(standard_error(after.cw), standard_error(after.ccw))
         row = (
             true_d,
-            before.e_d - 1.0,
+            (fixed.wheel_diameter_right_cm or 0.0) / (fixed.wheel_diameter_left_cm or 1.0) - 1.0,
             true_b,
-            before.e_b - 1.0,
+            (fixed.axle_effective_cm or 0.0) / profile.axle_cm - 1.0,
             before.e_max_syst_cm,
             after.e_max_syst_cm,
             *t400,
