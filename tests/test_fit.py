@@ -11,7 +11,7 @@ from lejon_bus.errors import InvalidInput
 from lejon_bus.profile import load_profile, parse_profile, profile_text
 from schemas.figures import Curve, Rotate, Translate
 from services.cli.main import main
-from services.fit import fit, parse_parameters, residuals, simulate_table, with_parameters
+from services.fit import Search, fit, parse_parameters, residuals, simulate_table, with_parameters
 from services.measurements import COLUMNS, Measurement, parse_table, read_table, read_tables
 from services.profile_patch import patch_profile
 
@@ -118,11 +118,12 @@ def _table_of(profile_values: dict[str, float], runs: int) -> list[Measurement]:
     ]
 
 
-def test_the_fit_recovers_known_parameters_from_a_simulated_table() -> None:
+@pytest.mark.parametrize("search", ["local", "global"])
+def test_the_fit_recovers_known_parameters_from_a_simulated_table(search: Search) -> None:
     known = {"rolling_diameter_scale": 1.03, "axle_scale": 1.05}
     rows = _table_of(known, runs=1)
     bounds = {"rolling_diameter_scale": (0.9, 1.1), "axle_scale": (0.9, 1.2)}
-    result = fit(load_profile("didi"), rows, bounds, runs=1, seed=0, max_generations=12)
+    result = fit(load_profile("didi"), rows, bounds, runs=1, seed=0, max_generations=12, search=search)
     assert result.start_loss > 0.05  # the shipped DIDI does not fit this table
     assert result.best_loss < 0.01 * result.start_loss
     assert result.best == pytest.approx(known, rel=0.01)
