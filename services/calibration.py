@@ -238,7 +238,7 @@ def _num(value: float | None) -> str:
 
 
 def markdown(cal: Calibration, command: str = "lejon calibrate") -> str:
-    """The side-by-side tables (seed vs simulator) for the README."""
+    """The side-by-side tables (seed vs simulator) of docs/calibration.md."""
     lines = [
         f"`{command}` — means over {cal.seeds} seeds per cell; "
         "M: measured (here the ground truth), B: computed by the drive (here the odometry).",

@@ -1,8 +1,7 @@
-"""The calibration against the seed's tables: the README's table is what `lejon calibrate` prints."""
+"""The calibration against the seed's tables: docs/calibration.md shows what `lejon calibrate` prints."""
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import pytest
@@ -15,7 +14,7 @@ from services.cli.main import main
 from services.rcx_sim.core import RcxSimCore
 from services.steerer.core import SteererCore
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+PAGE = Path(__file__).resolve().parents[1] / "docs" / "calibration.md"
 
 
 def test_seed_tables_are_complete() -> None:
@@ -40,18 +39,11 @@ def test_calibration_compares_every_cell_with_means_over_the_seeds() -> None:
     assert seed_m == pytest.approx(sum(TABLE_4_3[p][1][0] for p in POWERS) / 8 - 90)
 
 
-def readme_section() -> str:
-    text = README.read_text(encoding="utf-8")
-    match = re.search(r"<!-- section: simulator -->(.*)<!-- end section: simulator -->", text, re.DOTALL)
-    assert match, "the README has no simulator section"
-    return match.group(1)
-
-
-def test_the_readme_table_is_what_the_command_prints(capsys: pytest.CaptureFixture[str]) -> None:
+def test_the_documented_tables_are_what_the_command_prints(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["calibrate"]) == 0
     printed = capsys.readouterr().out
     assert "means over 30 seeds" in printed
-    assert printed in readme_section()
+    assert printed in PAGE.read_text(encoding="utf-8")
 
 
 def test_calibrated_didi_coasts_about_3_ticks_after_a_rotation() -> None:

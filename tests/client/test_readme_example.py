@@ -1,4 +1,4 @@
-"""The README's client-library example runs, against the embedded daemon instead of port 7447."""
+"""The client-library example of docs/client.md runs, against the embedded daemon instead of port 7447."""
 
 import asyncio
 import re
@@ -8,25 +8,25 @@ import pytest
 
 from lejon_bus.session import BusOptions
 
-README = Path(__file__).resolve().parents[2] / "README.md"
+PAGE = Path(__file__).resolve().parents[2] / "docs" / "client.md"
 
 
 def example() -> str:
-    text = README.read_text(encoding="utf-8")
+    text = PAGE.read_text(encoding="utf-8")
     block = re.search(
         r"<!-- example: client -->\n```python\n(.*?)```\n<!-- end example: client -->", text, re.S
     )
-    assert block is not None, "the README lost its client example"
+    assert block is not None, "docs/client.md lost its client example"
     return block.group(1)
 
 
 @pytest.mark.asyncio
-async def test_the_readme_client_example_runs(daemon: BusOptions, capsys: pytest.CaptureFixture[str]) -> None:
+async def test_the_client_page_example_runs(daemon: BusOptions, capsys: pytest.CaptureFixture[str]) -> None:
     code = example()
     assert code.count("BusOptions.for_client()") == 1
     code = code.replace("BusOptions.for_client()", f"BusOptions.for_client(connect={daemon.connect!r})")
     await asyncio.wait_for(
-        asyncio.to_thread(exec, compile(code, "README.md", "exec"), {"__name__": "x"}), 30.0
+        asyncio.to_thread(exec, compile(code, "docs/client.md", "exec"), {"__name__": "x"}), 30.0
     )
     out = capsys.readouterr().out.splitlines()
     assert out[0] == "accepted cmd-1 at queue position 0"

@@ -1,4 +1,4 @@
-"""The README's zenoh-only example runs as written against a daemon (only the port differs)."""
+"""The zenoh-only example of docs/bus.md runs as written against a daemon (only the port differs)."""
 
 from __future__ import annotations
 
@@ -10,15 +10,15 @@ from typing import Any
 
 import pytest
 
-README = Path(__file__).resolve().parents[2] / "README.md"
+PAGE = Path(__file__).resolve().parents[2] / "docs" / "bus.md"
 
 
 def example() -> str:
-    text = README.read_text()
+    text = PAGE.read_text(encoding="utf-8")
     block = re.search(
         r"<!-- example: zenoh-only -->\n```python\n(.*?)```\n<!-- end example: zenoh-only -->", text, re.S
     )
-    assert block, "the zenoh-only example is missing from the README"
+    assert block, "the zenoh-only example is missing from docs/bus.md"
     return block.group(1)
 
 
