@@ -15,7 +15,7 @@ PAGES = [README, *DOCS]
 
 _FENCE = re.compile(r"^```.*?^```[ \t]*$", re.M | re.S)
 _CODE_SPAN = re.compile(r"`[^`\n]*`")
-_LINK = re.compile(r"!?\[[^\]\n]*\]\(([^)\s]+)(?:\s+\"[^\"]*\")?\)")
+_LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)(?:\s+\"[^\"]*\")?\)")
 _HEADING = re.compile(r"^#{1,6}[ \t]+(.+?)[ \t]*#*[ \t]*$", re.M)
 
 
