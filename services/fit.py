@@ -22,6 +22,7 @@ import numpy.typing as npt
 from scipy.optimize import Bounds, OptimizeResult, differential_evolution
 
 from lejon_bus.errors import InvalidInput
+from lejon_bus.figures import plan, velocity
 from lejon_bus.kinematics import Constants
 from schemas.figures import Figure, Translate
 from schemas.profile import ControllerName, DriveParameters, SimParameters
@@ -91,6 +92,19 @@ def _software(profile: DriveParameters, row: Measurement) -> tuple[DriveParamete
         nav = navigator_setup(profile, NAVIGATOR_WHEEL_DIAMETER_CM)
         return msgspec.structs.replace(nav, stop=row.stop), "open-loop"
     return msgspec.structs.replace(profile, stop=row.stop), row.controller
+
+
+def check_rows(profile: DriveParameters, rows: Sequence[Measurement]) -> None:
+    """Every cell is a figure this robot can drive: its power a level of the profile that moves
+    the wheels (the batch simulation would otherwise wait for a robot that never arrives)."""
+    for i, row in enumerate(rows):
+        field = f"measurements[{i}] ({row.label()})"
+        plan(row.figure, profile, field)
+        if velocity(profile, row.power) <= 0:
+            raise InvalidInput(
+                f"{field}.power",
+                f"the profile's velocity_vector gives 0 ticks per time base at level {row.power}",
+            )
 
 
 def simulate_table(profile: DriveParameters, rows: Sequence[Measurement], runs: int) -> list[Simulated]:
@@ -201,6 +215,7 @@ def fit(
 
     `global` spreads the first population over the whole bounds (latin hypercube), `local`
     within LOCAL_SPREAD of the profile's values; either way the profile's values are a member."""
+    check_rows(profile, rows)
     names = list(bounds)
     start = {n: float(min(max(getattr(profile.sim, n), bounds[n][0]), bounds[n][1])) for n in names}
     x0 = np.array([start[n] for n in names])

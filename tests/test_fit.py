@@ -166,4 +166,6 @@ def test_cli_writes_the_fitted_profile(tmp_path: Path, capsys: pytest.CaptureFix
     after = re.search(r"\| rolling_diameter_scale \| 0.9..1.1 \| 0.9997 \| ([\d.]+) \|", printed.out)
     assert after and load_profile(str(out)).sim.rolling_diameter_scale == pytest.approx(float(after.group(1)))
     assert main([*argv, "--runs", "0"]) == 2
+    assert main(["fit", "--profile", "nxt", "--measurements", "table_4_1", "--budget", "1"]) == 2
+    assert "velocity_vector gives 0 ticks per time base at level 0" in capsys.readouterr().err
     assert main(["fit", "--measurements", "/nonexistent.csv"]) == 2

@@ -123,7 +123,7 @@ def _fit(args: argparse.Namespace) -> int:
     bar.close()
     elapsed = time.monotonic() - t0
     fitted = with_parameters(profile, result.best)
-    before = residuals(rows, simulate_table(with_parameters(profile, result.start), rows, args.runs))
+    before = residuals(rows, simulate_table(profile, rows, args.runs))  # the profile as it is
     after = residuals(rows, simulate_table(fitted, rows, args.runs))
     print(
         f"`lejon fit --profile {args.profile} --measurements {' '.join(args.measurements)}` — "
@@ -136,7 +136,9 @@ def _fit(args: argparse.Namespace) -> int:
     print("| parameter | bounds | before | after |")
     print("| --- | --- | --- | --- |")
     for name, (lo, hi) in bounds.items():
-        print(f"| {name} | {lo:g}..{hi:g} | {result.start[name]:.5g} | {result.best[name]:.5g} |")
+        own = getattr(profile.sim, name)
+        clipped = "" if own == result.start[name] else f" (searched from {result.start[name]:.5g})"
+        print(f"| {name} | {lo:g}..{hi:g} | {own:.5g}{clipped} | {result.best[name]:.5g} |")
     print()
     print(
         f"Loss {result.start_loss:.4f} → {result.best_loss:.4f}; values within ±3 cm / ±10°: "
