@@ -92,8 +92,10 @@ class BusOptions:
         return out
 
 
-def add_bus_arguments(parser: argparse.ArgumentParser, role: BusRole) -> None:
-    """The bus options of every command that joins the bus; read back with BusOptions.from_args."""
+def add_bus_arguments(parser: argparse.ArgumentParser, role: BusRole, listen_flag: str = "--listen") -> None:
+    """The bus options of every command that joins the bus; read back with BusOptions.from_args.
+    `listen_flag`: another name for the zenoh `--listen` where a command's own `--listen` is not
+    zenoh's (e.g. `lejon web --listen HOST:PORT` for HTTP, `--zenoh-listen EP` for zenoh)."""
     group = parser.add_argument_group("bus (zenoh)")
     if role == "daemon":
         listen_help = f"endpoint to listen on (repeatable; default {DEFAULT_ENDPOINT})"
@@ -104,7 +106,7 @@ def add_bus_arguments(parser: argparse.ArgumentParser, role: BusRole) -> None:
         connect_help = f"endpoint of the daemon or a router (repeatable; default {DEFAULT_ENDPOINT})"
         mode_help = "zenoh mode (default client)"
     group.add_argument("--connect", action="append", metavar="EP", help=connect_help)
-    group.add_argument("--listen", action="append", metavar="EP", help=listen_help)
+    group.add_argument(listen_flag, dest="listen", action="append", metavar="EP", help=listen_help)
     group.add_argument("--zenoh-mode", choices=MODES, default=None, help=mode_help)
     group.add_argument(
         "--zenoh-config", type=Path, default=None, metavar="FILE", help="zenoh json5 config file (the base)"

@@ -1,0 +1,311 @@
+"""The web server of `lejon web`: one page, one WebSocket, two control routes; a zenoh client.
+
+It talks to the robots only through the documented keys (lejon_bus.keys): it follows
+`drive/report`, `drive/event/*`, `rcx/truth` and the liveliness tokens `alive/*`, asks
+`drive/state` after each event, and sends `drive/submit` and `drive/control` for the page. The
+page gets, at most once per tick (TICK_HZ), one update per robot that changed (services.web.view),
+so a fleet of 100 robots at 10 reports/s is 30 small messages/s, not 1000.
+
+Security rules kept here:
+- The page holds no secret; the bus credentials stay in the server's zenoh config.
+- With a token, the control routes answer 401 unless the request carries it (`?token=` or the
+  `X-Lejon-Token` header); the view itself is read-only.
+- Controls take only `application/json` (a cross-site form cannot send that without a CORS
+  preflight, which this server never grants), and a request whose Origin is not this host is
+  refused: no other site can drive a robot through the operator's browser.
+- Listening on loopback, only loopback Host names are served (no DNS rebinding).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import hmac
+import ipaddress
+import logging
+import time
+from collections.abc import Awaitable, Callable
+from importlib import resources
+from typing import Any
+from urllib.parse import urlsplit
+
+import msgspec
+from aiohttp import WSMsgType, web
+
+from lejon_bus.bridge import Bus, BusError, ErrorReply, NoReply, PresenceChange, Raw, Subscription
+from lejon_bus.codec import decode
+from lejon_bus.errors import InvalidInput
+from lejon_bus.keys import PREFIX, Delivery, Keys, check_robot
+from schemas.drive import (
+    Accepted,
+    ControlReply,
+    ControlRequest,
+    DriveState,
+    MotionEvent,
+    MotionReport,
+    SubmitPath,
+    SubmitReply,
+)
+from schemas.rcx import TruthPose
+from services.web.view import FleetView
+
+log = logging.getLogger("lejon.web")
+
+TICK_HZ = 30.0
+CLIENT_BACKLOG = 64
+"""Messages queued for one page; a page this far behind is dropped (it reconnects for a snapshot)."""
+TELEMETRY_CAPACITY = 8192
+TOKEN_HEADER = "X-Lejon-Token"
+STATIC = resources.files("services.web") / "static"
+_LOOPBACK_NAMES = {"localhost", "127.0.0.1", "::1"}
+
+
+def is_loopback(host: str) -> bool:
+    if host in _LOOPBACK_NAMES:
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def now_ms() -> float:
+    return time.time() * 1000.0
+
+
+class _Page:
+    """One connected page: a bounded queue of encoded messages and the task that sends them."""
+
+    def __init__(self, ws: web.WebSocketResponse) -> None:
+        self.ws = ws
+        self.queue: asyncio.Queue[str] = asyncio.Queue(CLIENT_BACKLOG)
+        self.task: asyncio.Task[None] | None = None
+
+    def offer(self, text: str) -> bool:
+        try:
+            self.queue.put_nowait(text)
+        except asyncio.QueueFull:
+            return False
+        return True
+
+    async def pump(self) -> None:
+        while True:
+            text = await self.queue.get()
+            await self.ws.send_str(text)
+
+
+class WebServer:
+    """The view of `robots` (None: every robot whose services show up) over an open bus."""
+
+    def __init__(
+        self,
+        bus: Bus,
+        robots: list[str] | None = None,
+        *,
+        token: str | None = None,
+        timeout: float = 2.0,
+        loopback_only: bool = True,
+    ) -> None:
+        self.bus = bus
+        self.view = FleetView(robots)
+        self.token = token
+        self.timeout = timeout
+        self.loopback_only = loopback_only
+        self._pages: list[_Page] = []
+        self._joining: list[_Page] = []
+        self._state_queries: set[str] = set()
+        self._subscriptions: list[Subscription[Any]] = []
+        self._runner: web.AppRunner | None = None
+        self.sent_updates = 0
+        """Robot updates handed to the pages so far (one per dirty robot per tick)."""
+
+    # -- lifecycle --------------------------------------------------------------------------------
+
+    async def start(self, host: str = "127.0.0.1", port: int = 8080) -> tuple[str, int]:
+        """Follow the bus, then serve HTTP; returns the address bound (port 0: a free one)."""
+        chunks = sorted(self.view.robots) if self.view.fixed else ["*"]
+        for chunk in chunks:
+            root = f"{PREFIX}/{chunk}"
+            self._follow(f"{root}/drive/report", Delivery.LATEST, self._on_report)
+            self._follow(f"{root}/rcx/truth", Delivery.LATEST, self._on_truth)
+            self._follow(f"{root}/drive/event/*", Delivery.RELIABLE, self._on_event)
+            alive = self.bus.watch_alive(f"{root}/alive/*")
+            self._subscriptions.append(alive)
+            self.bus.handle(alive, self._on_presence, f"web presence {chunk}")
+        self.bus.spawn(self._tick(), "web tick")
+        self._runner = web.AppRunner(self.app(), access_log=None)
+        await self._runner.setup()
+        await web.TCPSite(self._runner, host, port, shutdown_timeout=1.0).start()
+        address = self._runner.addresses[0]
+        return str(address[0]), int(address[1])
+
+    async def close(self) -> None:
+        for page in self._pages + self._joining:
+            with contextlib.suppress(Exception):
+                await page.ws.close()
+        if self._runner is not None:
+            await self._runner.cleanup()
+        for sub in self._subscriptions:
+            await sub.close()
+
+    def app(self) -> web.Application:
+        app = web.Application(middlewares=[self._guard], client_max_size=1 << 20)
+        app.router.add_get("/", self._index)
+        app.router.add_get("/ws", self._websocket)
+        app.router.add_post("/api/robots/{robot}/submit", self._submit)
+        app.router.add_post("/api/robots/{robot}/control", self._control)
+        app.router.add_static("/static", str(STATIC))
+        return app
+
+    # -- the bus ----------------------------------------------------------------------------------
+
+    def _follow(self, key: str, delivery: Delivery, handler: Callable[[str, Raw], None]) -> None:
+        sub = self.bus.subscribe_raw(key, delivery, TELEMETRY_CAPACITY)
+        self._subscriptions.append(sub)
+        self.bus.handle(sub, lambda raw: handler(raw.key.split("/")[1], raw), f"web {key}")
+
+    def _on_report(self, robot: str, raw: Raw) -> None:
+        self.view.on_report(robot, decode(raw.payload, MotionReport), now_ms())
+
+    def _on_truth(self, robot: str, raw: Raw) -> None:
+        self.view.on_truth(robot, decode(raw.payload, TruthPose).pose)
+
+    def _on_event(self, robot: str, raw: Raw) -> None:
+        self.view.on_event(robot, decode(raw.payload, MotionEvent), now_ms())
+
+    def _on_presence(self, change: PresenceChange) -> None:
+        parts = change.key.split("/")  # lejon/<robot>/alive/<service>
+        if len(parts) == 4:
+            self.view.on_presence(parts[1], parts[3], change.alive)
+
+    async def _ask_state(self, robot: str) -> None:
+        try:
+            state = await self.bus.query(Keys(robot).state, None, DriveState, timeout=self.timeout)
+        except (BusError, InvalidInput) as error:
+            log.info("no state of %s: %s", robot, error)
+        else:
+            self.view.on_state(robot, state)
+        finally:
+            self._state_queries.discard(robot)
+
+    async def _tick(self) -> None:
+        """Once per frame: one update per changed robot to every page, snapshots to new pages."""
+        period = 1.0 / TICK_HZ
+        while True:
+            await asyncio.sleep(period)
+            for robot in self.view.take_state_requests():
+                if robot in self._state_queries:
+                    self.view.state_wanted.add(robot)  # ask again once the answer is in
+                    continue
+                self._state_queries.add(robot)
+                self.bus.spawn(self._ask_state(robot), f"web state {robot}")
+            updates = self.view.take_updates()
+            if updates and self._pages:
+                self.sent_updates += len(updates)
+                self._broadcast(self._pages, "update", updates)
+            if self._joining:
+                joining, self._joining = self._joining, []
+                self._broadcast(joining, "snapshot", self.view.snapshot())
+                self._pages += joining
+
+    def _broadcast(self, pages: list[_Page], kind: str, robots: dict[str, Any]) -> None:
+        text = msgspec.json.encode({"type": kind, "t": now_ms(), "robots": robots}).decode()
+        for page in pages:
+            if not page.offer(text):
+                log.warning("a page fell %d messages behind: closing it (it reconnects)", CLIENT_BACKLOG)
+                self._drop(page)
+                self.bus.spawn(_close(page.ws), "web close a slow page")
+
+    def _drop(self, page: _Page) -> None:
+        for pages in (self._pages, self._joining):
+            if page in pages:
+                pages.remove(page)
+        if page.task is not None:
+            page.task.cancel()
+
+    # -- HTTP -------------------------------------------------------------------------------------
+
+    @web.middleware
+    async def _guard(
+        self, request: web.Request, handler: Callable[[web.Request], Awaitable[web.StreamResponse]]
+    ) -> web.StreamResponse:
+        """Loopback Host names only when listening on loopback; same-origin requests only."""
+        host = request.url.host or ""
+        if self.loopback_only and not is_loopback(host):
+            return _refused(403, "host", "this server listens on loopback: use 127.0.0.1 or localhost")
+        origin = request.headers.get("Origin")
+        if origin is not None and urlsplit(origin).netloc != request.host:
+            return _refused(403, "origin", "requests from another site are refused")
+        return await handler(request)
+
+    async def _index(self, request: web.Request) -> web.StreamResponse:
+        return web.FileResponse(str(STATIC / "index.html"))
+
+    async def _websocket(self, request: web.Request) -> web.StreamResponse:
+        ws = web.WebSocketResponse(heartbeat=20.0)
+        await ws.prepare(request)
+        page = _Page(ws)
+        page.task = asyncio.create_task(page.pump())
+        self._joining.append(page)
+        try:
+            async for message in ws:  # the page sends nothing; this waits for it to leave
+                if message.type == WSMsgType.ERROR:
+                    break
+        finally:
+            self._drop(page)
+        return ws
+
+    def _authorised(self, request: web.Request) -> bool:
+        if self.token is None:
+            return True
+        given = request.headers.get(TOKEN_HEADER) or request.query.get("token") or ""
+        return hmac.compare_digest(given.encode(), self.token.encode())
+
+    async def _submit(self, request: web.Request) -> web.StreamResponse:
+        async def send(robot: str, body: bytes) -> Any:
+            path = decode(body, SubmitPath)
+            reply = await self.bus.query(Keys(robot).submit, path, SubmitReply, timeout=self.timeout)
+            if isinstance(reply, Accepted):
+                self.view.remember(reply.command_id, path.figures)
+                self.view.state_wanted.add(robot)
+            return reply
+
+        return await self._query(request, send)
+
+    async def _control(self, request: web.Request) -> web.StreamResponse:
+        async def send(robot: str, body: bytes) -> Any:
+            control = decode(body, ControlRequest)
+            reply = await self.bus.query(Keys(robot).control, control, ControlReply, timeout=self.timeout)
+            self.view.state_wanted.add(robot)
+            return reply
+
+        return await self._query(request, send)
+
+    async def _query(
+        self, request: web.Request, send: Callable[[str, bytes], Awaitable[Any]]
+    ) -> web.StreamResponse:
+        """Check the token and the body, send the documented query, answer with its reply as JSON
+        (Accepted, Done or Rejected: a refusal names its field and rule)."""
+        if not self._authorised(request):
+            return _refused(401, "token", "missing or wrong: add ?token=... to the page's URL")
+        if request.content_type != "application/json":
+            return _refused(415, "content-type", "must be application/json")
+        try:
+            robot = check_robot(request.match_info["robot"])
+            reply = await send(robot, await request.read())
+        except InvalidInput as error:
+            return _refused(400, error.field, error.rule)
+        except NoReply as error:
+            return _refused(504, "robot", f"no drive-model answered within {error.timeout:g} s")
+        except ErrorReply as error:
+            return _refused(502, "robot", error.message)
+        return web.Response(body=msgspec.json.encode(reply), content_type="application/json")
+
+
+async def _close(ws: web.WebSocketResponse) -> None:
+    await ws.close()
+
+
+def _refused(status: int, field: str, rule: str) -> web.Response:
+    body = msgspec.json.encode({"type": "rejected", "field": field, "rule": rule})
+    return web.Response(status=status, body=body, content_type="application/json")
