@@ -133,9 +133,9 @@ class WebServer:
             self._subscriptions.append(alive)
             self.bus.handle(alive, self._on_presence, f"web presence {chunk}")
         self.bus.spawn(self._tick(), "web tick")
-        self._runner = web.AppRunner(self.app(), access_log=None)
+        self._runner = web.AppRunner(self.app(), access_log=None, shutdown_timeout=1.0)
         await self._runner.setup()
-        await web.TCPSite(self._runner, host, port, shutdown_timeout=1.0).start()
+        await web.TCPSite(self._runner, host, port).start()
         address = self._runner.addresses[0]
         return str(address[0]), int(address[1])
 

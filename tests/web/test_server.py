@@ -1,0 +1,108 @@
+"""The web server over a real bus (lockstep daemon), spoken to over HTTP and its WebSocket."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from typing import Any
+
+import aiohttp
+import pytest
+
+WAIT_S = 15.0
+SUBMIT = {"figures": [{"type": "translate", "distance_cm": 20.0}], "command_id": "web-t20"}
+
+
+async def until(ws: aiohttp.ClientWebSocketResponse, found: Any, timeout: float = WAIT_S) -> dict[str, Any]:
+    """The first robot update of the stream for which `found(update)` is true."""
+    async with asyncio.timeout(timeout):
+        async for message in ws:
+            data = json.loads(message.data)
+            for update in data["robots"].values():
+                if found(update):
+                    return dict(update)
+    raise AssertionError("the stream ended")
+
+
+def kinds(update: dict[str, Any]) -> list[str]:
+    return [e["kind"] for e in update.get("events", [])]
+
+
+@pytest.mark.asyncio
+async def test_that_the_stream_shows_the_robot_and_a_submitted_figure_finishes(web: str) -> None:
+    async with aiohttp.ClientSession() as http, http.ws_connect(f"{web}/ws") as ws:
+        first = await until(ws, lambda u: u.get("presence", {}).get("drive-model"))
+        assert first["presence"] == {"drive-model": True, "steerer": True, "rcx-sim": True}
+        async with http.post(f"{web}/api/robots/didi/submit", json=SUBMIT) as response:
+            assert response.status == 200
+            assert await response.json() == {
+                "type": "accepted",
+                "command_id": "web-t20",
+                "queue_position": 0,
+                "figure_count": 1,
+            }
+        finished = await until(ws, lambda u: "finished" in kinds(u))
+        end = finished["events"][-1]
+        assert end["command_id"] == "web-t20"
+        assert 19.0 < end["global_pose"][0] < 25.0, "DIDI coasts a little past its target"
+        assert finished["track"] or finished.get("pose"), "the stream carries where the robot went"
+
+
+@pytest.mark.asyncio
+async def test_that_refusals_name_their_field_and_rule(web: str) -> None:
+    base = f"{web}/api/robots"
+    async with aiohttp.ClientSession() as http:
+        bad = {"figures": [{"type": "translate", "distance_cm": 0}]}
+        async with http.post(f"{base}/didi/submit", json=bad) as response:
+            assert response.status == 400
+            assert await response.json() == {
+                "type": "rejected",
+                "field": "figures[0].distance_cm",
+                "rule": "must not be zero",
+            }
+        strong = {"figures": [{"type": "translate", "distance_cm": 10, "power": 9}]}
+        async with http.post(f"{base}/didi/submit", json=strong) as response:  # refused by the daemon
+            assert response.status == 200
+            reply = await response.json()
+            assert (reply["type"], reply["field"]) == ("rejected", "figures[0].power")
+        async with http.post(f"{base}/didi/control", json={"type": "cancel"}) as response:
+            assert (await response.json())["field"] == "command_id"
+        async with http.post(f"{base}/no%2Fsuch/control", json={"type": "pause"}) as response:
+            assert (await response.json())["field"] == "robot"
+        async with http.post(f"{base}/ghost/control", json={"type": "pause"}) as response:
+            assert response.status == 504, "nobody answers for a robot that is not there"
+
+
+@pytest.mark.asyncio
+async def test_that_other_sites_and_other_hosts_are_refused(web: str) -> None:
+    async with aiohttp.ClientSession() as http:
+        control = f"{web}/api/robots/didi/control"
+        async with http.post(control, data='{"type": "pause"}') as response:  # a form's content type
+            assert response.status == 415
+        async with http.post(control, json={"type": "pause"}, headers={"Origin": "http://evil.test"}) as r:
+            assert r.status == 403 and (await r.json())["field"] == "origin"
+        async with http.get(f"{web}/", headers={"Host": "rebound.test"}) as response:
+            assert response.status == 403 and (await response.json())["field"] == "host"
+        async with http.get(f"{web}/") as response:
+            page = await response.text()
+            assert response.status == 200 and "/static/web.js" in page
+        async with http.get(f"{web}/static/web.js") as response:
+            assert response.status == 200 and "WebSocket" in await response.text()
+
+
+@pytest.mark.asyncio
+async def test_that_with_a_token_the_controls_need_it_and_the_page_holds_none(
+    guarded_web: str, token: str
+) -> None:
+    control = f"{guarded_web}/api/robots/didi/control"
+    async with aiohttp.ClientSession() as http:
+        for headers, query in (({}, ""), ({"X-Lejon-Token": "wrong"}, ""), ({}, "?token=wrong")):
+            async with http.post(control + query, json={"type": "pause"}, headers=headers) as response:
+                assert response.status == 401 and (await response.json())["field"] == "token"
+        async with http.post(control, json={"type": "clear"}, headers={"X-Lejon-Token": token}) as r:
+            assert (await r.json())["type"] == "done"
+        async with http.post(f"{control}?token={token}", json={"type": "reset-pose"}) as response:
+            assert (await response.json())["type"] == "done"
+        for path in ("/", "/static/web.js", "/static/web.css"):
+            async with http.get(guarded_web + path) as response:
+                assert token not in await response.text()
