@@ -16,7 +16,7 @@ from __future__ import annotations
 import collections
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import msgspec
 
@@ -100,6 +100,8 @@ class FleetView:
         self.dirty: set[str] = set(self.robots)
         self.state_wanted: set[str] = set(self.robots)
         self.known_paths: collections.OrderedDict[str, list[Figure]] = collections.OrderedDict()
+        self.path_starts: collections.OrderedDict[str, Pose] = collections.OrderedDict()
+        """The global pose of each path's first `started` event: where its commanded track begins."""
 
     def _robot(self, robot: str) -> RobotView | None:
         view = self.robots.get(robot)
@@ -159,6 +161,8 @@ class FleetView:
         view.fresh_events.append(line)
         del view.fresh_events[:-EVENTS_KEPT]
         view.pose = event.global_pose
+        if event.kind == "started" and event.figure_index == 0:
+            _bounded_put(self.path_starts, event.command_id, event.global_pose)
         if event.kind in ("started", "resumed"):
             view.state = "MOVING"
         elif event.kind == "paused":
@@ -184,17 +188,15 @@ class FleetView:
 
     def remember(self, command_id: str, figures: list[Figure]) -> None:
         """The figures of a path (submitted from the page, or seen queued)."""
-        self.known_paths[command_id] = list(figures)
-        self.known_paths.move_to_end(command_id)
-        while len(self.known_paths) > KNOWN_PATHS:
-            self.known_paths.popitem(last=False)
+        _bounded_put(self.known_paths, command_id, list(figures))
 
     def commanded(self, state: DriveState) -> dict[str, Any] | None:
         """The commanded figures of the running path (from its first figure, where its figures are
         known) and of the queued paths, and the pose they start from; None when nothing runs.
 
         DriveState names only the running figure and the queued paths: the other figures of the
-        running path are drawn when they are known (`remember`: submitted here, or seen queued)."""
+        running path are drawn when they are known (`remember`: submitted here, or seen queued),
+        from the pose of the path's first `started` event, as the demo's plot draws its course."""
         figures: list[Figure] = []
         start = state.pose
         if state.current is not None:
@@ -203,7 +205,9 @@ class FleetView:
             path = self.known_paths.get(current.command_id)
             if path is not None and current.figure_index < len(path):
                 done = path_target_poses(path[: current.figure_index])
-                if done:  # back to where the path started, by its commanded figures
+                if current.command_id in self.path_starts:
+                    start = self.path_starts[current.command_id]
+                elif done:  # back to where the path started, by its commanded figures
                     start = compose(start, relative(done[-1], Pose()))
                 figures += path
             else:
@@ -263,3 +267,14 @@ class FleetView:
         if view.drive_changed:
             update["drive"], view.drive_changed = view.drive, False
         return update
+
+
+K = TypeVar("K")
+V = TypeVar("V")
+
+
+def _bounded_put(store: collections.OrderedDict[K, V], key: K, value: V) -> None:
+    store[key] = value
+    store.move_to_end(key)
+    while len(store) > KNOWN_PATHS:
+        store.popitem(last=False)

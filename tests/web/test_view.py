@@ -110,6 +110,18 @@ def test_that_the_commanded_path_starts_where_the_running_path_started() -> None
     assert (end.x_cm, end.y_cm, end.theta_deg) == pytest.approx((128.0, 30.0, 180.0), abs=0.01)
 
 
+def test_that_a_known_path_is_drawn_from_the_pose_it_started_at() -> None:
+    """Odometry drifts: after six figures the robot is far from where the commanded figures say,
+    so a path whose first `started` was seen is drawn from that pose, not back-computed."""
+    figures = [Translate(100.0), Rotate(90.0), Translate(50.0)]
+    view = FleetView(["didi"])
+    view.remember("p1", figures)
+    view.on_event("didi", MotionEvent("started", "p1", 0, Pose(), Pose(5.0, 1.0, 2.0)), 0.0)
+    state = DriveState("MOVING", CurrentFigure("p1", 2, figures[2]), [], Pose(90.0, 30.0, 80.0), Pose())
+    view.on_state("didi", state)
+    assert view.take_updates()["didi"]["drive"]["commanded"]["start"] == [5.0, 1.0, 2.0]
+
+
 def test_that_an_unknown_running_path_draws_its_running_figure_and_the_last_path_stays_faded() -> None:
     view = FleetView(["didi"])
     local = Pose(10.0, 0.0, 0.0)
