@@ -12,7 +12,7 @@ const bounds = {x0: -20, y0: -20, x1: 150, y1: 120};
 let selected = null;
 let dirty = new Map();            // robots updated since the last frame -> their update
 let frameWanted = false;
-window.lejonDrawn = [];           // [robot, time_base, rx_ms, drawn_ms] per robot update drawn
+window.lejonDrawn = [];           // [robot, command_id, figure_index, time_base, rx_ms, drawn_ms] per update
 window.lejonUpdates = 0;
 
 // -- the stream --------------------------------------------------------------------------------
@@ -154,7 +154,8 @@ function draw() {
   const drawn = performance.timeOrigin + performance.now();
   for (const [id, u] of dirty) {
     cardUpdate(robots.get(id), u);
-    if (u.report && !u.full) window.lejonDrawn.push([id, u.report.time_base, u.rx_ms, drawn]);
+    const r = u.report;
+    if (r && !u.full) window.lejonDrawn.push([id, r.command_id, r.figure_index, r.time_base, u.rx_ms, drawn]);
   }
   if (window.lejonDrawn.length > DRAWN_KEPT) window.lejonDrawn.splice(0, window.lejonDrawn.length - DRAWN_KEPT);
   dirty = new Map();
