@@ -151,8 +151,10 @@ class Synthetic:
 
 
 @contextlib.contextmanager
-def processes(commands: list[list[str]]) -> Iterator[list[subprocess.Popen[bytes]]]:
-    started = [subprocess.Popen(c, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL) for c in commands]
+def processes(
+    commands: list[list[str]], stdout: int = subprocess.DEVNULL
+) -> Iterator[list[subprocess.Popen[bytes]]]:
+    started = [subprocess.Popen(c, stdout=stdout) for c in commands]
     try:
         yield started
     finally:
@@ -175,7 +177,11 @@ def browser(url: str) -> tuple[Any, int]:
         options.add_argument(argument)
     service = Service(executable_path=str(shutil.which("chromedriver")))
     driver = webdriver.Chrome(service=service, options=options)
-    driver.get(url)
+    try:
+        driver.get(url)
+    except Exception:
+        driver.quit()
+        raise
     assert service.process is not None
     return driver, service.process.pid
 
@@ -214,7 +220,12 @@ async def main(args: argparse.Namespace) -> None:
         for i, r in enumerate(daemons)
     ]
     web = [LEJON, "web", "--all", "--listen", f"127.0.0.1:{http}", "--connect", router]
-    with processes(commands) as daemon_procs, processes([web]) as (web_proc,):
+    with processes(commands) as daemon_procs, processes([web], subprocess.PIPE) as (web_proc,):
+        assert web_proc.stdout is not None
+        async with asyncio.timeout(30.0):  # it prints its address once it serves
+            line = await asyncio.to_thread(web_proc.stdout.readline)
+        if not line.startswith(b"lejon web: http://"):
+            raise SystemExit(f"lejon web did not start: {line!r}")
         for robot in daemons:  # each drives laps of a 40 cm circle for the whole run
             async with LejonClient(robot, BusOptions.for_client(connect=(router,)), timeout=10.0) as client:
                 for _ in range(100):
@@ -233,7 +244,8 @@ async def main(args: argparse.Namespace) -> None:
                     break
                 await asyncio.sleep(0.1)
             await asyncio.sleep(2.0)  # past the first snapshot
-            await asyncio.to_thread(driver.execute_script, "window.lejonDrawn = []; window.lejonUpdates = 0")
+            reset = "lejonDrawn = []; lejonUpdates = 0; lejonFrames = {count: 0, ms: 0, max: 0}"
+            await asyncio.to_thread(driver.execute_script, reset)
             cpus = {
                 "web server": Cpu([web_proc.pid]),
                 "Chromium": Cpu(descendants(driver_pid)),
@@ -250,6 +262,7 @@ async def main(args: argparse.Namespace) -> None:
             seen_in_window = len(seen) - seen_before
             drawn = await asyncio.to_thread(driver.execute_script, "return window.lejonDrawn")
             messages = await asyncio.to_thread(driver.execute_script, "return window.lejonUpdates")
+            frames = await asyncio.to_thread(driver.execute_script, "return window.lejonFrames")
             robots_shown = await asyncio.to_thread(
                 driver.execute_script,
                 "return document.querySelectorAll('.robot').length",
@@ -263,11 +276,12 @@ async def main(args: argparse.Namespace) -> None:
 
     bus_to_page = []
     server_to_page = []
-    for robot, command_id, index, time_base, rx_ms, drawn_ms in drawn:
+    for robot, command_id, index, time_base, rx_ms, drawn_ms in drawn:  # in the order drawn
         at = seen.get((robot, command_id, index, time_base))
         if at is not None:
             bus_to_page.append(drawn_ms - at)
         server_to_page.append(drawn_ms - rx_ms)
+    quarter = len(bus_to_page) // 4
     print(
         f"lejon web --all, {robots_shown} robots shown: {args.daemons} `lejon run` realtime daemons + ",
         end="",
@@ -276,8 +290,17 @@ async def main(args: argparse.Namespace) -> None:
     print(f"reports seen on the bus: {seen_in_window / elapsed:.0f}/s; ", end="")
     rate = len(drawn) / elapsed
     print(f"page: {messages / elapsed:.1f} WebSocket messages/s, {rate:.0f} robot updates drawn/s")
+    mean = frames["ms"] / max(1, frames["count"])
+    fps = frames["count"] / elapsed
+    print(f"page frames: {fps:.1f}/s, drawing {mean:.1f} ms each (max {frames['max']:.1f} ms)")
     print(f"delay report seen on the bus -> drawn on the page: {figures_of(bus_to_page)}")
     print(f"delay report received by the server -> drawn:      {figures_of(server_to_page)}")
+    if quarter:
+        first, last = bus_to_page[:quarter], bus_to_page[-quarter:]
+        print(
+            f"falling behind? median delay of the first quarter {statistics.median(first):.1f} ms, ", end=""
+        )
+        print(f"of the last quarter {statistics.median(last):.1f} ms")
     for name, percent in load.items():
         print(f"CPU {name}: {percent:.0f}% of one core")
 
@@ -290,4 +313,4 @@ if __name__ == "__main__":
     arguments = parser.parse_args()
     if not 0 <= arguments.daemons <= arguments.robots:
         parser.error("--daemons must be from 0 to --robots")
-    asyncio.run(main(arguments))
+    asyncio.run(asyncio.wait_for(main(arguments), arguments.seconds + 180.0))

@@ -11,6 +11,8 @@ const robots = new Map();         // id -> {id, color, state, pose, truth, track
 const bounds = {x0: -20, y0: -20, x1: 150, y1: 120};
 let selected = null;
 let dirty = new Map();            // robots updated since the last frame -> their update
+const cardsDue = new Map();       // robots whose card is to be refreshed -> what changed
+const CARD_PERIOD_MS = 200;       // cards are text: refreshed 5 times a second, not every frame
 let frameWanted = false;
 window.lejonDrawn = [];           // [robot, command_id, figure_index, time_base, rx_ms, drawn_ms] per update
 window.lejonUpdates = 0;
@@ -28,8 +30,13 @@ function connect() {
   };
   ws.onmessage = (message) => {
     const data = JSON.parse(message.data);
-    if (data.type === "snapshot") { robots.clear(); document.getElementById("robots").replaceChildren(); }
+    const keep = selected;
+    if (data.type === "snapshot") {
+      robots.clear(); document.getElementById("robots").replaceChildren();
+      document.getElementById("robot").replaceChildren(); selected = null;
+    }
     for (const [id, update] of Object.entries(data.robots)) apply(id, update);
+    if (data.type === "snapshot" && robots.has(keep)) select_(keep);
     window.lejonUpdates += 1;
     wantFrame();
   };
@@ -45,7 +52,8 @@ function robotOf(id) {
   let r = robots.get(id);
   if (r === undefined) {
     r = {id, color: colorOf(id), state: "UNKNOWN", pose: null, truth: null, track: [], truthTrack: [],
-         events: [], presence: {}, drive: null, report: null, commanded: [], card: null};
+         events: [], presence: {}, drive: null, report: null, commanded: [], card: null,
+         drawn: {track: 0, truth: 0, trackDash: 0}};
     robots.set(id, r);
     r.card = makeCard(r);
     const list = document.getElementById("robots");
@@ -76,9 +84,19 @@ function apply(id, u) {
   if (u.truth) r.truth = u.truth;
   if (u.report) r.report = u.report;
   if (u.presence) r.presence = u.presence;
-  if ("drive" in u) { r.drive = u.drive; r.commanded = commandedTrack(u.drive && u.drive.commanded); }
-  r.track = extend(r.track, u.track || [], u.full);
-  r.truthTrack = extend(r.truthTrack, u.truth_track || [], u.full);
+  if ("drive" in u) {
+    const before = JSON.stringify(r.drive && r.drive.commanded);
+    r.drive = u.drive;
+    if (JSON.stringify(u.drive && u.drive.commanded) !== before) {
+      r.commanded = commandedTrack(u.drive && u.drive.commanded);
+      commandedStale = true;
+    }
+  }
+  if (u.full) { layerStale = true; commandedStale = true; }
+  const track = extend(r.track, u.track || [], u.full), truthTrack = extend(r.truthTrack, u.truth_track || [], u.full);
+  r.drawn.track = Math.max(0, r.drawn.track - (r.track.length + (u.track || []).length - track.length));
+  r.drawn.truth = Math.max(0, r.drawn.truth - (r.truthTrack.length + (u.truth_track || []).length - truthTrack.length));
+  r.track = track; r.truthTrack = truthTrack;
   r.events = (u.full ? [] : r.events).concat(u.events || []).slice(-EVENTS_SHOWN);
   dirty.set(id, u);
 }
@@ -104,7 +122,7 @@ function commandedTrack(commanded) {
   points.ends = [start];
   points.done = commanded.done;
   for (const f of commanded.figures) {
-    const steps = f.type === "curve" ? 24 : 1;
+    const steps = f.type === "curve" ? Math.min(720, Math.max(8, Math.ceil(Math.abs(f.angle_deg) / 5))) : 1;
     let end = start;
     for (let k = 1; k <= steps; k++) { end = compose(start, targetPose(f, k / steps)); points.push(end); }
     start = end;
@@ -114,81 +132,138 @@ function commandedTrack(commanded) {
   return points;
 }
 
-// -- drawing -------------------------------------------------------------------------------------
+// -- drawing: a track layer drawn incrementally, and an overlay redrawn each frame ----------------
+// Three stacked canvases: the grid and the commanded paths (redrawn when one changes), the tracks
+// (only the segments added since the last frame; whole when the view's size or bounds change), and
+// the overlay of what moves, the robots' markers and names (every frame).
+
+let layerKey = "";
+let layerStale = true;      // the tracks' layer is redrawn whole on the next frame
+let commandedStale = true;  // the bottom layer (grid, commanded paths) too
+window.lejonFrames = {count: 0, ms: 0, max: 0};  // frames drawn and the time spent drawing them
 
 function wantFrame() {
   if (!frameWanted) { frameWanted = true; requestAnimationFrame(draw); }
 }
 
-function draw() {
-  frameWanted = false;
-  const canvas = document.getElementById("map");
+function sized(canvas, v) {
+  if (canvas.width !== Math.round(v.w * v.ratio) || canvas.height !== Math.round(v.h * v.ratio)) {
+    canvas.width = Math.round(v.w * v.ratio); canvas.height = Math.round(v.h * v.ratio);
+  }
+  const g = canvas.getContext("2d");
+  g.setTransform(v.ratio, 0, 0, v.ratio, 0, 0);
+  return g;
+}
+
+function viewOf(canvas) {
   const ratio = window.devicePixelRatio || 1;
   const w = canvas.clientWidth, h = canvas.clientHeight;
-  if (canvas.width !== Math.round(w * ratio)) { canvas.width = Math.round(w * ratio); canvas.height = Math.round(h * ratio); }
-  const g = canvas.getContext("2d");
-  g.setTransform(ratio, 0, 0, ratio, 0, 0);
-  g.clearRect(0, 0, w, h);
   const scale = Math.min((w - 40) / (bounds.x1 - bounds.x0), (h - 40) / (bounds.y1 - bounds.y0));
   const ox = 20 + ((w - 40) - scale * (bounds.x1 - bounds.x0)) / 2 - scale * bounds.x0;
   const oy = h - 20 - ((h - 40) - scale * (bounds.y1 - bounds.y0)) / 2 + scale * bounds.y0;
-  const X = (x) => ox + scale * x, Y = (y) => oy - scale * y;
-  grid(g, w, h, scale, X, Y);
-  for (const r of robots.values()) {
-    if (r.commanded.length === 0) continue;
-    const shade = r.commanded.done ? "rgba(0,0,0,0.08)" : "rgba(0,0,0,0.16)";
-    path(g, r.commanded, X, Y, shade, 6, []);
-    g.fillStyle = "rgba(0,0,0,0.3)";
-    for (const p of r.commanded.ends) { g.beginPath(); g.arc(X(p[0]), Y(p[1]), 3, 0, 2 * Math.PI); g.fill(); }
+  return {w, h, ratio, scale, X: (x) => ox + scale * x, Y: (y) => oy - scale * y,
+          key: `${w}x${h}x${ratio}/${scale.toFixed(6)}/${ox.toFixed(2)}/${oy.toFixed(2)}`};
+}
+
+function draw() {
+  frameWanted = false;
+  const began = performance.now();
+  const overlay = document.getElementById("map"), layer = document.getElementById("tracks");
+  const base = document.getElementById("commanded");
+  const v = viewOf(overlay);
+  const viewChanged = v.key !== layerKey;
+  const b = sized(base, v);
+  if (commandedStale || viewChanged) {
+    b.clearRect(0, 0, v.w, v.h);
+    grid(b, v);
+    for (const r of robots.values()) commanded(b, r, v);
+    commandedStale = false;
+  }
+  const g = sized(layer, v);
+  if (layerStale || viewChanged) {
+    g.clearRect(0, 0, v.w, v.h);
+    for (const r of robots.values()) r.drawn = {track: 0, truth: 0, trackDash: 0};
+    layerKey = v.key; layerStale = false;
   }
   for (const r of robots.values()) {
-    path(g, r.truthTrack, X, Y, r.color, 2, []);
-    path(g, r.track, X, Y, r.color, 1.5, [5, 4]);
-    if (r.truth) marker(g, r.truth, X, Y, r.color, false);
-    if (r.pose) marker(g, r.pose, X, Y, r.color, true);
+    r.drawn.truth = segments(g, r.truthTrack, r.drawn.truth, v, r.color, 2, null);
+    r.drawn.track = segments(g, r.track, r.drawn.track, v, r.color, 1.5, r.drawn);
+  }
+  const o = sized(overlay, v);
+  o.clearRect(0, 0, v.w, v.h);
+  for (const r of robots.values()) {
+    if (r.truth) marker(o, r.truth, v, r.color, false);
+    if (r.pose) marker(o, r.pose, v, r.color, true);
     if (r.pose && robots.size <= 20) {
-      g.fillStyle = r.color; g.font = "12px sans-serif";
-      g.fillText(r.id, X(r.pose[0]) + 9, Y(r.pose[1]) - 9);
+      o.fillStyle = r.color; o.font = "12px sans-serif";
+      o.fillText(r.id, v.X(r.pose[0]) + 9, v.Y(r.pose[1]) - 9);
     }
   }
   const drawn = performance.timeOrigin + performance.now();
   for (const [id, u] of dirty) {
-    cardUpdate(robots.get(id), u);
+    const card = cardsDue.get(id) || {};
+    cardsDue.set(id, {presence: card.presence || "presence" in u, drive: card.drive || "drive" in u,
+                      events: card.events || u.full || (u.events && u.events.length > 0)});
     const r = u.report;
     if (r && !u.full) window.lejonDrawn.push([id, r.command_id, r.figure_index, r.time_base, u.rx_ms, drawn]);
   }
   if (window.lejonDrawn.length > DRAWN_KEPT) window.lejonDrawn.splice(0, window.lejonDrawn.length - DRAWN_KEPT);
   dirty = new Map();
+  const stats = window.lejonFrames, spent = performance.now() - began;
+  stats.count += 1; stats.ms += spent; stats.max = Math.max(stats.max, spent);
 }
 
-function grid(g, w, h, scale, X, Y) {
+function commanded(g, r, v) {
+  if (r.commanded.length === 0) return;
+  g.strokeStyle = r.commanded.done ? "rgba(0,0,0,0.08)" : "rgba(0,0,0,0.16)";
+  g.lineWidth = 6; g.lineJoin = "round";
+  g.beginPath();
+  r.commanded.forEach((p, i) => (i ? g.lineTo(v.X(p[0]), v.Y(p[1])) : g.moveTo(v.X(p[0]), v.Y(p[1]))));
+  g.stroke();
+  g.fillStyle = "rgba(0,0,0,0.3)";
+  for (const p of r.commanded.ends) { g.beginPath(); g.arc(v.X(p[0]), v.Y(p[1]), 3, 0, 2 * Math.PI); g.fill(); }
+}
+
+// The points from index `from - 1` on (the last one drawn, to join it); returns the new `from`.
+// A dashed track keeps its dash phase in `dash.trackDash`, so that short pieces still look dashed.
+function segments(g, points, from, v, color, width, dash) {
+  if (points.length - from < 1 || points.length < 2) return points.length;
+  g.strokeStyle = color; g.lineWidth = width; g.lineJoin = "round"; g.lineCap = "butt";
+  g.setLineDash(dash ? [5, 4] : []);
+  if (dash) g.lineDashOffset = -dash.trackDash;
+  g.beginPath();
+  let last = null, length = 0;
+  for (let i = Math.max(0, from - 1); i < points.length; i++) {
+    const p = points[i];
+    if (p === null) { last = null; continue; }
+    const x = v.X(p[0]), y = v.Y(p[1]);
+    if (last) { g.lineTo(x, y); length += Math.hypot(x - last[0], y - last[1]); } else g.moveTo(x, y);
+    last = [x, y];
+  }
+  g.stroke(); g.setLineDash([]);
+  if (dash) dash.trackDash += length;
+  return points.length;
+}
+
+function grid(g, v) {
+  const {w, h, scale, X, Y} = v;
   const step = [10, 20, 50, 100, 200, 500, 1000].find((s) => s * scale >= 40) || 2000;
-  g.lineWidth = 1; g.strokeStyle = "#eee"; g.fillStyle = "#999"; g.font = "10px sans-serif";
-  const x0 = Math.floor((0 - X(0)) / scale / step) * step, x1 = (w - X(0)) / scale;
-  for (let x = x0; x <= x1; x += step) {
-    g.beginPath(); g.moveTo(X(x), 0); g.lineTo(X(x), h); g.stroke(); g.fillText(`${x}`, X(x) + 2, h - 4);
-  }
-  const y0 = Math.floor((Y(0) - h) / scale / step) * step, y1 = Y(0) / scale;
-  for (let y = y0; y <= y1; y += step) {
-    g.beginPath(); g.moveTo(0, Y(y)); g.lineTo(w, Y(y)); g.stroke(); g.fillText(`${y}`, 2, Y(y) - 2);
-  }
+  const xs = [], ys = [];
+  for (let x = Math.floor(-X(0) / scale / step) * step; x <= (w - X(0)) / scale; x += step) xs.push(x);
+  for (let y = Math.floor((Y(0) - h) / scale / step) * step; y <= Y(0) / scale; y += step) ys.push(y);
+  g.lineWidth = 1; g.strokeStyle = "#eee";
+  g.beginPath();
+  for (const x of xs) { g.moveTo(X(x), 0); g.lineTo(X(x), h); }
+  for (const y of ys) { g.moveTo(0, Y(y)); g.lineTo(w, Y(y)); }
+  g.stroke();
+  g.font = "10px sans-serif"; g.fillStyle = "#999";
+  for (const x of xs) g.fillText(`${x}`, X(x) + 2, h - 4);
+  for (const y of ys) g.fillText(`${y}`, 2, Y(y) - 2);
   g.fillText("cm", w - 18, h - 4);
 }
 
-function path(g, points, X, Y, color, width, dash) {
-  if (points.length < 2) return;
-  g.strokeStyle = color; g.lineWidth = width; g.setLineDash(dash); g.lineJoin = "round";
-  g.beginPath();
-  let pen = false;
-  for (const p of points) {
-    if (p === null) { pen = false; continue; }
-    if (pen) g.lineTo(X(p[0]), Y(p[1])); else { g.moveTo(X(p[0]), Y(p[1])); pen = true; }
-  }
-  g.stroke(); g.setLineDash([]);
-}
-
-function marker(g, pose, X, Y, color, filled) {
-  const t = pose[2] * Math.PI / 180, x = X(pose[0]), y = Y(pose[1]);
+function marker(g, pose, v, color, filled) {
+  const t = pose[2] * Math.PI / 180, x = v.X(pose[0]), y = v.Y(pose[1]);
   g.beginPath();
   g.moveTo(x + 9 * Math.cos(t), y - 9 * Math.sin(t));
   g.lineTo(x + 6 * Math.cos(t + 2.5), y - 6 * Math.sin(t + 2.5));
@@ -222,6 +297,11 @@ function makeCard(r) {
 const fmt = (v) => v.toFixed(1).padStart(7);
 const poseText = (p) => `x ${fmt(p[0])}  y ${fmt(p[1])}  θ ${fmt(p[2])}°`;
 
+function refreshCards() {
+  for (const [id, what] of cardsDue) if (robots.has(id)) cardUpdate(robots.get(id), what);
+  cardsDue.clear();
+}
+
 function cardUpdate(r, u) {
   const c = r.card;
   c.state.textContent = r.state; c.state.className = `state ${r.state}`;
@@ -230,13 +310,13 @@ function cardUpdate(r, u) {
       (s) => el("span", r.presence[s] ? "up" : "down", s)));
   }
   c.pose.textContent = r.pose ? `odometry ${poseText(r.pose)}` : "no pose yet";
-  if ("drive" in u) {
+  if (u.drive) {
     const d = r.drive, current = d && d.current;
     const now = current ? `running ${current.command_id} #${current.figure_index} ${current.figure.type}` : "no figure running";
     const queued = d ? d.queue.map((p) => `${p.command_id} (${p.figures})`).join(", ") : "";
     c.queue.textContent = queued ? `${now}; queued ${queued}` : now;
   }
-  if (u.full || (u.events && u.events.length)) {
+  if (u.events) {
     c.events.replaceChildren(...r.events.slice().reverse().map((e) => {
       const reason = e.reason ? ` (${e.reason})` : "";
       return el("li", e.kind, `${e.kind} ${e.command_id} #${e.figure_index}${reason}`);
@@ -316,6 +396,7 @@ function setup() {
     };
   }
   window.addEventListener("resize", wantFrame);
+  setInterval(refreshCards, CARD_PERIOD_MS);
   connect();
 }
 
