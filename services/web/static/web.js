@@ -67,14 +67,23 @@ function robotOf(id) {
   return r;
 }
 
-function extend(points, fresh, full) {
-  const out = full ? fresh.slice() : points.concat(fresh);
-  for (const p of fresh) {
+function fit(points) {
+  for (const p of points) {
     if (p === null) continue;
     bounds.x0 = Math.min(bounds.x0, p[0] - 10); bounds.x1 = Math.max(bounds.x1, p[0] + 10);
     bounds.y0 = Math.min(bounds.y0, p[1] - 10); bounds.y1 = Math.max(bounds.y1, p[1] + 10);
   }
-  return out.length > TRACK_POINTS ? out.slice(out.length - TRACK_POINTS) : out;
+}
+
+// Append in place; past the bound, drop the oldest points in chunks (amortised) and return how
+// many were dropped, so that the index of what is already drawn can follow.
+function extend(points, fresh) {
+  fit(fresh);
+  for (const p of fresh) points.push(p);
+  const over = points.length - TRACK_POINTS;
+  if (over < TRACK_POINTS / 10) return 0;
+  points.splice(0, over);
+  return over;
 }
 
 function apply(id, u) {
@@ -93,10 +102,9 @@ function apply(id, u) {
     }
   }
   if (u.full) { layerStale = true; commandedStale = true; }
-  const track = extend(r.track, u.track || [], u.full), truthTrack = extend(r.truthTrack, u.truth_track || [], u.full);
-  r.drawn.track = Math.max(0, r.drawn.track - (r.track.length + (u.track || []).length - track.length));
-  r.drawn.truth = Math.max(0, r.drawn.truth - (r.truthTrack.length + (u.truth_track || []).length - truthTrack.length));
-  r.track = track; r.truthTrack = truthTrack;
+  if (u.full) { r.track = []; r.truthTrack = []; }
+  r.drawn.track = Math.max(0, r.drawn.track - extend(r.track, u.track || []));
+  r.drawn.truth = Math.max(0, r.drawn.truth - extend(r.truthTrack, u.truth_track || []));
   r.events = (u.full ? [] : r.events).concat(u.events || []).slice(-EVENTS_SHOWN);
   dirty.set(id, u);
 }
@@ -128,7 +136,7 @@ function commandedTrack(commanded) {
     start = end;
     points.ends.push(end);
   }
-  extend([], points, true);
+  fit(points);
   return points;
 }
 
