@@ -4,11 +4,18 @@ from __future__ import annotations
 
 import asyncio
 import json
+from pathlib import Path
 from typing import Any
 
 import aiohttp
 import pytest
 
+from lejon_bus.bridge import Bus
+from lejon_bus.session import BusOptions
+from services.runner import running_services
+from services.web.server import WebServer
+
+DEPLOY = Path(__file__).resolve().parents[2] / "deploy" / "zenoh"
 WAIT_S = 15.0
 SUBMIT = {"figures": [{"type": "translate", "distance_cm": 20.0}], "command_id": "web-t20"}
 
@@ -106,3 +113,47 @@ async def test_that_with_a_token_the_controls_need_it_and_the_page_holds_none(
         for path in ("/", "/static/web.js", "/static/web.css"):
             async with http.get(guarded_web + path) as response:
                 assert token not in await response.text()
+
+
+@pytest.mark.asyncio
+async def test_that_behind_the_access_control_example_it_drives_with_the_operators_credentials(
+    tmp_path: Path, endpoint: str
+) -> None:
+    """deploy/zenoh/router-acl.json5: the daemon joins as `robot`, `lejon web --robots didi` as
+    `operator` (who may ask and follow, never touch the motors): the page's figure still runs."""
+    users = tmp_path / "users.txt"
+    users.write_text((DEPLOY / "users.example.txt").read_text())
+    text = (DEPLOY / "router-acl.json5").read_text()
+    config = tmp_path / "router-acl.json5"
+    config.write_text(
+        text.replace("/etc/lejon/zenoh-users.txt", str(users)).replace("tcp/0.0.0.0:7447", endpoint)
+    )
+
+    def credentials(user: str) -> dict[str, str]:
+        return {"transport/auth/usrpwd": json.dumps({"user": user, "password": f"change-me-{user}"})}
+
+    robot = BusOptions.for_daemon(connect=(endpoint,), extra=credentials("robot"))
+    operator = BusOptions.for_client(connect=(endpoint,), extra=credentials("operator"))
+    router = await Bus.open(BusOptions.for_daemon(config_file=config))
+    try:
+        async with running_services("didi", "didi", mode="lockstep", seed=7, bus=robot):
+            server = WebServer(await Bus.open(operator), ["didi"])
+            host, port = await server.start("127.0.0.1", 0)
+            web = f"http://{host}:{port}"
+            try:
+                async with aiohttp.ClientSession() as http, http.ws_connect(f"{web}/ws") as ws:
+                    await until(ws, lambda u: len([s for s in u.get("presence", {}).values() if s]) == 3)
+                    for _ in range(10):  # the queryable's declaration reaches the router asynchronously
+                        async with http.post(f"{web}/api/robots/didi/submit", json=SUBMIT) as response:
+                            if response.status == 200:
+                                assert (await response.json())["type"] == "accepted"
+                                break
+                    else:
+                        raise AssertionError("the operator's submit never got through")
+                    finished = await until(ws, lambda u: "finished" in kinds(u))
+                    assert finished["events"][-1]["command_id"] == "web-t20"
+            finally:
+                await server.close()
+                await server.bus.close()
+    finally:
+        await router.close()
