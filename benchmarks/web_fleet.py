@@ -282,6 +282,7 @@ async def main(args: argparse.Namespace) -> None:
             bus_to_page.append(drawn_ms - at)
         server_to_page.append(drawn_ms - rx_ms)
     quarter = len(bus_to_page) // 4
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} (other jobs included)")
     print(
         f"lejon web --all, {robots_shown} robots shown: {args.daemons} `lejon run` realtime daemons + ",
         end="",
