@@ -244,7 +244,7 @@ async def main(args: argparse.Namespace) -> None:
                     break
                 await asyncio.sleep(0.1)
             await asyncio.sleep(2.0)  # past the first snapshot
-            reset = "lejonDrawn = []; lejonUpdates = 0; lejonFrames = {count: 0, ms: 0, max: 0}"
+            reset = "lejonDrawn = []; lejonUpdates = 0; lejonFrames = {count: 0, ms: 0, max: 0, redraws: 0}"
             await asyncio.to_thread(driver.execute_script, reset)
             cpus = {
                 "web server": Cpu([web_proc.pid]),
@@ -293,7 +293,8 @@ async def main(args: argparse.Namespace) -> None:
     print(f"page: {messages / elapsed:.1f} WebSocket messages/s, {rate:.0f} robot updates drawn/s")
     mean = frames["ms"] / max(1, frames["count"])
     fps = frames["count"] / elapsed
-    print(f"page frames: {fps:.1f}/s, drawing {mean:.1f} ms each (max {frames['max']:.1f} ms)")
+    print(f"page frames: {fps:.1f}/s, drawing {mean:.1f} ms each (max {frames['max']:.1f} ms), ", end="")
+    print(f"{frames['redraws']} whole redraws of the tracks")
     print(f"delay report seen on the bus -> drawn on the page: {figures_of(bus_to_page)}")
     print(f"delay report received by the server -> drawn:      {figures_of(server_to_page)}")
     if quarter:

@@ -67,11 +67,16 @@ function robotOf(id) {
   return r;
 }
 
+// The view grows to hold every point, by a quarter of its span at a time, so that a robot that
+// wanders to the edge changes the view (and redraws every track) seldom, not at each step.
 function fit(points) {
   for (const p of points) {
     if (p === null) continue;
-    bounds.x0 = Math.min(bounds.x0, p[0] - 10); bounds.x1 = Math.max(bounds.x1, p[0] + 10);
-    bounds.y0 = Math.min(bounds.y0, p[1] - 10); bounds.y1 = Math.max(bounds.y1, p[1] + 10);
+    const mx = Math.max(10, (bounds.x1 - bounds.x0) / 4), my = Math.max(10, (bounds.y1 - bounds.y0) / 4);
+    if (p[0] < bounds.x0) bounds.x0 = p[0] - mx;
+    if (p[0] > bounds.x1) bounds.x1 = p[0] + mx;
+    if (p[1] < bounds.y0) bounds.y0 = p[1] - my;
+    if (p[1] > bounds.y1) bounds.y1 = p[1] + my;
   }
 }
 
@@ -148,7 +153,7 @@ function commandedTrack(commanded) {
 let layerKey = "";
 let layerStale = true;      // the tracks' layer is redrawn whole on the next frame
 let commandedStale = true;  // the bottom layer (grid, commanded paths) too
-window.lejonFrames = {count: 0, ms: 0, max: 0};  // frames drawn and the time spent drawing them
+window.lejonFrames = {count: 0, ms: 0, max: 0, redraws: 0};  // frames, time drawing, whole redraws
 
 function wantFrame() {
   if (!frameWanted) { frameWanted = true; requestAnimationFrame(draw); }
@@ -192,6 +197,7 @@ function draw() {
     g.clearRect(0, 0, v.w, v.h);
     for (const r of robots.values()) r.drawn = {track: 0, truth: 0, trackDash: 0};
     layerKey = v.key; layerStale = false;
+    window.lejonFrames.redraws += 1;
   }
   for (const r of robots.values()) {
     r.drawn.truth = segments(g, r.truthTrack, r.drawn.truth, v, r.color, 2, null);
