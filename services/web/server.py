@@ -89,9 +89,9 @@ class _Page:
         return True
 
     async def pump(self) -> None:
-        while True:
-            text = await self.queue.get()
-            await self.ws.send_str(text)
+        with contextlib.suppress(ConnectionError, RuntimeError):  # the page went away
+            while True:
+                await self.ws.send_str(await self.queue.get())
 
 
 class WebServer:
@@ -116,8 +116,6 @@ class WebServer:
         self._state_queries: set[str] = set()
         self._subscriptions: list[Subscription[Any]] = []
         self._runner: web.AppRunner | None = None
-        self.sent_updates = 0
-        """Robot updates handed to the pages so far (one per dirty robot per tick)."""
 
     # -- lifecycle --------------------------------------------------------------------------------
 
@@ -193,24 +191,29 @@ class WebServer:
         period = 1.0 / TICK_HZ
         while True:
             await asyncio.sleep(period)
-            for robot in self.view.take_state_requests():
-                if robot in self._state_queries:
-                    self.view.state_wanted.add(robot)  # ask again once the answer is in
-                    continue
-                self._state_queries.add(robot)
-                self.bus.spawn(self._ask_state(robot), f"web state {robot}")
-            updates = self.view.take_updates()
-            if updates and self._pages:
-                self.sent_updates += len(updates)
-                self._broadcast(self._pages, "update", updates)
-            if self._joining:
-                joining, self._joining = self._joining, []
-                self._broadcast(joining, "snapshot", self.view.snapshot())
-                self._pages += joining
+            try:
+                self._frame()
+            except Exception:  # one bad frame must not stop the view
+                log.exception("web frame failed")
+
+    def _frame(self) -> None:
+        for robot in self.view.take_state_requests():
+            if robot in self._state_queries:
+                self.view.state_wanted.add(robot)  # ask again once the answer is in
+                continue
+            self._state_queries.add(robot)
+            self.bus.spawn(self._ask_state(robot), f"web state {robot}")
+        updates = self.view.take_updates()
+        if updates and self._pages:
+            self._broadcast(self._pages, "update", updates)
+        if self._joining:
+            joining, self._joining = self._joining, []
+            self._pages += joining
+            self._broadcast(joining, "snapshot", self.view.snapshot())
 
     def _broadcast(self, pages: list[_Page], kind: str, robots: dict[str, Any]) -> None:
         text = msgspec.json.encode({"type": kind, "t": now_ms(), "robots": robots}).decode()
-        for page in pages:
+        for page in list(pages):  # a slow page is dropped from `pages` on the way
             if not page.offer(text):
                 log.warning("a page fell %d messages behind: closing it (it reconnects)", CLIENT_BACKLOG)
                 self._drop(page)
