@@ -93,6 +93,12 @@ async def test_that_the_page_drives_the_demo_course_and_shows_it(
     await until(browser, f"{card_text('didi')}.includes('IDLE')", "IDLE")
     drawn = await run(browser.execute_script, "return window.lejonDrawn.length")
     assert drawn > 0, "the map was drawn from reports"
+    didi = await run(
+        browser.execute_script,
+        "const r = robots.get('didi'); return [r.track.length, r.truthTrack.length, r.commanded.ends.length]",
+    )
+    assert didi[0] > 100 and didi[1] > 100, "odometric and true tracks of a 420 cm course"
+    assert didi[2] == 9, "the commanded course: its start and the end of each of its 8 figures"
     shot = tmp_path / "web.png"
     assert await run(browser.save_screenshot, str(shot))
     assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and shot.stat().st_size > 20_000
