@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
 
 from lejon_bus.errors import InvalidInput
 from lejon_bus.kinematics import Constants
@@ -11,6 +10,9 @@ from schemas.common import Pose, WheelPair
 from schemas.figures import Curve, Figure, Rotate, Translate
 from schemas.profile import DriveParameters
 from schemas.steer import SteeringParameters
+
+Primitive = Translate | Rotate | Curve
+"""The figures the steerer drives; a goto is planned from them (`lejon_bus.navigation`)."""
 
 
 def _ticks(value: float) -> int:
@@ -57,7 +59,7 @@ def check(figure: Figure, profile: DriveParameters, field: str = "figure") -> No
         )
 
 
-def plan(figure: Figure, profile: DriveParameters, field: str = "figure") -> SteeringParameters:
+def plan(figure: Primitive, profile: DriveParameters, field: str = "figure") -> SteeringParameters:
     """The steering parameters of one figure (seed table 1.2, set in state SETUP)."""
     check(figure, profile, field)
     k = Constants.of(profile)
@@ -89,7 +91,7 @@ def plan(figure: Figure, profile: DriveParameters, field: str = "figure") -> Ste
     )
 
 
-def target_pose(figure: Figure) -> Pose:
+def target_pose(figure: Primitive) -> Pose:
     """The pose the figure should end at, relative to its start (tables 1.3–1.5).
 
     For a right curve the seed's (R sin θ, R(1 − cos θ), θ) is mirrored: (R sin|θ|, −R(1 − cos θ), θ).
@@ -126,21 +128,11 @@ def relative(base: Pose, pose: Pose) -> Pose:
     return Pose(c * dx + s * dy, -s * dx + c * dy, pose.theta_deg - base.theta_deg)
 
 
-def path_target_poses(figures: Iterable[Figure], start: Pose | None = None) -> list[Pose]:
-    """The global target pose after each figure, each relative to the end of the one before."""
-    pose = start or Pose()
-    out = []
-    for figure in figures:
-        pose = compose(pose, target_pose(figure))
-        out.append(pose)
-    return out
-
-
 def _wrap_deg(angle: float) -> float:
     return (angle + 180.0) % 360.0 - 180.0
 
 
-def path_errors(figure: Figure, local: Pose) -> tuple[float, float]:
+def path_errors(figure: Primitive, local: Pose) -> tuple[float, float]:
     """(lateral error in cm, directional error in degrees) of a local pose against the figure.
 
     TRANSLATE: the offset y and the heading θ. ROTATE: how far the axle midpoint has moved, and

@@ -19,6 +19,11 @@ class SubmitPath(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     figures: Annotated[list[Figure], msgspec.Meta(min_length=1, max_length=1000)]
     command_id: CommandId | None = None
     """Client-chosen id; a retry with the same id and content is answered with the first reply."""
+    frame: Literal["path", "figure"] = "path"
+    """path: each figure is steered to its commanded end pose in the path's frame (the
+    composition of the commanded figures from the path's start), so the errors of one figure do
+    not carry into the next; figure: each figure relative to where the previous one ended (the
+    seed's rule, 1.3.3)."""
 
 
 class Accepted(msgspec.Struct, frozen=True, tag="accepted", tag_field="type", forbid_unknown_fields=True):
@@ -132,3 +137,8 @@ class MotionEvent(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     seq: NonNegativeInt | None = None
     """`finished`: the RCX sample at which the steerer saw the target ticks (the `seq` of
     `rcx/truth`, to compare the odometric with the true end pose); None for the other kinds."""
+    corrections: NonNegativeInt = 0
+    """`finished`: MoveMentor's correction moves driven after the figure (seed 3.3.1)."""
+    residual: Pose | None = None
+    """`finished`: the odometric end pose against the commanded one, in the commanded end's
+    frame (along, across, heading); when it is outside MoveMentor's tolerance the reason says so."""

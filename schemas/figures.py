@@ -17,6 +17,8 @@ class Translate(msgspec.Struct, frozen=True, tag="translate", tag_field="type", 
 
     distance_cm: float
     power: NonNegativeInt | None = None
+    correct: bool | None = None
+    """MoveMentor's correction moves after this figure; None: the profile's (on by default)."""
 
     def __post_init__(self) -> None:
         require_finite(distance_cm=self.distance_cm)
@@ -29,6 +31,8 @@ class Rotate(msgspec.Struct, frozen=True, tag="rotate", tag_field="type", forbid
 
     angle_deg: float
     power: NonNegativeInt | None = None
+    correct: bool | None = None
+    """MoveMentor's correction moves after this figure; None: the profile's (on by default)."""
 
     def __post_init__(self) -> None:
         require_finite(angle_deg=self.angle_deg)
@@ -42,6 +46,8 @@ class Curve(msgspec.Struct, frozen=True, tag="curve", tag_field="type", forbid_u
     radius_cm: float
     angle_deg: float
     power: NonNegativeInt | None = None
+    correct: bool | None = None
+    """MoveMentor's correction moves after this figure; None: the profile's (on by default)."""
 
     def __post_init__(self) -> None:
         require_finite(radius_cm=self.radius_cm, angle_deg=self.angle_deg)
@@ -51,7 +57,25 @@ class Curve(msgspec.Struct, frozen=True, tag="curve", tag_field="type", forbid_u
             raise ValueError("angle_deg: must not be zero")
 
 
-Figure = Translate | Rotate | Curve
+class Goto(msgspec.Struct, frozen=True, tag="goto", tag_field="type", forbid_unknown_fields=True):
+    """Drive to a pose in the path's frame (the leJOS NXJ Navigator's goTo): turn to face it,
+    drive to it, then turn to `theta_deg` when given. Planned from the pose the path has
+    commanded before it (`lejon_bus.navigation.legs_of`)."""
+
+    x_cm: float
+    y_cm: float
+    theta_deg: float | None = None
+    power: NonNegativeInt | None = None
+    correct: bool | None = None
+    """MoveMentor's correction moves after this figure; None: the profile's (on by default)."""
+
+    def __post_init__(self) -> None:
+        require_finite(x_cm=self.x_cm, y_cm=self.y_cm)
+        if self.theta_deg is not None:
+            require_finite(theta_deg=self.theta_deg)
+
+
+Figure = Translate | Rotate | Curve | Goto
 """A figure on the wire: a JSON object tagged by `type`."""
 
 FigurePath = list[Figure]

@@ -8,7 +8,7 @@ import msgspec
 
 from schemas.common import NonNegativeFloat, NonNegativeInt, PositiveFloat, PositiveInt
 
-ControllerName = Literal["open-loop", "lejon2006", "ppt1"]
+ControllerName = Literal["lejon", "open-loop", "lejon2006", "ppt1"]
 StopRule = Literal["tick", "sample"]
 DriveType = Literal["dd", "ddd"]
 
@@ -38,6 +38,50 @@ class Ports(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     motor_right: str = "A"
     sensor_left: str = "S3"
     sensor_right: str = "S1"
+
+
+class Control(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """The `lejon` controller's model of its robot and its gains (`services/steerer/lejon.py`).
+
+    Every model value is measurable with the robot's own rotation sensors, no ground truth needed:
+    the controller must not know the simulator's `[sim]` table, only what a real robot can tell it.
+    """
+
+    motor_lag_ms: PositiveFloat = 300.0
+    """Time constant of a wheel reaching the speed of a new power level. Measure: ticks per sample
+    after a start from rest (63 % of the final speed)."""
+    coast_ms: NonNegativeFloat = 85.0
+    """Coasting after a brake grows with the speed v at the brake: ticks ≈ (v − coast_floor)·coast_ms.
+    Measure: ticks counted after braking from two or more speeds."""
+    coast_floor: NonNegativeFloat = 12.0
+    """Speed (ticks/s) below which a braked wheel stops within its tick."""
+    accel: PositiveFloat = 150.0
+    """Acceleration of the speed reference from rest, ticks/s²: no faster than the motors follow,
+    so the wheel that should go slower (a curve's inner) is not dragged along at full power."""
+    decel: PositiveFloat = 160.0
+    """Deceleration of the speed reference before the target, ticks/s²: the ramp that slows the
+    wheels through the low levels so the stop lands on the tick."""
+    lateral_gain: NonNegativeFloat = 0.1
+    """Cross-track feedback, rad of heading per cm off the ideal path (before the atan)."""
+    lateral_limit_deg: PositiveFloat = 15.0
+    """The most the cross-track feedback turns the heading away from the path's."""
+    heading_time_ms: PositiveFloat = 600.0
+    """Time constant with which the heading loop steers a heading error out."""
+    lookahead_cm: PositiveFloat = 15.0
+    """Within this distance of the target the heading loop fades out: the stop targets turn
+    the last of the heading."""
+    observer_gain: Annotated[float, msgspec.Meta(ge=0, le=1)] = 0.5
+    """Weight of the measured ticks against the model's predicted speed, per sample."""
+
+
+class MoveMentorSettings(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """MoveMentor (seed 3.3.1): correction moves after a figure until its odometric end pose is
+    within tolerance; None tolerances are the quantisation limits q_s and q_θ (eq. 1.2.9–1.2.10)."""
+
+    enabled: bool = True
+    max_moves: Annotated[int, msgspec.Meta(ge=0, le=10)] = 3
+    tolerance_cm: PositiveFloat | None = None
+    tolerance_deg: PositiveFloat | None = None
 
 
 class SimParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -137,6 +181,8 @@ class DriveParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     sample at or past the target, up to one time base's ticks late (the 2006 Steerer's timer;
     for a bridge whose brick cannot count to a limit by itself)."""
     ports: Ports = Ports()
+    control: Control = Control()
+    movementor: MoveMentorSettings = MoveMentorSettings()
     sim: SimParameters = SimParameters()
 
     def __post_init__(self) -> None:

@@ -2,10 +2,30 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 import msgspec
 
 from schemas.common import NonNegativeInt, Pose, WheelPair
 from schemas.profile import ControllerName
+
+LegKind = Literal["translate", "rotate", "curve"]
+
+
+class LegReference(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """The ideal path of a leg, for a controller that steers on the pose (`lejon`).
+
+    Given in the leg's commanded start frame: the commanded figure starts at the origin heading
+    along x (seed 1.3.3) and `start` is where the robot really is in that frame, so the figure
+    is steered to its commanded end pose in the path's frame, not relative to where it began.
+    """
+
+    kind: LegKind
+    size: float
+    """TRANSLATE: distance in cm (negative: backwards); ROTATE: angle in degrees; CURVE: radius in cm."""
+    angle_deg: float = 0.0
+    """CURVE: the signed angle swept (positive: left)."""
+    start: Pose = Pose()
 
 
 class SteeringParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -19,6 +39,8 @@ class SteeringParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True
     """P_l, P_r: initial power levels."""
     drift_setpoint: float
     """v_d* = v_r − v_l in ticks per time base (direction-normalised ticks)."""
+    reference: LegReference | None = None
+    """The ideal path for the `lejon` controller; the drift controllers steer on ticks alone."""
 
 
 class SteerSetup(msgspec.Struct, frozen=True, tag="setup", tag_field="type", forbid_unknown_fields=True):

@@ -182,7 +182,7 @@ def _run(
     for power, target, _, _ in cells:
         figures.extend([make(target, power=power)] * seeds)
     seed_list = [s for _ in cells for s in range(seeds)]
-    result = simulate_batch(profile, figures, seed_list, controller=controller)
+    result = simulate_batch(profile, figures, seed_list, controller=controller, correct=False)  # 2006: none
     targets = np.repeat([t for _, t, _, _ in cells], seeds).astype(np.float64)
     if make is Translate:
         b = navigator_estimate(profile, result, make, targets) if navigator else result.odo_x

@@ -21,11 +21,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from lejon_bus.client import LejonClient
-from lejon_bus.figures import compose, path_target_poses, target_pose
+from lejon_bus.figures import Primitive, compose, target_pose
+from lejon_bus.navigation import commanded_legs, path_target_poses
 from lejon_bus.session import BusOptions
 from schemas.common import Pose
 from schemas.drive import MotionEvent
-from schemas.figures import Curve, Figure, Rotate, Translate
+from schemas.figures import Curve, Figure, Goto, Rotate, Translate
 from schemas.profile import ControllerName
 from services.rcx_sim.service import Mode
 from services.runner import running_services
@@ -183,6 +184,9 @@ def figure_label(figure: Figure) -> str:
         return f"translate {figure.distance_cm:g}{power}"
     if isinstance(figure, Rotate):
         return f"rotate {figure.angle_deg:g}{power}"
+    if isinstance(figure, Goto):
+        theta = "" if figure.theta_deg is None else f" {figure.theta_deg:g}"
+        return f"goto {figure.x_cm:g} {figure.y_cm:g}{theta}{power}"
     return f"curve {figure.radius_cm:g} {figure.angle_deg:g}{power}"
 
 
@@ -223,18 +227,18 @@ def closure(rows: Sequence[Row]) -> str:
 
 def ideal_track(course: Sequence[Figure], steps: int = 24) -> list[Pose]:
     """The commanded course as a polyline: each figure cut into parts, each part's target composed."""
-    track, start = [Pose()], Pose()
-    for figure in course:
+    track = [Pose()]
+    for one in (one for legs in commanded_legs(course) for one in legs):
+        figure = one.figure
         for k in range(1, steps + 1):
             f = k / steps
             if isinstance(figure, Translate):
-                part: Figure = Translate(figure.distance_cm * f)
+                part: Primitive = Translate(figure.distance_cm * f)
             elif isinstance(figure, Rotate):
                 part = Rotate(figure.angle_deg * f)
             else:
                 part = Curve(figure.radius_cm, figure.angle_deg * f)
-            track.append(compose(start, target_pose(part)))
-        start = track[-1]
+            track.append(compose(one.start, target_pose(part)))
     return track
 
 

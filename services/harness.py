@@ -1,19 +1,22 @@
 """The in-process lockstep harness: steerer core and simulated RCX, no bus (DESIGN: the loop).
 
 `simulate` runs exactly the loop the services run over zenoh, so the bus version must give the
-same poses bit for bit. `simulate_batch` steps many robots at once (one figure each) through the
-same engine and physics, for the calibration and the evaluation.
+same poses bit for bit. `simulate_paths` steps many robots at once, each on its own path, through
+the same engine and physics, for the calibration and the evaluation; `simulate_batch` is its
+one-figure-per-robot view. Both choose every leg and MoveMentor's moves with the same
+`PathNavigator` the drive-model uses.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from lejon_bus.figures import compose, plan, relative
+from lejon_bus.figures import compose, relative
 from lejon_bus.kinematics import FloatArray
+from lejon_bus.navigation import ORIGIN, Frame, PathNavigator, path_legs
 from lejon_bus.odometry import OdometryMethod
 from schemas.common import Pose, WheelPair
 from schemas.figures import Figure
@@ -40,11 +43,12 @@ class FigureResult:
     truth: Pose
     """Ground truth at the figure's end, relative to its start (seed 1.3.3)."""
     odometry: Pose
-    """The steerer's local pose at the figure's end."""
+    """The odometric pose at the figure's end, relative to its start."""
     ticks: WheelPair
     steps: int
-    """Time bases from the figure's first sample to its end."""
+    """Time bases from the figure's first sample to its end, MoveMentor's moves included."""
     sim_time_s: float
+    corrections: int = 0
 
 
 @dataclass(frozen=True)
@@ -53,7 +57,7 @@ class SimulationResult:
     truth: Pose
     """Global ground truth at the end of the path."""
     odometry: Pose
-    """Global odometric pose: the local poses composed."""
+    """Global odometric pose: the local poses composed (the path frame)."""
     ticks: WheelPair
     steps: int
     sim_time_s: float
@@ -67,21 +71,24 @@ def simulate(
     seed: int = 0,
     noise: bool = True,
     odometry: OdometryMethod = OdometryMethod.ARC,
+    correct: bool | None = None,
+    frame: Frame = "path",
 ) -> SimulationResult:
     """Drive a path of figures on one simulated robot, in lockstep (the loop protocol)."""
+    path_legs(figures, profile)  # refuse a bad path before anything moves
     sim = RcxSimCore(profile, seed, noise)
     steerer = SteererCore(profile, controller, odometry)
-    plans = [plan(f, profile, f"figures[{i}]") for i, f in enumerate(figures)]
+    navigator = PathNavigator(profile, figures, correct=correct, frame=frame)
     seconds = profile.time_base_ms / 1000.0
     sample = sim.sample()
     results: list[FigureResult] = []
-    odo_global = Pose()
-    left = right = 0
-    for i, params in enumerate(plans):
-        start_truth = sim.truth().pose
-        steerer.setup("sim", i, params)
+    figure_local, truth_start = ORIGIN, sim.truth().pose
+    left = right = steps = 0
+    while not navigator.done:
+        i = navigator.index
+        steerer.setup("sim", i, navigator.params())
         steerer.move()
-        steps = still = 0
+        still = 0
         ticks = None
         while True:
             step = steerer.on_sample(sample)
@@ -97,14 +104,127 @@ def simulate(
             if steps > MAX_TIME_BASES:
                 raise SimulationStuck(f"figures[{i}]: not finished after {MAX_TIME_BASES} time bases")
         done = step.finished
-        truth = relative(start_truth, sim.truth().pose)
-        results.append(FigureResult(truth, done.pose, done.ticks, steps, steps * seconds))
-        odo_global = compose(odo_global, done.pose)
         left, right = left + done.ticks.left, right + done.ticks.right
+        end = navigator.finished(done.pose)
+        figure_local = compose(figure_local, done.pose)  # as the drive-model composes the legs
+        if end is None:
+            continue
+        truth = sim.truth().pose
+        results.append(
+            FigureResult(
+                relative(truth_start, truth),
+                figure_local,
+                WheelPair(left, right),
+                steps,
+                steps * seconds,
+                end.corrections,
+            )
+        )
+        figure_local, truth_start = ORIGIN, truth
+        left = right = steps = 0
     total = sum(r.steps for r in results)
-    return SimulationResult(
-        results, sim.truth().pose, odo_global, WheelPair(left, right), total, total * seconds
+    ticks_sum = WheelPair(sum(r.ticks.left for r in results), sum(r.ticks.right for r in results))
+    return SimulationResult(results, sim.truth().pose, navigator.pose, ticks_sum, total, total * seconds)
+
+
+@dataclass
+class PathRuns:
+    """N robots' paths, figure by figure; poses are global (the robot's start is the origin),
+    (x cm, y cm, θ degrees). `truth_track`/`odometry_track` hold every time base of the robots
+    asked for (`track`), for plots."""
+
+    target: list[list[Pose]]
+    truth: list[list[Pose]]
+    odometry: list[list[Pose]]
+    ticks: list[list[WheelPair]]
+    steps: list[list[int]]
+    corrections: list[list[int]]
+    within: list[list[bool]]
+    truth_track: dict[int, list[Pose]] = field(default_factory=dict)
+    odometry_track: dict[int, list[Pose]] = field(default_factory=dict)
+
+
+def simulate_paths(
+    profile: DriveParameters,
+    paths: Sequence[Sequence[Figure]],
+    seeds: Sequence[int],
+    *,
+    controller: ControllerName | None = None,
+    noise: bool = True,
+    correct: bool | None = None,
+    frame: Frame = "path",
+    track: Sequence[int] = (),
+) -> PathRuns:
+    """Robot i drives paths[i] with seed seeds[i], all in one lockstep batch: the same as
+    `simulate` robot by robot. A robot whose leg ends starts its next one on the next sample."""
+    n = len(paths)
+    for path in paths:
+        path_legs(path, profile)
+    sim = RcxSimBatch(profile, seeds, noise)
+    engine = SteererEngine(profile, n)
+    chosen = make_controller(profile, controller)
+    navigators = [PathNavigator(profile, path, correct=correct, frame=frame) for path in paths]
+    engine.start(FigureArrays.of([nav.params() for nav in navigators]), chosen)
+    runs = PathRuns(
+        [[] for _ in range(n)],
+        [[] for _ in range(n)],
+        [[] for _ in range(n)],
+        [[] for _ in range(n)],
+        [[] for _ in range(n)],
+        [[] for _ in range(n)],
+        [[] for _ in range(n)],
     )
+    for i in track:
+        runs.truth_track[i], runs.odometry_track[i] = [Pose()], [Pose()]
+    for i, path in enumerate(paths):
+        runs.target[i] = [legs[-1].end for legs in path_legs(path, profile)]
+    active = np.ones(n, dtype=np.bool_)
+    steps = np.zeros(n, dtype=np.int64)
+    ticks = np.zeros((n, 2), dtype=np.int64)
+    idle = np.zeros(n, dtype=np.int64)
+    raw = sim.raw()
+    while active.any():
+        out = engine.step(raw, active)
+        before = raw
+        raw = sim.step(out.mode, out.power, out.stop_after)
+        steps = steps + active
+        idle = np.where(active & (raw == before).all(axis=1), idle + 1, 0)
+        for i in track:
+            runs.truth_track[i].append(_pose(sim.x[i], sim.y[i], sim.theta[i]))
+            local = _pose(engine.pose.x[i], engine.pose.y[i], engine.pose.theta[i])
+            runs.odometry_track[i].append(compose(navigators[i].pose, local))
+        if (idle > STALL_TIME_BASES).any() or steps.max() > MAX_TIME_BASES:
+            stuck = np.flatnonzero(active & ((idle > STALL_TIME_BASES) | (steps > MAX_TIME_BASES)))
+            raise SimulationStuck(f"robots {stuck.tolist()}: the wheels stopped moving before the target")
+        ended = np.flatnonzero(out.finished)
+        if not len(ended):
+            continue
+        ticks[ended] += engine.travel[ended]
+        restart: list[int] = []
+        for i in ended.tolist():
+            nav = navigators[i]
+            local = _pose(engine.pose.x[i], engine.pose.y[i], engine.pose.theta[i])
+            end = nav.finished(local)
+            if end is not None:
+                runs.truth[i].append(_pose(sim.x[i], sim.y[i], sim.theta[i]))
+                runs.odometry[i].append(end.pose)
+                runs.ticks[i].append(WheelPair(int(ticks[i, 0]), int(ticks[i, 1])))
+                runs.steps[i].append(int(steps[i]))
+                runs.corrections[i].append(end.corrections)
+                runs.within[i].append(end.within)
+                steps[i], ticks[i] = 0, 0
+            if nav.done:
+                active[i] = False
+            else:
+                restart.append(i)
+        if restart:
+            rows = np.array(restart, dtype=np.int64)
+            engine.start(FigureArrays.of([navigators[i].params() for i in restart]), chosen, rows)
+    return runs
+
+
+def _pose(x: float, y: float, theta: float) -> Pose:
+    return Pose(float(x), float(y), float(np.degrees(theta)))
 
 
 @dataclass(frozen=True)
@@ -128,31 +248,14 @@ def simulate_batch(
     *,
     controller: ControllerName | None = None,
     noise: bool = True,
+    correct: bool | None = None,
 ) -> BatchResult:
     """Robot i drives figures[i] with seed seeds[i]; the same as `simulate` robot by robot."""
-    n = len(figures)
-    sim = RcxSimBatch(profile, seeds, noise)
-    engine = SteererEngine(profile, n)
-    engine.start(FigureArrays.of([plan(f, profile) for f in figures]), make_controller(profile, controller))
-    done = np.zeros(n, dtype=np.bool_)
-    truth = np.zeros((3, n))
-    steps = np.zeros(n, dtype=np.int64)
-    raw = sim.raw()
-    while not done.all():
-        out = engine.step(raw, ~done)
-        raw = sim.step(out.mode, out.power, out.stop_after)
-        steps = np.where(done, steps, steps + 1)
-        truth = np.where(out.finished, np.stack([sim.x, sim.y, sim.theta]), truth)
-        done = done | out.finished
-        if steps.max() > MAX_TIME_BASES:
-            raise SimulationStuck(f"robots {np.flatnonzero(~done).tolist()}: not finished")
-    return BatchResult(
-        truth[0],
-        truth[1],
-        np.degrees(truth[2]),
-        engine.pose.x.copy(),
-        engine.pose.y.copy(),
-        np.degrees(engine.pose.theta),
-        engine.travel.copy(),
-        steps,
+    runs = simulate_paths(
+        profile, [[f] for f in figures], seeds, controller=controller, noise=noise, correct=correct
     )
+    truth = np.array([[p.x_cm, p.y_cm, p.theta_deg] for r in runs.truth for p in r]).reshape(-1, 3)
+    odo = np.array([[p.x_cm, p.y_cm, p.theta_deg] for r in runs.odometry for p in r]).reshape(-1, 3)
+    ticks = np.array([[t.left, t.right] for r in runs.ticks for t in r], dtype=np.int64).reshape(-1, 2)
+    steps = np.array([s for r in runs.steps for s in r], dtype=np.int64)
+    return BatchResult(truth[:, 0], truth[:, 1], truth[:, 2], odo[:, 0], odo[:, 1], odo[:, 2], ticks, steps)

@@ -1,5 +1,6 @@
 """The drive-model core without a bus: seed 3.1 use cases, 3.3.3 states, the queue and its rules (DIDI)."""
 
+import msgspec
 import pytest
 
 from lejon_bus.profile import load_profile
@@ -18,7 +19,9 @@ from schemas.drive import (
     SubmitPath,
 )
 from schemas.figures import Curve, Figure, Rotate, Translate
+from schemas.profile import MoveMentorSettings
 from schemas.steer import (
+    LegReference,
     SteerCancel,
     SteeringFinished,
     SteeringParameters,
@@ -31,11 +34,13 @@ from services.drive_model import core as core_module
 from services.drive_model.core import DriveModelCore, Effect
 
 DIDI = load_profile("didi")
+PLAIN = msgspec.structs.replace(DIDI, movementor=MoveMentorSettings(enabled=False))
+"""The queue's rules are tested with hand-made end poses: without MoveMentor's moves after them."""
 T100, R90, C50 = Translate(100.0), Rotate(90.0), Curve(50.0, 90.0)
 
 
 def live(controller: str | None = None) -> DriveModelCore:
-    core = DriveModelCore(DIDI, controller)  # type: ignore[arg-type]
+    core = DriveModelCore(PLAIN, controller)  # type: ignore[arg-type]
     assert core.on_presence(steerer=True, rcx=True) == []
     return core
 
@@ -74,8 +79,9 @@ def test_submit_sets_up_and_starts_the_first_figure_at_once() -> None:
     accepted, setup, move, started = effects
     assert isinstance(accepted, MotionEvent) and accepted.kind == "accepted"
     # table 1.3: G = 100 · TPC = 121.26 → 121 ticks per wheel, both forward at P_max = 7
+    reference = LegReference("translate", 100.0)  # the leg's ideal path, for the lejon controller
     assert setup == SteerSetup(
-        "cmd-1", 0, SteeringParameters(WheelPair(121, 121), WheelPair(1, 1), WheelPair(7, 7), 0.0)
+        "cmd-1", 0, SteeringParameters(WheelPair(121, 121), WheelPair(1, 1), WheelPair(7, 7), 0.0, reference)
     )
     assert move == SteerMove("cmd-1", 0)
     assert isinstance(started, MotionEvent) and (started.kind, started.pose) == ("started", Pose())

@@ -12,11 +12,11 @@ from lejon_bus.figures import (
     compose,
     nearest_power,
     path_errors,
-    path_target_poses,
     plan,
     target_pose,
     wheel_speed_ratio,
 )
+from lejon_bus.navigation import path_target_poses
 from lejon_bus.profile import load_profile
 from schemas.common import Pose, WheelPair
 from schemas.figures import Curve, Figure, FigurePath, Rotate, Translate

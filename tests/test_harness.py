@@ -46,7 +46,7 @@ def test_without_noise_odometry_meets_truth_within_the_quantisation(
 ) -> None:
     profile = load_profile(name)
     k = Constants.of(profile)
-    result = simulate(profile, [figure], controller=controller, noise=False).figures[0]
+    result = simulate(profile, [figure], controller=controller, noise=False, correct=False).figures[0]
     # Each wheel's count is off by less than a tick, so θ by less than q_θ = 1/DTPD (eq. 1.2.10).
     assert abs(result.truth.theta_deg - result.odometry.theta_deg) <= k.q_theta_curve_deg
     # x, y within q_s = 1/TPC (eq. 1.2.9) plus the bend of a heading known only to q_θ along the way,
@@ -86,14 +86,16 @@ def test_a_ddd_with_matched_motors_drives_straight_without_drift_control() -> No
     hilde = with_sim(
         load_profile("hilde"), motor_gain_mismatch=0.0, motor_gain_sd=0.0, slip_sd=0.0, wheel_diameter_sd=0.0
     )
-    ddd = simulate(hilde, [Translate(200, power=6)], controller="open-loop", seed=3).figures[0]
+    ddd = simulate(hilde, [Translate(200, power=6)], controller="open-loop", seed=3, correct=False).figures[0]
     assert ddd.truth.theta_deg == 0.0 and ddd.truth.y_cm == 0.0
     # even with motors 10 % apart: the braked secondary differential keeps the wheels together
     mismatched = with_sim(hilde, motor_gain_mismatch=0.1)
-    ddd = simulate(mismatched, [Translate(200, power=6)], controller="open-loop", seed=3).figures[0]
+    ddd = simulate(
+        mismatched, [Translate(200, power=6)], controller="open-loop", seed=3, correct=False
+    ).figures[0]
     assert ddd.truth.theta_deg == 0.0 and ddd.truth.y_cm == 0.0
     didi = with_sim(DIDI, motor_gain_mismatch=0.1, motor_gain_sd=0.0, slip_sd=0.0, wheel_diameter_sd=0.0)
-    dd = simulate(didi, [Translate(200, power=6)], controller="open-loop", seed=3).figures[0]
+    dd = simulate(didi, [Translate(200, power=6)], controller="open-loop", seed=3, correct=False).figures[0]
     # a DD with the same motors curves towards its weaker left wheel (and turns back at the end,
     # when the stronger one has stopped at its target and the weaker catches up)
     assert dd.truth.y_cm > 50.0
@@ -105,8 +107,10 @@ def test_a_path_composes_the_local_poses_and_headings_stay_unwrapped() -> None:
     pose = result.figures[0].odometry
     for figure in result.figures[1:]:
         pose = compose(pose, figure.odometry)
-    assert result.odometry == pose
-    assert result.figures[1].odometry.theta_deg > 360.0  # a full turn and a bit, not a bit
+    assert (result.odometry.x_cm, result.odometry.y_cm) == pytest.approx((pose.x_cm, pose.y_cm), abs=1e-9)
+    assert result.odometry.theta_deg == pytest.approx(pose.theta_deg, abs=1e-9)
+    turned = result.figures[0].odometry.theta_deg + result.figures[1].odometry.theta_deg
+    assert turned > 350.0  # the path's heading after a full turn is about 360°, not about 0°
     assert result.steps == sum(f.steps for f in result.figures)
     assert result.sim_time_s == pytest.approx(result.steps * 0.1)
     assert result.ticks.left == sum(f.ticks.left for f in result.figures)
@@ -122,7 +126,7 @@ def test_cli_simulate_json(capsys: pytest.CaptureFixture[str]) -> None:
     code, out, _ = run_cli(["simulate", "translate", "100", "--power", "4", "--seed", "3", "--json"], capsys)
     assert code == 0
     data = json.loads(out)
-    assert set(data) == {"truth", "odometry", "ticks", "steps", "sim_time_s"}
+    assert set(data) == {"truth", "odometry", "ticks", "steps", "sim_time_s", "corrections"}
     assert set(data["truth"]) == {"x_cm", "y_cm", "theta_deg"} and set(data["ticks"]) == {"left", "right"}
     expected = simulate(DIDI, [Translate(100, power=4)], seed=3).figures[0]
     assert data["truth"]["x_cm"] == expected.truth.x_cm and data["steps"] == expected.steps
@@ -132,7 +136,7 @@ def test_cli_simulate_json(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_cli_simulate_stop_rule(capsys: pytest.CaptureFixture[str]) -> None:
-    args = ["simulate", "rotate", "90", "--power", "7", "--no-noise", "--json"]
+    args = ["simulate", "rotate", "90", "--power", "7", "--no-noise", "--no-correct", "--json"]
     tick = json.loads(run_cli([*args, "--stop", "tick"], capsys)[1])
     sample = json.loads(run_cli([*args, "--stop", "sample"], capsys)[1])
     assert tick == json.loads(run_cli(args, capsys)[1])  # tick is DIDI's own

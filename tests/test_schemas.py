@@ -21,9 +21,10 @@ def test_figures_on_the_wire_are_tagged_by_type() -> None:
     path = SubmitPath([Translate(100.0), Rotate(90.0, power=3), Curve(50.0, 90.0)], command_id="a-1")
     wire = msgspec.json.encode(path)
     assert wire == (
-        b'{"figures":[{"type":"translate","distance_cm":100.0,"power":null},'
-        b'{"type":"rotate","angle_deg":90.0,"power":3},'
-        b'{"type":"curve","radius_cm":50.0,"angle_deg":90.0,"power":null}],"command_id":"a-1"}'
+        b'{"figures":[{"type":"translate","distance_cm":100.0,"power":null,"correct":null},'
+        b'{"type":"rotate","angle_deg":90.0,"power":3,"correct":null},'
+        b'{"type":"curve","radius_cm":50.0,"angle_deg":90.0,"power":null,"correct":null}],'
+        b'"command_id":"a-1","frame":"path"}'
     )
     assert msgspec.json.decode(wire, type=SubmitPath) == path
 

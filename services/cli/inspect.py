@@ -10,11 +10,13 @@ from typing import Any
 import msgspec
 
 from lejon_bus.errors import InvalidInput
-from lejon_bus.figures import plan, target_pose
+from lejon_bus.figures import plan
 from lejon_bus.kinematics import Constants
+from lejon_bus.navigation import ORIGIN, Leg, legs_of
 from lejon_bus.profile import load_profile
 from schemas import export
-from schemas.figures import Curve, Figure, Rotate, Translate
+from schemas.figures import Curve, Figure, Goto, Rotate, Translate
+from schemas.profile import DriveParameters
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -36,8 +38,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def add_figure_arguments(p: argparse.ArgumentParser) -> None:
-    """`translate DIST | rotate ANGLE | curve RADIUS ANGLE [--power P]`, shared by several commands."""
-    p.add_argument("figure", choices=["translate", "rotate", "curve"])
+    """`translate DIST | rotate ANGLE | curve RADIUS ANGLE | goto X Y [THETA] [--power P]`, shared by
+    several commands."""
+    p.add_argument("figure", choices=["translate", "rotate", "curve", "goto"])
     p.add_argument("values", nargs="+", type=float, metavar="VALUE")
     p.add_argument("--power", type=int, default=None, metavar="P")
 
@@ -48,11 +51,14 @@ def figure_from_args(args: argparse.Namespace) -> Figure:
         "translate": ["distance_cm"],
         "rotate": ["angle_deg"],
         "curve": ["radius_cm", "angle_deg"],
+        "goto": ["x_cm", "y_cm", "theta_deg"],
     }[args.figure]
-    if len(args.values) != len(need):
-        raise InvalidInput(args.figure, f"takes {len(need)} value(s): {' '.join(need)}")
-    values = dict(zip(need, args.values, strict=True))
-    kinds: dict[str, type[Figure]] = {"translate": Translate, "rotate": Rotate, "curve": Curve}
+    optional = 1 if args.figure == "goto" else 0
+    if not len(need) - optional <= len(args.values) <= len(need):
+        count = f"{len(need) - optional} or {len(need)}" if optional else f"{len(need)}"
+        raise InvalidInput(args.figure, f"takes {count} value(s): {' '.join(need)}")
+    values = dict(zip(need, args.values, strict=False))
+    kinds: dict[str, type[Figure]] = {"translate": Translate, "rotate": Rotate, "curve": Curve, "goto": Goto}
     kind = kinds[args.figure]
     try:
         return msgspec.convert({**values, "power": args.power}, kind)
@@ -85,20 +91,31 @@ def _profile(args: argparse.Namespace) -> int:
 def _plan(args: argparse.Namespace) -> int:
     profile = load_profile(args.profile)
     figure = figure_from_args(args)
-    params = plan(figure, profile)
-    out = {
+    legs = legs_of(figure, ORIGIN, "figure")
+    if not isinstance(figure, Goto):
+        out = _planned(legs[0], profile)
+    else:  # planned from TRANSLATE/ROTATE/CURVE, from the origin of the path's frame
+        out = {
+            "legs": [{"figure": msgspec.to_builtins(one.figure), **_planned(one, profile)} for one in legs]
+        }
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    for part in out.get("legs", [out]):
+        for key, value in part.items():
+            print(f"{key:15} {value}")
+    return 0
+
+
+def _planned(one: Leg, profile: DriveParameters) -> dict[str, Any]:
+    params = plan(one.figure, profile, "figure")
+    return {
         "target_ticks": msgspec.to_builtins(params.target_ticks),
         "direction": msgspec.to_builtins(params.direction),
         "power": msgspec.to_builtins(params.power),
         "drift_setpoint": params.drift_setpoint,
-        "target_pose": pose_dict(target_pose(figure)),
+        "target_pose": pose_dict(one.end),
     }
-    if args.json:
-        print(json.dumps(out, indent=2))
-        return 0
-    for key, value in out.items():
-        print(f"{key:15} {value}")
-    return 0
 
 
 def _schema(args: argparse.Namespace) -> int:

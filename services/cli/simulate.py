@@ -11,6 +11,7 @@ from typing import Any, get_args
 import msgspec
 
 from lejon_bus.errors import InvalidInput
+from lejon_bus.navigation import Frame
 from lejon_bus.profile import load_profile
 from schemas.common import WheelPair
 from schemas.figures import Figure, FigurePath
@@ -36,6 +37,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-noise", action="store_true", help="the ideal robot: no mismatch, slip, play, loss")
+    add_navigation_arguments(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_simulate)
 
@@ -43,6 +45,23 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--profile", default="didi", metavar="NAME|PATH")
     p.add_argument("--seeds", type=int, default=30, help="robots (seeds 0..N-1) per table cell")
     p.set_defaults(func=_calibrate)
+
+
+def add_navigation_arguments(p: argparse.ArgumentParser) -> None:
+    """--correct/--no-correct (MoveMentor, default: the profile's) and --frame (path or figure)."""
+    p.add_argument(
+        "--correct",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="MoveMentor's correction moves after each figure (default: the profile's, on)",
+    )
+    p.add_argument(
+        "--frame",
+        choices=get_args(Frame),
+        default="path",
+        help="path: each figure steered to its commanded pose in the path's frame (default); "
+        "figure: relative to where the previous one ended (the seed's rule)",
+    )
 
 
 def _figures(args: argparse.Namespace) -> list[Figure]:
@@ -80,6 +99,7 @@ def _block(r: FigureResult | SimulationResult) -> dict[str, Any]:
         "ticks": _ticks(r.ticks),
         "steps": r.steps,
         "sim_time_s": r.sim_time_s,
+        **({"corrections": r.corrections} if isinstance(r, FigureResult) else {}),
     }
 
 
@@ -99,7 +119,13 @@ def _simulate(args: argparse.Namespace) -> int:
     figures = _figures(args)
     try:
         result = simulate(
-            profile, figures, controller=args.controller, seed=args.seed, noise=not args.no_noise
+            profile,
+            figures,
+            controller=args.controller,
+            seed=args.seed,
+            noise=not args.no_noise,
+            correct=args.correct,
+            frame=args.frame,
         )
     except SimulationStuck as error:
         print(f"lejon: simulate: {error}", file=sys.stderr)

@@ -18,7 +18,8 @@ from dataclasses import dataclass
 import msgspec
 
 from lejon_bus.errors import InvalidInput
-from lejon_bus.figures import check, compose, path_errors, plan
+from lejon_bus.figures import compose, path_errors
+from lejon_bus.navigation import ORIGIN, Frame, PathNavigator, path_legs
 from schemas.common import Pose
 from schemas.drive import (
     Accepted,
@@ -73,6 +74,13 @@ class _Path:
     command_id: str
     figures: list[Figure]
     accepted: Accepted
+    frame: Frame = "path"
+    navigator: PathNavigator | None = None
+    """Made when the path starts: its frame's origin is where the robot then is."""
+    figure_local: Pose = ORIGIN
+    """The running figure's legs so far, composed: its odometric pose relative to its start."""
+    figure_time_base: int = 0
+    """Time bases of the running figure's legs so far: a report counts from the figure's start."""
 
 
 class DriveModelCore:
@@ -108,17 +116,17 @@ class DriveModelCore:
             request = _validated(request)
             if self._closed:
                 raise InvalidInput("command_id", "the drive-model is shutting down and accepts no path")
-            for i, figure in enumerate(request.figures):
-                check(figure, self.profile, f"figures[{i}]")
+            path_legs(request.figures, self.profile)  # every leg planned before anything is queued
         except InvalidInput as error:
             return Rejected(error.field, error.rule), []
         if request.command_id is not None and (known := self._known.get(request.command_id)):
-            if known.figures == request.figures:
+            if known.figures == request.figures and known.frame == request.frame:
                 return known.accepted, []  # a retry: the first answer again, never queued twice
             return Rejected("command_id", f"{request.command_id!r} is already used by a different path"), []
         command_id = request.command_id or self._new_id()
         ahead = len(self._queue) + (self._current is not None)
-        path = _Path(command_id, list(request.figures), Accepted(command_id, ahead, len(request.figures)))
+        accepted = Accepted(command_id, ahead, len(request.figures))
+        path = _Path(command_id, list(request.figures), accepted, request.frame)
         self._remember(path)
         self._queue.append(path)
         effects: list[Effect] = [self._event("accepted", command_id, 0, Pose())]
@@ -166,14 +174,14 @@ class DriveModelCore:
         """A MotionReport for each odometry of the running figure; stale messages are ignored."""
         if not self._is_running(msg.command_id, msg.figure_index):
             return []
-        assert self._current is not None
+        assert self._current is not None and self._current.navigator is not None
         self._local = msg.pose
-        lateral, directional = path_errors(self._current.figures[self._index], msg.pose)
+        lateral, directional = path_errors(self._current.navigator.current.figure, msg.pose)
         return [
             MotionReport(
                 command_id=msg.command_id,
                 figure_index=msg.figure_index,
-                time_base=msg.time_base,
+                time_base=self._running_path().figure_time_base + msg.time_base,
                 state=_MOTION_STATE[self._state],
                 pose=msg.pose,
                 global_pose=compose(self._base, msg.pose),
@@ -187,13 +195,31 @@ class DriveModelCore:
         if not self._is_running(msg.command_id, msg.figure_index):
             return []
         # In PAUSED the steerer reached the target before it saw our pause (a race on the bus): the
-        # figure is finished all the same, so it ends as from MOVING.
+        # leg is finished all the same, so it ends as from MOVING.
+        path = self._running_path()
+        assert path.navigator is not None
         self._state = next_state(State.MOVING, Action.FINISH)
-        effects: list[Effect] = [
-            self._event("finished", msg.command_id, msg.figure_index, msg.pose, seq=msg.seq)
-        ]
-        self._end_figure(msg.pose)
-        return effects + self._start_next()
+        self._base, self._local = compose(self._base, msg.pose), Pose()
+        end = path.navigator.finished(msg.pose)
+        path.figure_local = local = compose(path.figure_local, msg.pose)
+        path.figure_time_base += msg.time_base + 1
+        if end is None:  # the figure's next leg, or one of MoveMentor's moves: no event
+            return self._setup_leg(path)
+        reason = "" if end.within else _outside(end.residual, self.profile, path.navigator)
+        finished = MotionEvent(
+            "finished",
+            msg.command_id,
+            msg.figure_index,
+            local,
+            self._base,
+            reason,
+            msg.seq,
+            end.corrections,
+            end.residual,
+        )
+        path.figure_local, path.figure_time_base = ORIGIN, 0
+        self._next_figure()
+        return [finished, *self._start_next()]
 
     # -- presence and lifetime ------------------------------------------------------------------------
 
@@ -288,17 +314,20 @@ class DriveModelCore:
             if not self._queue:
                 return []
             self._current, self._index = self._queue.popleft(), 0
+            path = self._current
+            path.navigator = PathNavigator(self.profile, path.figures, frame=path.frame)
         path, index = self._current, self._index
-        params = plan(path.figures[index], self.profile, f"figures[{index}]")  # checked at submit
+        return [*self._setup_leg(path), self._event("started", path.command_id, index, Pose())]
+
+    def _setup_leg(self, path: _Path) -> list[Effect]:
+        """IDLE → SETUP → MOVING for the navigator's current leg of the running figure."""
+        assert path.navigator is not None
+        params = path.navigator.params()  # every leg was planned at submit: this cannot refuse
         self._state = next_state(self._state, Action.SETUP)
         self._local = Pose()
-        setup = SteerSetup(path.command_id, index, params, self.controller)
+        setup = SteerSetup(path.command_id, self._index, params, self.controller)
         self._state = next_state(self._state, Action.START)
-        return [
-            setup,
-            SteerMove(path.command_id, index),
-            self._event("started", path.command_id, index, Pose()),
-        ]
+        return [setup, SteerMove(path.command_id, self._index)]
 
     def _abort(self, kind: EventKind, reason: str) -> list[Effect]:
         """End the figure on the steerer (state already IDLE): its terminal event, then its path's rest."""
@@ -307,13 +336,13 @@ class DriveModelCore:
             SteerCancel(path.command_id, index),
             self._event(kind, path.command_id, index, local, reason),
         ]
-        self._end_figure(local)  # the robot did move: the global pose keeps what it drove
+        self._base, self._local = compose(self._base, local), Pose()  # the robot did move
+        self._next_figure()
         rest = reason if kind == "cancelled" else f"figure {index} failed: {reason}"
         return effects + self._drop_current(index + 1, rest)
 
-    def _end_figure(self, final_local: Pose) -> None:
+    def _next_figure(self) -> None:
         assert self._current is not None
-        self._base, self._local = compose(self._base, final_local), Pose()
         self._index += 1
         if self._index >= len(self._current.figures):
             self._current, self._index = None, 0
@@ -382,6 +411,15 @@ class DriveModelCore:
         ended = [c for c in self._known if c not in active][: len(self._known) - REMEMBERED_IDS]
         for command_id in ended:  # the oldest first: OrderedDict keeps submission order
             del self._known[command_id]
+
+
+def _outside(residual: Pose, profile: DriveParameters, navigator: PathNavigator) -> str:
+    """A correction that gave up says how far off the odometric end pose still is."""
+    moves = profile.movementor.max_moves
+    return (
+        f"MoveMentor gave up after {moves} moves: {residual.x_cm:+.2f} cm along, "
+        f"{residual.y_cm:+.2f} cm across, {residual.theta_deg:+.1f}° off the commanded pose"
+    )
 
 
 def _validated(request: SubmitPath) -> SubmitPath:

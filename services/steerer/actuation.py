@@ -17,7 +17,6 @@ from lejon_bus.kinematics import FloatArray
 from schemas.profile import DriveParameters
 from schemas.rcx import MotorMode
 from schemas.steer import SteeringParameters
-from services.steerer.controllers import round_half_away
 
 IntArray = npt.NDArray[np.int64]
 
@@ -91,3 +90,8 @@ def signed_to_outputs(levels: IntArray, profile: DriveParameters) -> tuple[IntAr
     mode = np.where(levels == 0, STOP, drive_mode(np.sign(levels), profile.motors_reversed))
     power = np.where(levels == 0, 0, np.abs(levels) - 1 + profile.power_min)
     return mode.astype(np.int64), power.astype(np.int64)
+
+
+def round_half_away(x: FloatArray) -> FloatArray:
+    """Integer power levels: round to nearest, halves away from zero (symmetric for ±dP)."""
+    return np.asarray(np.sign(x) * np.floor(np.abs(x) + 0.5), dtype=np.float64)

@@ -12,12 +12,10 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-import numpy.typing as npt
 
 from lejon_bus.kinematics import FloatArray
 from schemas.profile import ControllerName, DriveParameters, Pid
-
-BoolArray = npt.NDArray[np.bool_]
+from services.steerer.lejon import BoolArray, LejonController
 
 CONCEPT_PID = Pid(kp=1.0, ki=0.57, kd=0.15)
 """Table 1.7: the PID constants of the seed's MuPAD simulation of the PPT1 concept."""
@@ -118,9 +116,13 @@ class Ppt1Controller:
         return ppt1_gain(self.profile, operating_power) * pid_step(self.pid, error, state, mask)
 
 
-def make_controller(profile: DriveParameters, name: ControllerName | None = None) -> Controller:
+def make_controller(
+    profile: DriveParameters, name: ControllerName | None = None
+) -> Controller | LejonController:
     """The controller by name; None is the profile's own."""
     chosen = name or profile.controller
+    if chosen == "lejon":
+        return LejonController(profile)
     if chosen == "open-loop":
         return OpenLoop()
     if chosen == "lejon2006":
@@ -128,8 +130,3 @@ def make_controller(profile: DriveParameters, name: ControllerName | None = None
     if chosen == "ppt1":
         return Ppt1Controller(profile)
     raise ValueError(f"controller: unknown controller {chosen!r}")
-
-
-def round_half_away(x: FloatArray) -> FloatArray:
-    """Integer power levels: round to nearest, halves away from zero (symmetric for ±dP)."""
-    return np.asarray(np.sign(x) * np.floor(np.abs(x) + 0.5), dtype=np.float64)

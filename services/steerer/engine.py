@@ -38,7 +38,8 @@ from services.steerer.actuation import (
     drive_mode,
     signed_to_outputs,
 )
-from services.steerer.controllers import BoolArray, Controller, PidState
+from services.steerer.controllers import Controller, PidState
+from services.steerer.lejon import BoolArray, LegArrays, LejonController, LejonState
 
 
 @dataclass(frozen=True)
@@ -49,14 +50,20 @@ class FigureArrays:
     direction: IntArray
     power: IntArray
     setpoint: FloatArray
+    legs: LegArrays | None = None
+    """The legs' ideal paths, when every figure has a reference (the `lejon` controller's input)."""
 
     @classmethod
     def of(cls, params: Sequence[SteeringParameters]) -> FigureArrays:
+        n = len(params)
         return cls(
-            np.array([[p.target_ticks.left, p.target_ticks.right] for p in params], dtype=np.int64),
-            np.array([[p.direction.left, p.direction.right] for p in params], dtype=np.int64),
-            np.array([[p.power.left, p.power.right] for p in params], dtype=np.int64),
-            np.array([p.drift_setpoint for p in params], dtype=np.float64),
+            np.array([[p.target_ticks.left, p.target_ticks.right] for p in params], dtype=np.int64).reshape(
+                n, 2
+            ),
+            np.array([[p.direction.left, p.direction.right] for p in params], dtype=np.int64).reshape(n, 2),
+            np.array([[p.power.left, p.power.right] for p in params], dtype=np.int64).reshape(n, 2),
+            np.array([p.drift_setpoint for p in params], dtype=np.float64).reshape(n),
+            LegArrays.of(params) if n and all(p.reference is not None for p in params) else None,
         )
 
 
@@ -85,26 +92,62 @@ class SteererEngine:
         self._sign = -1 if profile.sensors_count_backward else 1
         self.start(FigureArrays.of([]) if n == 0 else _still(n), None)
 
-    def start(self, figure: FigureArrays, controller: Controller | None) -> None:
-        """Arm a new figure for every robot; it starts on the next sample given to `step`."""
-        n = self.n
-        self.figure = figure
-        self.controller = controller
+    def start(
+        self,
+        figure: FigureArrays,
+        controller: Controller | LejonController | None,
+        rows: IntArray | None = None,
+    ) -> None:
+        """Arm a new figure for every robot, or for the robots `rows` only (`figure` then holds
+        theirs, in that order; the others go on); it starts on the next sample given to `step`."""
+        n = self.n if rows is None else len(rows)
         if self.profile.drive == "ddd":
             params = [_params_row(figure, i) for i in range(n)]
-            self.base = np.array([ddd_levels(p, self.profile) for p in params], dtype=np.int64).reshape(n, 2)
+            base = np.array([ddd_levels(p, self.profile) for p in params], dtype=np.int64).reshape(n, 2)
         else:
-            self.base = figure.power.copy()
-        self.pid = PidState.zeros(n)
-        self.pose = PoseArrays.zeros(n)
-        self.travel = np.zeros((n, 2), dtype=np.int64)
-        self.last = np.zeros((n, 2), dtype=np.int64)
-        self.stopped = np.zeros((n, 2), dtype=np.bool_)
-        self.done = np.zeros(n, dtype=np.bool_)
-        self.started = np.zeros(n, dtype=np.bool_)
-        self.fresh = np.ones(n, dtype=np.bool_)
-        self.time_base = np.zeros(n, dtype=np.int64)
-        self.error = np.zeros(n)
+            base = figure.power.copy()
+        self.controller = controller
+        if rows is None:
+            n = self.n
+            self.figure, self.base = figure, base
+            self.pid = PidState.zeros(n)
+            self.lejon = LejonState.zeros(n)
+            self.pose = PoseArrays.zeros(n)
+            self.travel = np.zeros((n, 2), dtype=np.int64)
+            self.last = np.zeros((n, 2), dtype=np.int64)
+            self.stopped = np.zeros((n, 2), dtype=np.bool_)
+            self.done = np.zeros(n, dtype=np.bool_)
+            self.started = np.zeros(n, dtype=np.bool_)
+            self.fresh = np.ones(n, dtype=np.bool_)
+            self.time_base = np.zeros(n, dtype=np.int64)
+            self.error = np.zeros(n)
+            return
+        old = self.figure
+        if (figure.legs is None) != (old.legs is None):
+            raise ValueError("reference: every figure of a batch has a leg reference, or none has")
+        for name in ("target", "direction", "power", "setpoint"):
+            getattr(old, name)[rows] = getattr(figure, name)
+        if figure.legs is not None and old.legs is not None:
+            for name in LegArrays.__dataclass_fields__:
+                getattr(old.legs, name)[rows] = getattr(figure.legs, name)
+        self.base[rows] = base
+        for array, value in (
+            (self.pid.integral, 0.0),
+            (self.pid.previous, 0.0),
+            (self.lejon.speed, 0.0),
+            (self.lejon.carry, 0.0),
+            (self.pose.x, 0.0),
+            (self.pose.y, 0.0),
+            (self.pose.theta, 0.0),
+            (self.travel, 0),
+            (self.stopped, False),
+            (self.done, False),
+            (self.started, False),
+            (self.fresh, True),
+            (self.time_base, 0),
+            (self.error, 0.0),
+        ):
+            array[rows] = value
 
     def resume(self, mask: BoolArray | None = None) -> None:
         """After a pause the motors restart from rest: the next sample runs no PID step."""
@@ -128,6 +171,8 @@ class SteererEngine:
 
         was_stopped = self.stopped
         progress = fig.direction * self.travel
+        if isinstance(self.controller, LejonController):
+            return self._lejon_step(self.controller, d, progress, mask)
         if self.profile.drive == "ddd":
             reached = (progress.sum(axis=1) >= fig.target.sum(axis=1))[:, None] & np.ones((1, 2), np.bool_)
         else:
@@ -153,6 +198,41 @@ class SteererEngine:
         self.done = self.done | finished
         self.fresh = np.where(mask, False, self.fresh)
         return EngineStep(mode, power, self.error.copy(), finished, self._stop_after(progress, braked))
+
+    def _lejon_step(
+        self, controller: LejonController, d: IntArray, progress: IntArray, mask: BoolArray
+    ) -> EngineStep:
+        """The `lejon` controller decides outputs and stops from the pose; the engine keeps the
+        rules every controller shares: a stopped wheel stays braked, the figure ends when both
+        wheels are braked and the sample shows no tick change."""
+        fig = self.figure
+        if fig.legs is None:
+            raise ValueError("reference: the lejon controller needs a leg reference for every figure")
+        was_stopped = self.stopped
+        out = controller.outputs(
+            fig.legs,
+            fig.power,
+            fig.direction,
+            _xyt(self.pose),
+            fig.direction * d,
+            progress,
+            was_stopped,
+            self.fresh,
+            self.lejon,
+            mask,
+        )
+        self.stopped = np.where(mask[:, None], was_stopped | out.reached, was_stopped)
+        braked = self.stopped | ~mask[:, None]
+        mode = np.where(braked, STOP, out.mode)
+        power = np.where(braked, 0, out.power)
+        self.error = np.where(mask, 0.0, self.error)
+        finished = mask & was_stopped.all(axis=1) & (d == 0).all(axis=1)
+        self.done = self.done | finished
+        self.fresh = np.where(mask, False, self.fresh)
+        stop_after = np.where(braked, 0, out.stop_after)
+        if self.profile.stop == "sample":
+            stop_after = np.full((self.n, 2), -1, dtype=np.int64)
+        return EngineStep(mode, power, self.error.copy(), finished, stop_after)
 
     def stop_after_at(self, raw: IntArray) -> IntArray:
         """`stop_after` for a sample that is not stepped (paused): a wheel that coasts into its

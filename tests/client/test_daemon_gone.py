@@ -4,11 +4,13 @@ import asyncio
 import signal
 import sys
 from pathlib import Path
+from typing import get_args
 
 import pytest
 
 from lejon_bus.client import LejonClient, NoDaemon
 from lejon_bus.session import BusOptions
+from schemas.drive import EventKind
 from schemas.figures import Translate
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -53,6 +55,9 @@ async def test_killing_the_daemon_ends_every_wait(endpoint: str) -> None:
         await asyncio.wait_for(daemon.wait(), 5.0)
 
 
+EVENT_KINDS = set(get_args(EventKind))
+
+
 @pytest.mark.asyncio
 async def test_sigterm_ends_watch_cleanly(daemon: BusOptions, endpoint: str) -> None:
     """`lejon watch` under a service manager: SIGTERM closes its session and exits 0, like Ctrl-C."""
@@ -72,7 +77,8 @@ async def test_sigterm_ends_watch_cleanly(daemon: BusOptions, endpoint: str) -> 
                         line = await asyncio.wait_for(watch.stdout.readline(), 0.5)  # type: ignore[union-attr]
                     except TimeoutError:
                         continue
-                    assert line.startswith(b"accepted") or line.startswith(b"started")
+                    assert line.split()[0].decode() in EVENT_KINDS  # watch is subscribed
+
                     break
         watch.send_signal(signal.SIGTERM)
         async with asyncio.timeout(5.0):

@@ -8,7 +8,8 @@ from typing import Any
 
 import pytest
 
-from lejon_bus.figures import compose, path_target_poses
+from lejon_bus.figures import compose
+from lejon_bus.navigation import path_target_poses
 from lejon_bus.profile import load_profile
 from schemas.common import Pose
 from schemas.drive import MotionEvent

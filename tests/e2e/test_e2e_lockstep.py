@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import pytest
+from msgspec.structs import astuple
 
 from lejon_bus.figures import compose
 from lejon_bus.profile import load_profile
@@ -59,8 +60,9 @@ async def test_a_path_gives_one_finished_per_figure_in_order(in_process: Any) ->
         glob = Pose()
         for end in ends:
             glob = compose(glob, end.pose)
-            assert end.global_pose == glob
-        assert (await rig.state()).pose == glob
+            # legs composed one by one (MoveMentor's too): equal up to the rounding of ⊕
+            assert astuple(end.global_pose) == pytest.approx(astuple(glob), abs=1e-9)
+        assert astuple((await rig.state()).pose) == pytest.approx(astuple(glob), abs=1e-9)
 
 
 @pytest.mark.asyncio

@@ -1,0 +1,282 @@
+"""Paths in their own frame, goto, and MoveMentor: what to steer next, from where the robot is.
+
+The seed's figures are relative to their start (1.3.3), so an error of one figure carries into
+every later one: the closed course of `lejon demo` ended 48 cm from its start. Here a path is
+relative to *its* start: figure k is steered to its commanded end pose, the composition of the
+commanded figures 0..k from the path's start, from wherever the robot really is (`Leg.start`, the
+odometric pose in the leg's commanded start frame). A path may keep the seed's rule
+(`frame = "figure"`): each figure then starts as if the robot were where it stopped.
+
+A `goto` figure is planned from TRANSLATE, ROTATE and CURVE as the leJOS NXJ Navigator's goTo:
+turn to face the target, drive to it, turn to the commanded heading (when one is given), each
+leg from the commanded pose the previous one ends at.
+
+MoveMentor (seed 3.3.1): after a figure, while its odometric end pose is off the commanded one by
+more than the tolerance (by default the quantisation limits q_s and q_θ, eq. 1.2.9–1.2.10),
+small correction moves, at most `max_moves`. Pure: no I/O, no clock.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import msgspec
+
+from lejon_bus.errors import InvalidInput
+from lejon_bus.figures import compose, plan, relative, target_pose
+from lejon_bus.kinematics import Constants
+from schemas.common import Pose
+from schemas.figures import Curve, Figure, Goto, Rotate, Translate
+from schemas.profile import DriveParameters
+from schemas.steer import LegReference, SteeringParameters
+
+Primitive = Translate | Rotate | Curve
+Frame = Literal["path", "figure"]
+
+ORIGIN = Pose()
+"""A path starts at the origin of its own frame."""
+ANGLE_EPSILON_DEG = 1e-6
+"""A goto's turn smaller than this is no turn."""
+
+
+@dataclass(frozen=True)
+class Leg:
+    """One primitive move of a path: its figure and its commanded start and end in the path frame."""
+
+    figure: Primitive
+    start: Pose
+    end: Pose
+
+
+@dataclass(frozen=True)
+class FigureEnd:
+    """A figure of the path has ended: its odometric end pose (path frame) after `corrections`
+    MoveMentor moves, and what is left against the commanded end pose (in its frame)."""
+
+    index: int
+    pose: Pose
+    corrections: int
+    residual: Pose
+    within: bool
+    """The residual is within MoveMentor's tolerance (always True when it does not correct)."""
+
+
+def leg(figure: Primitive, start: Pose) -> Leg:
+    return Leg(figure, start, compose(start, target_pose(figure)))
+
+
+def legs_of(figure: Figure, start: Pose, field: str = "figure") -> list[Leg]:
+    """The primitive legs of one figure of a path, from its commanded start pose (path frame).
+
+    goto (the leJOS NXJ Navigator's goTo): turn to face the target, drive to it, turn to the
+    commanded heading when one is given; turns are the short way round.
+    """
+    if not isinstance(figure, Goto):
+        return [leg(figure, start)]
+    legs: list[Leg] = []
+    pose = start
+    distance = math.hypot(figure.x_cm - start.x_cm, figure.y_cm - start.y_cm)
+    if distance > 0.0:
+        facing = math.degrees(math.atan2(figure.y_cm - start.y_cm, figure.x_cm - start.x_cm))
+        turn = _wrap_deg(facing - start.theta_deg)
+        if abs(turn) > ANGLE_EPSILON_DEG:
+            legs.append(leg(Rotate(turn, figure.power), pose))
+            pose = legs[-1].end
+        legs.append(leg(Translate(distance, figure.power), pose))
+        pose = legs[-1].end
+    if figure.theta_deg is not None:
+        turn = _wrap_deg(figure.theta_deg - pose.theta_deg)
+        if abs(turn) > ANGLE_EPSILON_DEG:
+            legs.append(leg(Rotate(turn, figure.power), pose))
+    if not legs:
+        raise InvalidInput(field, "goto: the path is at this pose already, there is nothing to drive")
+    return legs
+
+
+def commanded_legs(figures: Sequence[Figure], start: Pose = ORIGIN) -> list[list[Leg]]:
+    """Every figure's legs along the commanded path (path frame), each from where the one before
+    is commanded to end."""
+    out: list[list[Leg]] = []
+    pose = start
+    for i, figure in enumerate(figures):
+        out.append(legs_of(figure, pose, f"figures[{i}]"))
+        pose = out[-1][-1].end
+    return out
+
+
+def path_target_poses(figures: Sequence[Figure], start: Pose = ORIGIN) -> list[Pose]:
+    """The commanded end pose of every figure of a path, in the path frame."""
+    return [legs[-1].end for legs in commanded_legs(figures, start)]
+
+
+def path_legs(figures: Sequence[Figure], profile: DriveParameters, start: Pose = ORIGIN) -> list[list[Leg]]:
+    """`commanded_legs`, each leg checked against the robot (refused with its figure's field): a
+    path is planned whole before anything of it is queued."""
+    legs = commanded_legs(figures, start)
+    for i, figure_legs in enumerate(legs):
+        for one in figure_legs:
+            plan(one.figure, profile, f"figures[{i}]")
+    return legs
+
+
+def reference(figure: Primitive, start: Pose) -> LegReference:
+    """The leg's ideal path, the robot at `start` in the leg's commanded start frame."""
+    if isinstance(figure, Translate):
+        return LegReference("translate", figure.distance_cm, start=start)
+    if isinstance(figure, Rotate):
+        return LegReference("rotate", figure.angle_deg, start=start)
+    return LegReference("curve", figure.radius_cm, figure.angle_deg, start)
+
+
+def steer(one: Leg, pose: Pose, profile: DriveParameters, field: str = "figure") -> SteeringParameters:
+    """Steering parameters of a leg for a robot at odometric `pose` (path frame).
+
+    The drift controllers steer on ticks alone: their target ticks are planned for what is left
+    of the leg along its own axis (the distance or the angle to the commanded end); the `lejon`
+    controller gets the leg's ideal path and the robot's place in it as well.
+    """
+    offset = relative(one.start, pose)
+    params = plan(_remaining(one.figure, offset), profile, field)
+    return msgspec.structs.replace(params, reference=reference(one.figure, offset))
+
+
+def _remaining(figure: Primitive, offset: Pose) -> Primitive:
+    """The figure as the tick-based controllers can still drive it from `offset`."""
+    if offset == ORIGIN:
+        return figure
+    if isinstance(figure, Translate):
+        left = figure.distance_cm - offset.x_cm
+        return figure if left * figure.distance_cm <= 0 else Translate(left, figure.power)
+    left = figure.angle_deg - offset.theta_deg
+    if left * figure.angle_deg <= 0:
+        return figure
+    return (
+        Rotate(left, figure.power)
+        if isinstance(figure, Rotate)
+        else Curve(figure.radius_cm, left, figure.power)
+    )
+
+
+def tolerance(profile: DriveParameters, figure: Primitive) -> tuple[float, float]:
+    """MoveMentor's (position cm, heading degrees): the profile's, or one tick of travel q_s and
+    one heading quantum q_θ (a point rotation's for a ROTATE, eq. 1.2.10)."""
+    k = Constants.of(profile)
+    m = profile.movementor
+    coarse = isinstance(figure, Rotate) or profile.drive == "ddd"  # a DDD cannot turn one wheel alone
+    heading = k.q_theta_rotate_deg if coarse else k.q_theta_curve_deg
+    return (m.tolerance_cm or k.q_s_cm, m.tolerance_deg or heading)
+
+
+def correction(one: Leg, pose: Pose, profile: DriveParameters) -> Primitive | None:
+    """MoveMentor's next move for a robot at odometric `pose` after `one`, or None within tolerance.
+
+    The error is split in the commanded end's frame: along-track, cross-track, heading. A heading
+    beyond the tolerance is turned first: a ROTATE turns in steps of q_θ = 1/TPD (one tick on
+    each wheel), so an odd number of half steps is turned on one wheel (a pivot, a CURVE of
+    radius l/2, DD only); then an along-track error is driven off straight. A cross-track error
+    is left to the next leg, which is steered to its commanded pose and takes it out on the way.
+    """
+    position_tol, heading_tol = tolerance(profile, one.figure)
+    error = relative(one.end, pose)
+    power = _creep(profile)
+    if abs(error.theta_deg) >= heading_tol:
+        k = Constants.of(profile)
+        half = k.q_theta_curve_deg
+        steps = round(abs(error.theta_deg) / half)
+        if steps % 2 == 1 and profile.drive == "dd":
+            return Curve(profile.axle_cm / 2.0, -math.copysign(steps * half, error.theta_deg), power)
+        return Rotate(-error.theta_deg, power)
+    if abs(error.x_cm) >= position_tol and not isinstance(one.figure, Rotate):
+        return Translate(-error.x_cm, power)
+    return None
+
+
+CORRECTION_SPEED = 0.4
+"""MoveMentor drives at the lowest level with this share of the top speed: slow enough to stop
+on the tick, fast enough to move every drive (a DDD's lowest level does not turn it)."""
+
+
+def _creep(profile: DriveParameters) -> int:
+    """MoveMentor's power level (CORRECTION_SPEED)."""
+    top = max(profile.velocity_vector)
+    fast = [i for i, v in enumerate(profile.velocity_vector) if v >= CORRECTION_SPEED * top]
+    return profile.power_min + fast[0]
+
+
+class PathNavigator:
+    """Where one path stands: the figure and leg being driven, MoveMentor's moves, the odometric
+    pose in the path frame. The harness, the batch and the drive-model all drive paths with it."""
+
+    def __init__(
+        self,
+        profile: DriveParameters,
+        figures: Sequence[Figure],
+        *,
+        correct: bool | None = None,
+        frame: Frame = "path",
+        pose: Pose = ORIGIN,
+    ) -> None:
+        self.profile = profile
+        self.figures = list(figures)
+        self.correct = profile.movementor.enabled if correct is None else correct
+        """MoveMentor after the figures whose own `correct` is None."""
+        self.frame = frame
+        self.pose = pose
+        """Odometric pose in the path frame: every driven leg's local end pose composed."""
+        self.index = 0
+        self._legs = legs_of(self.figures[0], pose, "figures[0]")
+        self._leg = 0
+        self._moves = 0
+        self._move: Leg | None = None
+
+    @property
+    def done(self) -> bool:
+        return self.index >= len(self.figures)
+
+    @property
+    def current(self) -> Leg:
+        """The leg to drive now: a planned one or MoveMentor's."""
+        return self._move or self._legs[self._leg]
+
+    @property
+    def commanded(self) -> Pose:
+        """The commanded end pose of the current figure (path frame)."""
+        return self._legs[-1].end
+
+    def params(self) -> SteeringParameters:
+        return steer(self.current, self.pose, self.profile, f"figures[{self.index}]")
+
+    def finished(self, local: Pose) -> FigureEnd | None:
+        """The current leg ended at `local` (relative to its real start): the figure's end, or
+        None while it has more legs or MoveMentor's moves to drive (`current` then says which)."""
+        self.pose = compose(self.pose, local)
+        self._move = None
+        if self._leg + 1 < len(self._legs):
+            self._leg += 1
+            return None
+        last = self._legs[-1]
+        wanted = self.figures[self.index].correct
+        move = (
+            correction(last, self.pose, self.profile)
+            if (self.correct if wanted is None else wanted)
+            else None
+        )
+        if move is not None and self._moves < self.profile.movementor.max_moves:
+            self._moves += 1
+            self._move = leg(move, self.pose)
+            return None
+        end = FigureEnd(self.index, self.pose, self._moves, relative(last.end, self.pose), move is None)
+        self.index += 1
+        if not self.done:
+            start = last.end if self.frame == "path" else self.pose
+            self._legs, self._leg, self._moves = legs_of(self.figures[self.index], start), 0, 0
+        return end
+
+
+def _wrap_deg(angle: float) -> float:
+    """(−180, 180]."""
+    wrapped = (angle + 180.0) % 360.0 - 180.0
+    return 180.0 if wrapped == -180.0 else wrapped
