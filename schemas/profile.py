@@ -50,10 +50,10 @@ class Control(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     motor_lag_ms: PositiveFloat = 300.0
     """Time constant of a wheel reaching the speed of a new power level. Measure: ticks per sample
     after a start from rest (63 % of the final speed)."""
-    coast_ms: NonNegativeFloat = 85.0
+    coast_ms: NonNegativeFloat = 79.0
     """Coasting after a brake grows with the speed v at the brake: ticks ≈ (v − coast_floor)·coast_ms.
     Measure: ticks counted after braking from two or more speeds."""
-    coast_floor: NonNegativeFloat = 12.0
+    coast_floor: NonNegativeFloat = 7.0
     """Speed (ticks/s) below which a braked wheel stops within its tick."""
     accel: PositiveFloat = 150.0
     """Acceleration of the speed reference from rest, ticks/s²: no faster than the motors follow,
@@ -174,7 +174,7 @@ class DriveParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """Ticks per time base at each power level power_min..power_max (seed 4.1, listing A.1)."""
     pid: Pid
     ppt1: Ppt1
-    controller: ControllerName = "lejon2006"
+    controller: ControllerName = "lejon"
     stop: StopRule = "tick"
     """How a wheel stops at its target: `tick`, the brick brakes it on the target tick (each motor
     command carries the ticks left, `stop_after`); `sample`, the steerer brakes it on the first

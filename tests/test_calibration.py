@@ -50,7 +50,7 @@ def test_calibrated_didi_coasts_about_3_ticks_after_a_rotation() -> None:
     # Seed 4.2.2: "Nachrollen von 3 ticks" after the motors stop in a ROTATE. The brick brakes each
     # wheel on its target tick, so what the wheel counts past the target is its coasting.
     profile = load_profile("didi")
-    sim, steerer = RcxSimCore(profile, 0, noise=False), SteererCore(profile)
+    sim, steerer = RcxSimCore(profile, 0, noise=False), SteererCore(profile, "lejon2006")
     params = plan(Rotate(360, power=7), profile)
     steerer.setup("c", 0, params)
     steerer.move()

@@ -207,7 +207,8 @@ class LejonController:
         demand = observed + (refs - observed) / lag
         level = np.interp(demand, model, levels, left=p.power_min - 1.0, right=float(p.power_max))
         below = demand < model[0]
-        level = np.where(below, p.power_min - 1.0 + np.clip(demand / model[0], 0.0, 1.0), level)
+        share = np.clip(demand / max(model[0], 1e-9), 0.0, 1.0)  # of the lowest level, else float
+        level = np.where(below, p.power_min - 1.0 + share, level)
         carry = np.where(fresh[:, None], 0.0, state.carry)
         chosen = np.clip(np.floor(level + carry + 0.5), p.power_min - 1, cap[:, None])
         carry = np.clip(level + carry - chosen, -1.0, 1.0)

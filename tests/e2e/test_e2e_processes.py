@@ -162,7 +162,7 @@ async def test_sigterm_cancels_the_running_figure_and_exits_0_within_2_s(
     async with client_at("s1", endpoint) as rig:
         await rig.ready()
         await rig.submit([Translate(300.0), Rotate(90.0)], command_id="stopped")
-        while (await rig.reports.get(5.0)).time_base < 2:
+        while (await rig.reports.get(5.0)).pose.x_cm < 2.0:  # the robot is on its way
             pass
         proc.terminate()
         signalled = time.monotonic()
