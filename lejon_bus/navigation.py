@@ -61,7 +61,7 @@ class FigureEnd:
     corrections: int
     residual: Pose
     within: bool
-    """The residual is within MoveMentor's tolerance (always True when it does not correct)."""
+    """The residual is within MoveMentor's tolerance (heading and along-track)."""
 
 
 def leg(figure: Primitive, start: Pose) -> Leg:
@@ -176,8 +176,10 @@ def correction(one: Leg, pose: Pose, profile: DriveParameters) -> Primitive | No
     The error is split in the commanded end's frame: along-track, cross-track, heading. A heading
     beyond the tolerance is turned first: a ROTATE turns in steps of q_θ = 1/TPD (one tick on
     each wheel), so an odd number of half steps is turned on one wheel (a pivot, a CURVE of
-    radius l/2, DD only); then an along-track error is driven off straight. A cross-track error
-    is left to the next leg, which is steered to its commanded pose and takes it out on the way.
+    radius l/2, DD only); then an along-track error is driven off straight (after a ROTATE too:
+    what the legs before it left along its heading). A cross-track error is left to the next
+    leg, which is steered to its commanded pose and takes it out on the way: moving sideways
+    takes three moves (turn, drive, turn back), which would cost more time than the figure.
     """
     position_tol, heading_tol = tolerance(profile, one.figure)
     error = relative(one.end, pose)
@@ -189,7 +191,7 @@ def correction(one: Leg, pose: Pose, profile: DriveParameters) -> Primitive | No
         if steps % 2 == 1 and profile.drive == "dd":
             return Curve(profile.axle_cm / 2.0, -math.copysign(steps * half, error.theta_deg), power)
         return Rotate(-error.theta_deg, power)
-    if abs(error.x_cm) >= position_tol and not isinstance(one.figure, Rotate):
+    if abs(error.x_cm) >= position_tol:
         return Translate(-error.x_cm, power)
     return None
 
@@ -254,20 +256,18 @@ class PathNavigator:
         None while it has more legs or MoveMentor's moves to drive (`current` then says which)."""
         self.pose = compose(self.pose, local)
         self._move = None
-        if self._leg + 1 < len(self._legs):
-            self._leg += 1
-            return None
-        last = self._legs[-1]
+        planned = self._legs[self._leg]
         wanted = self.figures[self.index].correct
-        move = (
-            correction(last, self.pose, self.profile)
-            if (self.correct if wanted is None else wanted)
-            else None
-        )
-        if move is not None and self._moves < self.profile.movementor.max_moves:
+        correcting = self.correct if wanted is None else wanted
+        move = correction(planned, self.pose, self.profile)  # after every leg: a goto's too
+        if correcting and move is not None and self._moves < self.profile.movementor.max_moves:
             self._moves += 1
             self._move = leg(move, self.pose)
             return None
+        if self._leg + 1 < len(self._legs):
+            self._leg += 1
+            return None
+        last = planned
         end = FigureEnd(self.index, self.pose, self._moves, relative(last.end, self.pose), move is None)
         self.index += 1
         if not self.done:

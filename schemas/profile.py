@@ -65,9 +65,9 @@ class Control(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """Cross-track feedback, rad of heading per cm off the ideal path (before the atan)."""
     lateral_limit_deg: PositiveFloat = 15.0
     """The most the cross-track feedback turns the heading away from the path's."""
-    heading_time_ms: PositiveFloat = 600.0
+    heading_time_ms: PositiveFloat = 300.0
     """Time constant with which the heading loop steers a heading error out."""
-    lookahead_cm: PositiveFloat = 15.0
+    lookahead_cm: PositiveFloat = 10.0
     """Within this distance of the target the heading loop fades out: the stop targets turn
     the last of the heading."""
     observer_gain: Annotated[float, msgspec.Meta(ge=0, le=1)] = 0.5

@@ -66,7 +66,9 @@ async def test_a_path_gives_one_finished_per_figure_in_order(in_process: Any) ->
 
 
 @pytest.mark.asyncio
-@pytest.mark.parametrize(("seed", "controller"), [(3, None), (7, "ppt1"), (11, "open-loop")])
+@pytest.mark.parametrize(
+    ("seed", "controller"), [(3, None), (5, "lejon"), (7, "ppt1"), (11, "open-loop"), (13, "lejon2006")]
+)
 async def test_lockstep_over_the_bus_equals_the_harness_bit_for_bit(
     in_process: Any, seed: int, controller: str | None
 ) -> None:
@@ -75,6 +77,7 @@ async def test_lockstep_over_the_bus_equals_the_harness_bit_for_bit(
         await rig.submit(PATH)
         ends = await rig.terminals(len(PATH))
         assert [e.pose for e in ends] == [f.odometry for f in expected.figures]
+        assert [e.corrections for e in ends] == [f.corrections for f in expected.figures]
         assert ends[-1].global_pose == expected.odometry
         assert ends[-1].seq is not None
         while (truth := await rig.truth.get(5.0)).seq < ends[-1].seq + 1:

@@ -60,6 +60,9 @@ async def test_three_processes_in_lockstep_equal_the_harness_bit_for_bit(
         expected = simulate(DIDI, PATH, seed=12)
         assert [e.kind for e in ends] == ["finished"] * len(PATH)
         assert [e.pose for e in ends] == [f.odometry for f in expected.figures]
+        # the profile's own controller, lejon, with MoveMentor's moves: they ran, over the bus too
+        assert [e.corrections for e in ends] == [f.corrections for f in expected.figures]
+        assert sum(f.corrections for f in expected.figures) > 0
         assert ends[-1].seq is not None
         while (truth := await rig.truth.get(5.0)).seq < ends[-1].seq + 1:
             pass
