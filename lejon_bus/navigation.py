@@ -160,17 +160,19 @@ def _remaining(figure: Primitive, offset: Pose) -> Primitive:
     )
 
 
-def tolerance(profile: DriveParameters, figure: Primitive) -> tuple[float, float]:
+def tolerance(profile: DriveParameters, figure: Primitive, followed: bool = False) -> tuple[float, float]:
     """MoveMentor's (position cm, heading degrees): the profile's, or one tick of travel q_s and
-    one heading quantum q_θ (a point rotation's for a ROTATE, eq. 1.2.10)."""
+    one heading quantum q_θ (a point rotation's for a ROTATE, eq. 1.2.10). A turn that a drive
+    follows (a goto's first leg) is held to the finer quantum: its heading error would become a
+    cross-track error over the drive."""
     k = Constants.of(profile)
     m = profile.movementor
-    coarse = isinstance(figure, Rotate) or profile.drive == "ddd"  # a DDD cannot turn one wheel alone
+    coarse = (isinstance(figure, Rotate) and not followed) or profile.drive == "ddd"  # a DDD cannot pivot
     heading = k.q_theta_rotate_deg if coarse else k.q_theta_curve_deg
     return (m.tolerance_cm or k.q_s_cm, m.tolerance_deg or heading)
 
 
-def correction(one: Leg, pose: Pose, profile: DriveParameters) -> Primitive | None:
+def correction(one: Leg, pose: Pose, profile: DriveParameters, followed: bool = False) -> Primitive | None:
     """MoveMentor's next move for a robot at odometric `pose` after `one`, or None within tolerance.
 
     The error is split in the commanded end's frame: along-track, cross-track, heading. A heading
@@ -181,7 +183,7 @@ def correction(one: Leg, pose: Pose, profile: DriveParameters) -> Primitive | No
     leg, which is steered to its commanded pose and takes it out on the way: moving sideways
     takes three moves (turn, drive, turn back), which would cost more time than the figure.
     """
-    position_tol, heading_tol = tolerance(profile, one.figure)
+    position_tol, heading_tol = tolerance(profile, one.figure, followed)
     error = relative(one.end, pose)
     power = _creep(profile)
     if abs(error.theta_deg) >= heading_tol:
@@ -259,7 +261,8 @@ class PathNavigator:
         planned = self._legs[self._leg]
         wanted = self.figures[self.index].correct
         correcting = self.correct if wanted is None else wanted
-        move = correction(planned, self.pose, self.profile)  # after every leg: a goto's too
+        followed = self._leg + 1 < len(self._legs)
+        move = correction(planned, self.pose, self.profile, followed)  # after every leg: a goto's too
         if correcting and move is not None and self._moves < self.profile.movementor.max_moves:
             self._moves += 1
             self._move = leg(move, self.pose)

@@ -67,6 +67,12 @@ class Control(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """The most the cross-track feedback turns the heading away from the path's."""
     heading_time_ms: PositiveFloat = 300.0
     """Time constant with which the heading loop steers a heading error out."""
+    heading_damping: NonNegativeFloat = 1.0
+    """Weight of the measured drift velocity (eq. 1.3.2) against the heading loop's: damps the
+    overshoot of a heading that the motors' lag lets run on."""
+    headroom: Annotated[float, msgspec.Meta(gt=0, le=1)] = 0.9
+    """Cruise of a TRANSLATE or CURVE at this share of the level's speed, so that the heading loop
+    can speed a wheel up as well as slow the other down."""
     lookahead_cm: PositiveFloat = 10.0
     """Within this distance of the target the heading loop fades out: the stop targets turn
     the last of the heading."""

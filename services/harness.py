@@ -189,7 +189,7 @@ def simulate_paths(
         raw = sim.step(out.mode, out.power, out.stop_after)
         steps = steps + active
         idle = np.where(active & (raw == before).all(axis=1), idle + 1, 0)
-        for i in track:
+        for i in (i for i in track if active[i]):  # a robot whose path has ended is done
             runs.truth_track[i].append(_pose(sim.x[i], sim.y[i], sim.theta[i]))
             local = _pose(engine.pose.x[i], engine.pose.y[i], engine.pose.theta[i])
             runs.odometry_track[i].append(compose(navigators[i].pose, local))

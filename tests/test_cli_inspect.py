@@ -61,6 +61,10 @@ def test_plan_rotate_on_nxt(capsys: pytest.CaptureFixture[str]) -> None:
         (["plan", "curve", "50"], "invalid curve: takes 2 value(s): radius_cm angle_deg"),
         (["plan", "translate", "nan"], "invalid distance_cm: must be a finite number"),
         (["profile", "nobody"], "invalid profile: no shipped profile or file named 'nobody'"),
+        (["plan", "goto", "0", "0"], "invalid figure: goto: the path is at this pose already"),
+        (["plan", "goto", "10"], "invalid goto: takes 2 or 3 value(s): x_cm y_cm theta_deg"),
+        (["plan", "goto", "inf", "0"], "invalid x_cm: must be a finite number"),
+        (["simulate", "goto", "0", "0", "--no-noise"], "invalid figures[0]: goto: the path is at this pose"),
     ],
 )
 def test_invalid_input_exits_2_naming_the_field(
@@ -69,3 +73,19 @@ def test_invalid_input_exits_2_naming_the_field(
     code, out, err = run(capsys, *argv)
     assert code == 2 and out == ""
     assert message in err
+
+
+def test_plan_goto_lists_its_legs_from_the_origin(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = run(capsys, "plan", "goto", "30", "40", "180", "--json")
+    legs = json.loads(out)["legs"]
+    assert code == 0 and [leg["figure"]["type"] for leg in legs] == ["rotate", "translate", "rotate"]
+    assert legs[0]["target_ticks"] == {"left": 6, "right": 6}  # 53.13° · TPD = 5.9 → 6 ticks (table 1.4)
+    assert legs[1]["target_ticks"] == {"left": 61, "right": 61}  # 50 cm · TPC = 60.6 → 61 (table 1.3)
+    end = legs[-1]["target_pose"]
+    assert (end["x_cm"], end["y_cm"], end["theta_deg"]) == pytest.approx((30.0, 40.0, 180.0))
+
+
+def test_simulate_goto_arrives_without_noise(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = run(capsys, "simulate", "goto", "40", "-30", "--no-noise", "--json")
+    pose = json.loads(out)["odometry"]
+    assert code == 0 and abs(pose["x_cm"] - 40.0) < 1.0 and abs(pose["y_cm"] + 30.0) < 1.0

@@ -162,7 +162,7 @@ def test_figure_correct_false_and_the_profile_turn_movementor_off() -> None:
 def test_without_noise_the_closed_course_closes_in_odometry_within_the_quantisation() -> None:
     result = simulate(DIDI, COURSE, noise=False)
     end = result.odometry
-    assert math.hypot(end.x_cm, end.y_cm) <= K.q_s_cm
+    assert math.hypot(end.x_cm, end.y_cm) <= math.sqrt(2) * K.q_s_cm  # a tick along, a tick across
     assert abs(end.theta_deg - 360.0) <= K.q_theta_curve_deg
     truth = result.truth  # no noise: the robot is where its odometry says, to the quantisation
     assert math.hypot(truth.x_cm, truth.y_cm) <= 3 * K.q_s_cm

@@ -188,14 +188,17 @@ class LejonController:
         lead = ahead.max(axis=1)
         ramp = np.sqrt(2.0 * decel * lead) + model[0] / 2.0
         rising = observed.max(axis=1) + c.accel * tb * tb
-        pace = np.minimum(np.minimum(top, ramp), rising)
+        cruise = np.where(is_rotate, top, top * c.headroom)
+        pace = np.minimum(np.minimum(cruise, ramp), rising)
         refs = pace[:, None] * ahead / np.maximum(lead, 1e-9)[:, None]
         # The heading loop: the path's heading here, turned back towards the path by the
         # cross-track error, steered out over `heading_time_ms`; it fades out near the target.
         limit = math.radians(c.lateral_limit_deg)
         aim = swept - np.clip(np.arctan(c.lateral_gain * lateral), -limit, limit)
         fade = np.clip(remaining / c.lookahead_cm - 1.0, 0.0, 1.0) * ~is_rotate
-        steer = (aim - ct) * axle * tpc * p.time_base_ms / c.heading_time_ms * fade
+        steer = (aim - ct) * axle * tpc * p.time_base_ms / c.heading_time_ms
+        drift = (observed[:, 1] - observed[:, 0]) - (refs[:, 1] - refs[:, 0])  # beyond the path's
+        steer = (steer - c.heading_damping * drift) * fade
         refs = refs + np.stack([-steer / 2.0, steer / 2.0], axis=1)
         # A wheel whose partner is stopped drives to its own target alone.
         alone = np.minimum(top[:, None], np.sqrt(2.0 * decel * ahead) + model[0] / 2.0)
