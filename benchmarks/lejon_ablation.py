@@ -1,7 +1,9 @@
 """Each part of the `lejon` controller must earn its place: `lejon eval` with one part taken out.
 
-Prints, per variant, the headline errors (means over DIDI's power levels 2-7 and the sizes of each
-figure, true end pose against the commanded one) and the mean figure time. Run:
+Prints, per variant, means over DIDI's power levels 2-7 and the sizes of each figure: TRANSLATE
+along-track truth error and control (odometric vs commanded) position error, ROTATE heading truth
+error, CURVE truth and control position error, the course's truth and control closure, and the mean
+times of the course and of a TRANSLATE. Run:
 
     .venv/bin/python benchmarks/lejon_ablation.py [--runs 20] [--seed 0]
 """
@@ -30,7 +32,6 @@ def variants(base: DriveParameters) -> dict[str, tuple[DriveParameters, bool]]:
         "lejon (all parts)": (base, True),
         "no MoveMentor": (base, False),
         "no coast anticipation (coast_ms = 0)": (with_control(coast_ms=0.0), True),
-        "no deceleration ramp (decel ×100)": (with_control(decel=c.decel * 100.0), True),
         "no acceleration ramp (accel ×100)": (with_control(accel=c.accel * 100.0), True),
         "no cross-track feedback (lateral_gain = 0)": (with_control(lateral_gain=0.0), True),
         "no heading loop (heading_time ×1000)": (
@@ -44,14 +45,22 @@ def headline(rows: list[Row]) -> str:
     def m(figure: str, value: str) -> float:
         return float(np.mean([getattr(r, value) for r in rows if r.figure == figure]))
 
-    def e(figure: str, field: str) -> float:
-        return float(np.mean([getattr(r.truth_error, field) for r in rows if r.figure == figure]))
+    def e(figure: str, kind: str, field: str) -> float:
+        return float(np.mean([getattr(getattr(r, kind), field) for r in rows if r.figure == figure]))
 
-    return (
-        f"{e('translate', 'along_cm'):6.2f} {e('translate', 'position_cm'):6.2f} "
-        f"{e('rotate', 'heading_deg'):6.1f} {e('curve', 'position_cm'):6.2f} {e('curve', 'heading_deg'):6.1f} "
-        f"{e('course', 'position_cm'):6.2f} {m('course', 'time_s'):6.1f} {m('translate', 'time_s'):6.2f}"
-    )
+    t, c = "truth_error", "control_error"
+    cells = [
+        f"{e('translate', t, 'along_cm'):6.2f}",
+        f"{e('translate', c, 'position_cm'):6.2f}",
+        f"{e('rotate', t, 'heading_deg'):6.1f}",
+        f"{e('curve', t, 'position_cm'):6.2f}",
+        f"{e('curve', c, 'position_cm'):6.2f}",
+        f"{e('course', t, 'position_cm'):6.2f}",
+        f"{e('course', c, 'position_cm'):6.2f}",
+        f"{m('course', 'time_s'):6.1f}",
+        f"{m('translate', 'time_s'):6.2f}",
+    ]
+    return " ".join(cells)
 
 
 def main() -> None:
@@ -62,8 +71,8 @@ def main() -> None:
     base = load_profile("didi")
     print(f"DIDI, noise on, P2-P7, {args.runs} runs per cell (seeds {args.seed}..), controller lejon")
     print(
-        f"{'variant':44} {'T along':>6} {'T pos':>6} {'R head':>6} {'C pos':>6} {'C head':>6} "
-        f"{'course':>6} {'c. s':>6} {'T s':>6}"
+        f"{'variant':44} {'T alng':>6} {'T ctl':>6} {'R head':>6} {'C pos':>6} {'C ctl':>6} "
+        f"{'course':>6} {'co ctl':>6} {'co s':>6} {'T s':>6}"
     )
     for name, (profile, correct) in variants(base).items():
         started = time.perf_counter()

@@ -58,9 +58,6 @@ class Control(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     accel: PositiveFloat = 150.0
     """Acceleration of the speed reference from rest, ticks/s²: no faster than the motors follow,
     so the wheel that should go slower (a curve's inner) is not dragged along at full power."""
-    decel: PositiveFloat = 160.0
-    """Deceleration of the speed reference before the target, ticks/s²: the ramp that slows the
-    wheels through the low levels so the stop lands on the tick."""
     lateral_gain: NonNegativeFloat = 0.1
     """Cross-track feedback, rad of heading per cm off the ideal path (before the atan)."""
     lateral_limit_deg: PositiveFloat = 15.0

@@ -6,11 +6,13 @@ error stays, the coasting after the brake (seed 4.2.2) carries the robot past. T
 works on the odometric pose instead, in the leg's commanded frame (`LegReference`), with two
 loops in the manner of Pybricks' drive base, both on time-parametrised references:
 
-- progress: the wheels' remaining ticks to the commanded end pose, and a speed reference that
-  ramps down before the target (`Control.decel`), so the stop happens at a low, predictable speed;
+- progress: the wheels' remaining ticks to the commanded end pose, recomputed from the pose every
+  sample, and a speed reference that ramps up from rest (`Control.accel`) as fast as the motors
+  follow, so the wheel that should go slower is never dragged along;
 - heading: the heading the ideal path has at the robot's position, plus a cross-track term that
   steers the robot back onto the path (`Control.lateral_gain`), turned into a wheel speed
-  difference over a lookahead distance (feed-forward: the path's curvature).
+  difference (damped by the measured drift velocity of eq. 1.3.2) and faded out near the target,
+  where the wheels' stop targets turn the last of the heading.
 
 What is left to the actuator's eight torque levels: each wheel's speed reference becomes a power
 level through the PPT1 plant (eq. 1.3.4) with its lag inverted (`Control.motor_lag_ms`); the
@@ -176,20 +178,19 @@ class LejonController:
         stop_after = np.floor(remaining_ticks - coast + 0.5).astype(np.int64)
         reached = stop_after <= 0
 
-        # Speed references: the wheel with the most ticks left leads, on a ramp that slows it
-        # before the target; the other follows in proportion (both arrive together, which turns
-        # the heading to the aim and keeps the wheels in step).
+        # Speed references: the wheel with the most ticks left leads, on a ramp up from rest; the
+        # other follows in proportion (both arrive together, which turns the heading to the aim
+        # and keeps the wheels in step). No ramp down: the stop anticipates the coasting, and a
+        # ramp before the target measured no better and slower (benchmarks/lejon_ablation.py).
         levels = np.arange(p.power_min, p.power_max + 1, dtype=np.float64)
         model = _ppt1(p, levels)
         cap = np.clip(power.max(axis=1), p.power_min, p.power_max)
         top = model[cap - p.power_min]
-        decel = c.decel * tb * tb
         ahead = np.maximum(remaining_ticks - coast, 0.0)
         lead = ahead.max(axis=1)
-        ramp = np.sqrt(2.0 * decel * lead) + model[0] / 2.0
         rising = observed.max(axis=1) + c.accel * tb * tb
         cruise = np.where(is_rotate, top, top * c.headroom)
-        pace = np.minimum(np.minimum(cruise, ramp), rising)
+        pace = np.minimum(cruise, rising)
         refs = pace[:, None] * ahead / np.maximum(lead, 1e-9)[:, None]
         # The heading loop: the path's heading here, turned back towards the path by the
         # cross-track error, steered out over `heading_time_ms`; it fades out near the target.
@@ -201,8 +202,7 @@ class LejonController:
         steer = (steer - c.heading_damping * drift) * fade
         refs = refs + np.stack([-steer / 2.0, steer / 2.0], axis=1)
         # A wheel whose partner is stopped drives to its own target alone.
-        alone = np.minimum(top[:, None], np.sqrt(2.0 * decel * ahead) + model[0] / 2.0)
-        refs = np.where(stopped.any(axis=1, keepdims=True), alone, refs)
+        refs = np.where(stopped.any(axis=1, keepdims=True), np.where(ahead > 0, top[:, None], 0.0), refs)
 
         # Power levels: the lag inverted (over two time bases: gentle enough for a quantised
         # speed), the PPT1 curve inverted, the fraction carried on; never above the figure's level.
