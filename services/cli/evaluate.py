@@ -1,0 +1,159 @@
+"""`lejon eval`: the seed's evaluation (4.2) on batches of simulated robots, in process, no bus."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import cast
+
+from lejon_bus.errors import InvalidInput
+from lejon_bus.profile import load_profile
+from schemas.profile import ControllerName, DriveParameters
+from services import eval_report
+from services.demo import COURSE
+from services.eval_plot import write_plots
+from services.evaluation import CONTROLLERS, FIGURES, SIZES, evaluate
+from services.harness import SimulationStuck
+
+PLOT_TRACKS = 3
+"""Runs per figure and size whose tracks `--plot` draws."""
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser("eval", help="the seed's evaluation: every controller × figure × size × power level")
+    p.add_argument("--profile", default="didi", metavar="NAME|PATH")
+    p.add_argument("--controllers", default=",".join(CONTROLLERS), metavar="LIST", help="comma-separated")
+    p.add_argument("--figures", default=",".join(FIGURES), metavar="LIST", help="comma-separated")
+    p.add_argument(
+        "--sizes",
+        action="append",
+        default=[],
+        metavar="[FIGURE=]LIST",
+        help="cm or degrees, comma-separated; FIGURE=LIST for one figure, a plain LIST for every "
+        "figure asked but the course (repeatable; default: the seed's matrix)",
+    )
+    p.add_argument(
+        "--powers", default=None, metavar="A-B|LIST", help="power levels, e.g. 0-7 or 2,4,7 (default: every)"
+    )
+    p.add_argument("--runs", type=int, default=20, metavar="N", help="robots per cell (seeds S..S+N-1)")
+    p.add_argument("--seed", type=int, default=0, metavar="S")
+    p.add_argument(
+        "--correct",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="MoveMentor's correction moves for the lejon controller (default: on)",
+    )
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    p.add_argument("--plot", type=Path, default=None, metavar="DIR", help="write the PNGs into DIR")
+    p.set_defaults(func=_eval)
+
+
+def _items(option: str, value: str, known: tuple[str, ...]) -> list[str]:
+    items = [v.strip() for v in value.split(",") if v.strip()]
+    if not items:
+        raise InvalidInput(option, f"must name at least one of {', '.join(known)}")
+    for item in items:
+        if item not in known:
+            raise InvalidInput(option, f"unknown {item!r} (choose from {', '.join(known)})")
+    return list(dict.fromkeys(items))
+
+
+def _number_list(option: str, value: str) -> list[float]:
+    out = []
+    for item in value.split(","):
+        try:
+            size = float(item)
+        except ValueError:
+            raise InvalidInput(option, f"{item.strip()!r} is not a number") from None
+        if not math.isfinite(size) or size == 0.0:
+            raise InvalidInput(option, f"every size must be finite and non-zero, got {item.strip()}")
+        out.append(size)
+    return out
+
+
+def parse_sizes(values: list[str], figures: list[str]) -> dict[str, Sequence[float]]:
+    """`--sizes`: `LIST` for every figure asked but the course, `FIGURE=LIST` for one."""
+    sizes: dict[str, Sequence[float]] = {}
+    for value in values:
+        name, sep, rest = value.partition("=")
+        if sep:
+            if name not in SIZES or name == "course":
+                raise InvalidInput("sizes", f"unknown figure {name!r} (choose from translate, rotate, curve)")
+            sizes[name] = _number_list("sizes", rest)
+        else:
+            for figure in figures:
+                if figure != "course":
+                    sizes[figure] = _number_list("sizes", value)
+    return sizes
+
+
+def parse_powers(value: str | None, profile: DriveParameters) -> list[int] | None:
+    """`--powers`: `A-B` or a comma list of levels, each within the profile's power range."""
+    if value is None:
+        return None
+    lo, hi = profile.power_min, profile.power_max
+    levels: list[int] = []
+    for item in value.split(","):
+        first, sep, last = item.strip().partition("-")
+        if not first.isdigit() or (sep and not last.isdigit()):
+            raise InvalidInput("powers", f"give A-B or a comma list of levels, got {value!r}")
+        a, b = int(first), int(last if sep else first)
+        if b < a:
+            raise InvalidInput("powers", f"the range {item.strip()} runs backwards")
+        levels += range(a, b + 1)
+    bad = [p for p in levels if not lo <= p <= hi]
+    if bad:
+        raise InvalidInput("powers", f"levels must be within {lo}-{hi} (the profile's), got {bad[0]}")
+    return sorted(set(levels))
+
+
+def _eval(args: argparse.Namespace) -> int:
+    if args.runs < 1:
+        raise InvalidInput("runs", f"must be at least 1, got {args.runs}")
+    if args.seed < 0:
+        raise InvalidInput("seed", f"must be a non-negative integer, got {args.seed}")
+    controllers = cast(list[ControllerName], _items("controllers", args.controllers, CONTROLLERS))
+    figures = _items("figures", args.figures, FIGURES)
+    sizes = parse_sizes(args.sizes, figures)
+    profile = load_profile(args.profile)
+    powers = parse_powers(args.powers, profile)
+    start = time.perf_counter()
+    try:
+        result = evaluate(
+            profile,
+            controllers=controllers,
+            figures=figures,
+            sizes=sizes,
+            powers=powers,
+            runs=args.runs,
+            seed=args.seed,
+            correct=args.correct,
+            course=COURSE,
+            tracks=PLOT_TRACKS if args.plot is not None else 0,
+        )
+    except SimulationStuck as error:
+        print(f"lejon: eval: {error}", file=sys.stderr)
+        return 1
+    seconds = time.perf_counter() - start
+    if args.json:
+        doc = eval_report.document(
+            result.rows,
+            profile=args.profile,
+            runs=args.runs,
+            seed=args.seed,
+            correct=args.correct,
+            seconds=seconds,
+        )
+        print(json.dumps(doc, indent=2))
+        print(f"lejon eval: {len(result.rows)} cells in {seconds:.1f} s", file=sys.stderr)
+    else:
+        print(eval_report.text(result.rows, seconds), end="")
+    if args.plot is not None:
+        for path in write_plots(result, args.plot):
+            print(f"plot: {path}", file=sys.stderr if args.json else sys.stdout)
+    return 0
