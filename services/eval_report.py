@@ -102,7 +102,7 @@ def summary_lines(rows: Sequence[Row]) -> list[str]:
 
 def text(rows: Sequence[Row], seconds: float) -> str:
     """The whole text output of `lejon eval`."""
-    return "\n".join([*tables(rows), *summary_lines(rows), "", f"evaluated in {seconds:.1f} s"]) + "\n"
+    return "\n".join([*tables(rows), *summary_lines(rows), "", f"evaluated in {seconds:.2f} s"]) + "\n"
 
 
 def document(
