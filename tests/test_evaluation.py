@@ -241,3 +241,18 @@ def test_that_the_docs_show_the_header_and_every_json_key() -> None:
     assert HEADER in page.splitlines()
     assert "<!-- eval: results -->" in page
     assert [k for k in sorted(ROW_KEYS | ERROR_KEYS | POSE_KEYS) if f"`{k}`" not in page] == []
+
+
+def test_that_markdown_names_the_command_that_reproduces_it(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([*TINY, "--markdown"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    command = (
+        "lejon eval --controllers lejon,lejon2006 --figures rotate --sizes 90 --powers 7 --runs 2 --markdown"
+    )
+    assert lines[0].startswith(f"`{command}` — ")
+    assert [line.split(" | ")[:2] for line in lines[4:]] == [
+        ["| rotate", "position cm"],
+        ["| rotate", "along cm"],
+        ["| rotate", "heading °"],
+        ["| rotate", "time s"],
+    ]

@@ -49,6 +49,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="MoveMentor's correction moves for the lejon controller (default: on)",
     )
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    p.add_argument(
+        "--markdown",
+        action="store_true",
+        help="the README's table: lejon beside lejon2006, the ratio, the floor",
+    )
     p.add_argument("--plot", type=Path, default=None, metavar="DIR", help="write the PNGs into DIR")
     p.set_defaults(func=_eval)
 
@@ -112,6 +117,26 @@ def parse_powers(value: str | None, profile: DriveParameters) -> list[int] | Non
     return sorted(set(levels))
 
 
+def command_of(args: argparse.Namespace) -> str:
+    """The command line that reproduces a run: `lejon eval` and the options that differ from the
+    defaults, for the markdown table's caption."""
+    words = ["lejon eval"]
+    defaults = {"profile": "didi", "controllers": ",".join(CONTROLLERS), "figures": ",".join(FIGURES)}
+    for option, default in defaults.items():
+        if getattr(args, option) != default:
+            words.append(f"--{option} {getattr(args, option)}")
+    words += [f"--sizes {value}" for value in args.sizes]
+    if args.powers is not None:
+        words.append(f"--powers {args.powers}")
+    if args.runs != 20:
+        words.append(f"--runs {args.runs}")
+    if args.seed != 0:
+        words.append(f"--seed {args.seed}")
+    if not args.correct:
+        words.append("--no-correct")
+    return " ".join([*words, "--markdown"])
+
+
 def _eval(args: argparse.Namespace) -> int:
     if args.runs < 1:
         raise InvalidInput("runs", f"must be at least 1, got {args.runs}")
@@ -151,6 +176,8 @@ def _eval(args: argparse.Namespace) -> int:
         )
         print(json.dumps(doc, indent=2))
         print(f"lejon eval: {len(result.rows)} cells in {seconds:.1f} s", file=sys.stderr)
+    elif args.markdown:
+        print(eval_report.markdown(result.rows, command_of(args)), end="")
     else:
         print(eval_report.text(result.rows, seconds), end="")
     if args.plot is not None:
