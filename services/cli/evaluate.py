@@ -175,11 +175,12 @@ def _eval(args: argparse.Namespace) -> int:
             seconds=seconds,
         )
         print(json.dumps(doc, indent=2))
-        print(f"lejon eval: {len(result.rows)} cells in {seconds:.1f} s", file=sys.stderr)
     elif args.markdown:
         print(eval_report.markdown(result.rows, command_of(args)), end="")
     else:
         print(eval_report.text(result.rows, seconds), end="")
+    if args.json or args.markdown:  # stdout stays one document
+        print(f"lejon eval: {len(result.rows)} rows in {seconds:.2f} s", file=sys.stderr)
     if args.plot is not None:
         for path in write_plots(result, args.plot):
             print(f"plot: {path}", file=sys.stderr if args.json else sys.stdout)
