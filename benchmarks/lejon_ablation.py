@@ -38,6 +38,8 @@ def variants(base: DriveParameters) -> dict[str, tuple[DriveParameters, bool]]:
             with_control(heading_time_ms=c.heading_time_ms * 1000.0),
             True,
         ),
+        "no heading damping (heading_damping = 0)": (with_control(heading_damping=0.0), True),
+        "no headroom (headroom = 1)": (with_control(headroom=1.0), True),
     }
 
 

@@ -20,7 +20,8 @@ from typing import Any, TypeVar
 
 import msgspec
 
-from lejon_bus.figures import compose, path_target_poses, relative
+from lejon_bus.figures import compose, relative
+from lejon_bus.navigation import path_target_poses
 from schemas.common import Pose
 from schemas.drive import DriveState, MotionEvent, MotionReport
 from schemas.figures import Figure
