@@ -18,7 +18,7 @@ from schemas.drive import (
     Resume,
     SubmitPath,
 )
-from schemas.figures import Curve, Figure, Rotate, Translate
+from schemas.figures import Curve, Figure, Goto, Rotate, Translate
 from schemas.profile import MoveMentorSettings
 from schemas.steer import (
     LegReference,
@@ -431,3 +431,56 @@ def test_old_ended_ids_are_forgotten_beyond_the_limit(monkeypatch: pytest.Monkey
     core.control(Clear())
     submit(core, T100, cid="d")  # a, b, c ended: the oldest, a, is forgotten
     assert core.submit(SubmitPath([R90], "a"))[0] == Accepted("a", 1, 1)
+
+
+# -- MoveMentor and goto --------------------------------------------------------------------------
+
+
+def test_movementor_moves_run_under_the_figure_and_finished_carries_their_count() -> None:
+    core = DriveModelCore(DIDI)  # MoveMentor on, as shipped
+    core.on_presence(steerer=True, rcx=True)
+    submit(core, Translate(50.0), cid="m")
+    effects = core.on_finished(fin("m", 0, Pose(47.0, 0.0, 0.0)))  # 3 cm short: a correction move
+    assert events(effects) == []  # no event: the figure is not finished
+    setup = next(e for e in effects if isinstance(e, SteerSetup))
+    assert (setup.command_id, setup.figure_index) == ("m", 0)
+    assert setup.params.target_ticks == WheelPair(4, 4)  # 3 cm · TPC = 3.6 → 4 ticks, forward
+    assert core.drive_state().state == "MOVING"
+    (finished,) = core.on_finished(fin("m", 0, Pose(3.1, 0.0, 0.0)))
+    assert isinstance(finished, MotionEvent) and finished.kind == "finished"
+    assert finished.corrections == 1 and finished.reason == ""
+    approx_pose(finished.pose, 50.1, 0.0, 0.0)  # the figure's pose: both of its legs composed
+    assert finished.residual is not None and finished.residual.x_cm == pytest.approx(0.1)
+
+
+def test_a_correction_that_gives_up_says_how_far_off_the_figure_ended() -> None:
+    strict = msgspec.structs.replace(DIDI, movementor=MoveMentorSettings(max_moves=1, tolerance_cm=0.01))
+    core = DriveModelCore(strict)
+    core.on_presence(steerer=True, rcx=True)
+    submit(core, Translate(50.0), cid="g")
+    core.on_finished(fin("g", 0, Pose(48.0, 0.0, 0.0)))
+    (finished,) = core.on_finished(fin("g", 0, Pose(1.5, 0.0, 0.0)))  # still 0.5 cm short
+    assert isinstance(finished, MotionEvent) and finished.kind == "finished"  # the figure was driven
+    assert finished.corrections == 1
+    assert finished.reason == (
+        "MoveMentor gave up after 1 moves: -0.50 cm along, +0.00 cm across, +0.0° off the commanded pose"
+    )
+
+
+def test_a_goto_is_planned_whole_at_submit_and_driven_leg_by_leg_under_one_figure() -> None:
+    core = live()
+    refused, effects = core.submit(SubmitPath([Translate(20.0), Goto(20.0, 0.0)]))
+    assert refused == Rejected(
+        "figures[1]", "goto: the path is at this pose already, there is nothing to drive"
+    )
+    assert effects == [] and core.drive_state().queue == []  # nothing queued, nothing started
+    submit(core, Goto(0.0, 50.0, 0.0), cid="go")  # turn left 90°, drive 50 cm, turn right 90°
+    first = core.on_finished(fin("go", 0, Pose(0.0, 0.0, 90.0)))
+    setup = next(e for e in first if isinstance(e, SteerSetup))
+    assert events(first) == [] and setup.params.reference is not None
+    assert setup.params.reference.kind == "translate" and setup.params.reference.size == pytest.approx(50.0)
+    second = core.on_finished(fin("go", 0, Pose(50.0, 0.0, 0.0)))
+    assert events(second) == [] and next(e for e in second if isinstance(e, SteerSetup)).params.reference
+    (finished,) = core.on_finished(fin("go", 0, Pose(0.0, 0.0, -90.0)))
+    assert isinstance(finished, MotionEvent) and finished.kind == "finished"
+    approx_pose(finished.global_pose, 0.0, 50.0, 0.0)

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from lejon_bus.figures import compose, path_target_poses, target_pose
+from lejon_bus.figures import compose, target_pose
+from lejon_bus.navigation import path_target_poses
 from schemas.common import Pose
 from schemas.drive import CurrentFigure, DriveState, MotionEvent, MotionReport, QueuedPath
 from schemas.figures import Curve, Rotate, Translate
@@ -129,7 +130,7 @@ def test_that_an_unknown_running_path_draws_its_running_figure_and_the_last_path
     view.on_state("didi", state)
     commanded = view.take_updates()["didi"]["drive"]["commanded"]
     assert commanded["start"] == [10.0, 5.0, 0.0]
-    assert commanded["figures"] == [{"type": "rotate", "angle_deg": 90.0, "power": None}]
+    assert commanded["figures"] == [{"type": "rotate", "angle_deg": 90.0, "power": None, "correct": None}]
     view.on_state("didi", DriveState("IDLE", None, [], Pose(20.0, 5.0, 90.0), Pose()))
     drive = view.take_updates()["didi"]["drive"]
     assert drive["current"] is None and drive["commanded"]["done"]
