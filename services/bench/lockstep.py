@@ -1,0 +1,144 @@
+"""`lejon bench lockstep`: time bases per second of one robot in lockstep, beside zenoh's own limit.
+
+- `in-process`: the harness (`services.harness.simulate`), steerer core and simulated RCX, no bus;
+- `one-process`: the three services on one session in this process, a client submits the figure;
+- `three-processes`: one `lejon run --mode lockstep` process per service, meshed as peers;
+- `zenoh-floor`: a bare zenoh-python ping-pong through an asyncio loop on one session, the same
+  two loop wake-ups per round trip as a lockstep step (sample → steerer, command → RCX): the most
+  a lockstep loop over this bus can reach here.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Sequence
+from typing import Literal
+
+import msgspec
+import zenoh
+
+from lejon_bus.bridge import Bus
+from lejon_bus.keys import Keys
+from lejon_bus.kinematics import Constants
+from lejon_bus.profile import load_profile
+from lejon_bus.session import BusOptions, open_session
+from schemas.drive import MotionEvent, SubmitPath, SubmitReply
+from schemas.figures import Translate
+from schemas.profile import DriveParameters
+from services.bench.common import free_endpoint, processes
+from services.harness import simulate
+from services.runner import running_services
+
+Topology = Literal["in-process", "one-process", "three-processes", "zenoh-floor"]
+TOPOLOGIES: tuple[Topology, ...] = ("in-process", "one-process", "three-processes", "zenoh-floor")
+DEFAULT_TIME_BASES = 3000
+READY_TIMEOUT_S = 30.0
+POWER = 5
+
+
+class LockstepFigure(msgspec.Struct, frozen=True):
+    topology: str
+    time_bases_per_s: float
+
+
+def figure_for(profile: DriveParameters, time_bases: int) -> Translate:
+    """A TRANSLATE at P5 that lasts about `time_bases` time bases."""
+    ticks_per_cm = Constants.of(profile).tpc
+    return Translate(max(1.0, time_bases * profile.velocity_vector[POWER] / ticks_per_cm), power=POWER)
+
+
+def in_process(time_bases: int) -> float:
+    profile = load_profile("didi")
+    started = time.perf_counter()
+    result = simulate(profile, [figure_for(profile, time_bases)], seed=1)
+    return result.steps / (time.perf_counter() - started)
+
+
+async def _drive(client: Bus, keys: Keys, figure: Translate) -> float:
+    """Wait for the three services, submit one figure, time it to its `finished` event."""
+    finished = client.subscribe(keys.event("finished"), MotionEvent)
+    wanted = {keys.alive(s) for s in ("drive-model", "steerer", "rcx-sim")}
+    async with asyncio.timeout(READY_TIMEOUT_S):
+        while await client.alive(keys.alive_all) != wanted:
+            await asyncio.sleep(0.05)
+    started = time.perf_counter()
+    await client.query(keys.submit, SubmitPath([figure]), SubmitReply, timeout=5.0)
+    event = await finished.get(READY_TIMEOUT_S + 600.0)
+    elapsed = time.perf_counter() - started
+    await finished.close()
+    assert event.seq is not None
+    return event.seq / elapsed
+
+
+async def one_process(time_bases: int) -> float:
+    keys = Keys("bench-lockstep-a")
+    endpoint = free_endpoint()
+    profile = load_profile("didi")
+    async with (
+        running_services(
+            keys.robot, profile, mode="lockstep", seed=1, bus=BusOptions.for_daemon(listen=(endpoint,))
+        ),
+        await Bus.open(BusOptions.for_client(connect=(endpoint,))) as client,
+    ):
+        return await _drive(client, keys, figure_for(profile, time_bases))
+
+
+async def three_processes(time_bases: int) -> float:
+    keys = Keys("bench-lockstep-b")
+    endpoint = free_endpoint()
+    common = ("--robot", keys.robot, "--mode", "lockstep", "--seed", "1", "--log-level", "WARNING")
+    with processes() as procs:
+        procs.lejon("run", "--services", "rcx-sim", "--listen", endpoint, *common)
+        options = BusOptions.for_client(connect=(endpoint,), extra={"connect/timeout_ms": "-1"})
+        async with await Bus.open(options) as client:
+            for service in ("steerer", "drive-model"):
+                procs.lejon("run", "--services", service, "--connect", endpoint, *common)
+            return await _drive(client, keys, figure_for(load_profile("didi"), time_bases))
+
+
+async def zenoh_floor(round_trips: int) -> float:
+    """Round trips per second: ping → (zenoh thread → loop) → pong → (zenoh thread → loop)."""
+    loop = asyncio.get_running_loop()
+    session = await asyncio.to_thread(open_session, BusOptions.for_daemon(listen=(free_endpoint(),)))
+    block = zenoh.CongestionControl.BLOCK
+    try:
+        ping = session.declare_publisher("bench/floor/ping", congestion_control=block)
+        pong = session.declare_publisher("bench/floor/pong", congestion_control=block)
+        waiter: list[asyncio.Future[None]] = []
+
+        def answered() -> None:
+            if waiter and not waiter[0].done():
+                waiter[0].set_result(None)
+
+        subscribers = [  # kept referenced for the whole run
+            session.declare_subscriber(
+                "bench/floor/ping", lambda s: loop.call_soon_threadsafe(pong.put, s.payload.to_bytes())
+            ),
+            session.declare_subscriber("bench/floor/pong", lambda s: loop.call_soon_threadsafe(answered)),
+        ]
+        payload = b"x" * 64
+        started = 0.0
+        for i in range(round_trips + 100):  # the first 100 warm up
+            if i == 100:
+                started = time.perf_counter()
+            waiter[:] = [loop.create_future()]
+            ping.put(payload)
+            async with asyncio.timeout(5.0):
+                await waiter[0]
+        rate = round_trips / (time.perf_counter() - started)
+        for subscriber in subscribers:
+            subscriber.undeclare()  # type: ignore[no-untyped-call]
+        return rate
+    finally:
+        await asyncio.to_thread(session.close)
+
+
+async def run(sizes: Sequence[int] = ()) -> list[LockstepFigure]:
+    """`sizes` = (time bases,) per topology (also the floor's round trips)."""
+    n = sizes[0] if sizes else DEFAULT_TIME_BASES
+    figures = [LockstepFigure("in-process", await asyncio.to_thread(in_process, n))]
+    figures.append(LockstepFigure("one-process", await one_process(n)))
+    figures.append(LockstepFigure("three-processes", await three_processes(n)))
+    figures.append(LockstepFigure("zenoh-floor", await zenoh_floor(n)))
+    return figures
