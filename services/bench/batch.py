@@ -1,8 +1,9 @@
 """`lejon bench batch`: robot-time-bases per second of the batch simulation (engine + physics).
 
-Robot i drives a TRANSLATE of 100 cm at P5 with seed i through `simulate_batch`, as the
-calibration and the evaluation run it; small batches are repeated until MIN_SECONDS have passed
-so that a figure is not one timer tick.
+Robot i drives a TRANSLATE of 400 cm at P5 (about 80 time bases, the longest cell of the
+calibration) with seed i through `simulate_batch`, as the calibration and the evaluation run it,
+set-up included; small batches are repeated until MIN_SECONDS have passed so that a figure is not
+one timer tick. A one-robot run first loads the compiled kernel, outside the timing.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from services.harness import simulate_batch
 
 DEFAULT_ROBOTS = (1, 100, 10_000, 100_000)
 MIN_SECONDS = 0.5
-FIGURE = Translate(100.0, power=5)
+FIGURE = Translate(400.0, power=5)
 
 
 class BatchFigure(msgspec.Struct, frozen=True):
@@ -39,4 +40,5 @@ def measure(robots: int) -> BatchFigure:
 
 def run(sizes: Sequence[int] = ()) -> list[BatchFigure]:
     """`sizes` = the batch sizes (robots)."""
+    simulate_batch(load_profile("didi"), [Translate(1.0)], [0])  # load the compiled kernel
     return [measure(n) for n in (sizes or DEFAULT_ROBOTS)]

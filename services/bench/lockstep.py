@@ -50,6 +50,7 @@ def figure_for(profile: DriveParameters, time_bases: int) -> Translate:
 
 def in_process(time_bases: int) -> float:
     profile = load_profile("didi")
+    simulate(profile, [Translate(1.0)], seed=1)  # load the compiled kernel first
     started = time.perf_counter()
     result = simulate(profile, [figure_for(profile, time_bases)], seed=1)
     return result.steps / (time.perf_counter() - started)

@@ -19,20 +19,25 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import get_args
 
 import numpy as np
 import numpy.typing as npt
 
-from lejon_bus.kinematics import Constants, FloatArray, arc_step
+from lejon_bus.kinematics import Constants, FloatArray
 from schemas.profile import DriveParameters
 from schemas.rcx import MotorMode
+from services.rcx_sim.kernel import drive, substeps
 
 IntArray = npt.NDArray[np.int64]
 
 MODES: tuple[MotorMode, ...] = get_args(MotorMode)
 FORWARD, BACKWARD, STOP, FLOAT = (MODES.index(m) for m in ("forward", "backward", "stop", "float"))
+_CODES = np.array([FORWARD, BACKWARD, STOP], dtype=np.int64)
+NOISE_BLOCK = 64
+"""Time bases of slip draws fetched at once per robot (fewer for big batches, see below)."""
+NOISE_BUFFER_FLOATS = 4_000_000
+"""At most this many draws (32 MB) are held for a batch."""
 
 
 def ppt1_speed(profile: DriveParameters, power: float) -> float:
@@ -42,17 +47,13 @@ def ppt1_speed(profile: DriveParameters, power: float) -> float:
     return per_period * 1000.0 / m.ks_time_base_ms
 
 
-@dataclass(frozen=True)
-class Outputs:
-    """Motor outputs as the physics sees them, per robot and motor (N, 2)."""
-
-    driven: npt.NDArray[np.bool_]
-    target: FloatArray
-    """The speed a driven wheel approaches (PPT1 under load), ticks/s."""
-    decel: FloatArray
-    """Constant deceleration of an undriven wheel per internal step, ticks/s."""
-    keep: FloatArray
-    """Factor on an undriven wheel's speed per internal step (the brake's back-EMF); 1 floating."""
+DRIVEN, TARGET, DECEL, KEEP = range(4)
+"""Motor outputs as the physics sees them, one float array (4, N, 2) per robot and motor:
+DRIVEN 1 or 0; TARGET the speed a driven wheel approaches (PPT1 under load), ticks/s; DECEL the
+constant deceleration of an undriven wheel per internal step, ticks/s; KEEP the factor on an
+undriven wheel's speed per internal step (the brake's back-EMF), 1 floating."""
+PREVIOUS, CURRENT, BRAKE = range(3)
+"""The three outputs a time base's internal steps choose from (`RcxSimBatch._outputs`)."""
 
 
 class RcxSimBatch:
@@ -108,10 +109,15 @@ class RcxSimBatch:
         self.latency_steps = min(self.substeps, round(sim.command_latency_ms / 1000.0 / self.dt))
         """Internal steps of a time base that still run on the previous outputs."""
         idle = np.full((n, 2), FLOAT, dtype=np.int64)
+        stop = np.full((n, 2), STOP, dtype=np.int64)
         zero = np.zeros((n, 2), dtype=np.int64)
-        self._previous = self._drive(idle, zero)
-        self._brake = self._drive(np.full((n, 2), STOP, dtype=np.int64), zero)
-        """What a motor that braked by itself (at its `stop_after` count) does."""
+        self._outputs = np.stack([self._drive(idle, zero), self._drive(idle, zero), self._drive(stop, zero)])
+        """PREVIOUS and CURRENT time base's outputs, and BRAKE: what a motor that braked by itself
+        (at its `stop_after` count) does."""
+        slips = self.slip > 0
+        self._noise: FloatArray = np.zeros((n, 0, self.substeps, 2) if slips else (n, 1, self.substeps, 0))
+        """Slip draws fetched ahead (see `_slip_noise`); without slip one empty block."""
+        self._noise_next = 0
 
     @property
     def time_ms(self) -> float:
@@ -128,23 +134,44 @@ class RcxSimBatch:
             return np.stack([a - b, a + b], axis=1)
         return self.speed
 
-    def _drive(self, mode: IntArray, power: IntArray) -> Outputs:
-        """What the motor outputs (mode, power) do to the wheels on one internal step."""
+    def _drive(self, mode: IntArray, power: IntArray) -> FloatArray:
+        """What the motor outputs (mode, power) do to the wheels on one internal step (4, N, 2)."""
         sim = self.profile.sim
-        driven = (mode == FORWARD) | (mode == BACKWARD)
-        direction = np.where(mode == FORWARD, 1.0, -1.0) * (-1.0 if self.profile.motors_reversed else 1.0)
-        target = np.where(
-            driven, direction * self.gain * self._speed[np.clip(power, 0, self.profile.power_max)], 0.0
+        out = np.empty((4, self.n, 2))
+        drive(
+            np.ascontiguousarray(mode, dtype=np.int64),
+            np.ascontiguousarray(power, dtype=np.int64),
+            _CODES,
+            self.gain,
+            self._speed,
+            -1.0 if self.profile.motors_reversed else 1.0,
+            self.profile.drive == "ddd",
+            sim.turn_speed_factor,
+            sim.brake_decel,
+            sim.float_decel,
+            self._brake_keep,
+            self.dt,
+            out,
         )
-        wheels = target
-        if self.profile.drive == "ddd":
-            wheels = np.stack([target[:, 0] - target[:, 1], target[:, 0] + target[:, 1]], axis=1)
-        spread = np.abs(wheels).sum(axis=1)
-        share = np.abs(wheels[:, 1] - wheels[:, 0]) / np.where(spread > 0, spread, 1.0)
-        target = target * (1.0 - (1.0 - sim.turn_speed_factor) * share)[:, None]
-        decel = np.where(mode == STOP, sim.brake_decel, sim.float_decel) * self.dt
-        keep = np.where(mode == STOP, self._brake_keep, 1.0)
-        return Outputs(driven, target, decel, keep)
+        return out
+
+    def _slip_noise(self) -> tuple[FloatArray, int]:
+        """The slip draws (N, blocks, substeps, 2) and which block is this time base's, or
+        (N, 1, substeps, 0) without slip.
+
+        Each robot draws from its own generator for NOISE_BLOCK time bases at once: the same
+        numbers in the same order as one draw per time base (a generator's normals do not depend
+        on how they are asked for), with a Python call per robot every block, not every step."""
+        if self.slip <= 0:
+            return self._noise, 0
+        if self._noise_next >= self._noise.shape[1]:
+            block = max(1, min(NOISE_BLOCK, NOISE_BUFFER_FLOATS // max(1, self.n * self.substeps * 2)))
+            self._noise = np.empty((self.n, block, self.substeps, 2))
+            for i, rng in enumerate(self._rngs):
+                rng.standard_normal(out=self._noise[i])
+            self._noise_next = 0
+        self._noise_next += 1
+        return self._noise, self._noise_next - 1
 
     def step(self, mode: IntArray, power: IntArray, stop_after: IntArray | None = None) -> IntArray:
         """Apply (mode, power) arrays (N, 2) for one time base; returns the raw counts after it.
@@ -154,9 +181,8 @@ class RcxSimBatch:
         brakes a motor by itself on the internal step its wheel's sensor has counted that many
         ticks since the sample (DDD: both motors, when the two counts add up to the sum) — a
         sensor listener, not the steerer's next sample."""
-        current = self._drive(mode, power)
-        previous = self._previous
-        self._previous = current
+        self._outputs[PREVIOUS] = self._outputs[CURRENT]
+        self._outputs[CURRENT] = self._drive(mode, power)
         limit = np.full((self.n, 2), -1, dtype=np.int64) if stop_after is None else stop_after
         armed = limit >= 0
         if self.profile.drive == "ddd":
@@ -164,43 +190,29 @@ class RcxSimBatch:
             limit = np.repeat(limit.sum(axis=1, keepdims=True), 2, axis=1)
         start = np.floor(self.counted)
         braked = armed & (limit <= 0)
-
-        noise = None
-        if self.slip > 0:
-            noise = np.array([rng.standard_normal((self.substeps, 2)) for rng in self._rngs])
-        for i in range(self.substeps):
-            out = _where(braked, self._brake, previous if i < self.latency_steps else current)
-            lagged = self.speed + (out.target - self.speed) * self._lag
-            slowed = np.sign(self.speed) * np.maximum(np.abs(self.speed) * out.keep - out.decel, 0.0)
-            before = self.wheel_speeds()
-            self.speed = np.where(out.driven, lagged, slowed)
-            dw = (before + self.wheel_speeds()) * (self.dt / 2.0)
-            self.wheel = self.wheel + dw
-            ground = dw * self.cm_per_tick
-            if noise is not None:
-                ground = ground + self.slip * np.sqrt(np.abs(ground)) * noise[:, i, :]
-            ds = (ground[:, 0] + ground[:, 1]) / 2.0
-            dtheta = (ground[:, 1] - ground[:, 0]) / self.axle
-            self.x, self.y, self.theta = arc_step(self.x, self.y, self.theta, ds, dtheta)
-            half = self.play / 2.0
-            sensor = np.clip(self.sensor, self.wheel - half, self.wheel + half)
-            self.counted = self.counted + np.clip(sensor - self.sensor, -self.max_step, self.max_step)
-            self.sensor = sensor
-            counted = np.abs(np.floor(self.counted) - start)
-            if self.profile.drive == "ddd":
-                counted = np.repeat(counted.sum(axis=1, keepdims=True), 2, axis=1)
-            braked = braked | (armed & (counted >= limit))
+        pose = np.stack([self.x, self.y, self.theta])
+        substeps(
+            self.speed,
+            self.wheel,
+            self.sensor,
+            self.counted,
+            pose,
+            self._outputs,
+            self.latency_steps,
+            armed,
+            limit,
+            start,
+            braked,
+            self.cm_per_tick,
+            self.axle,
+            *self._slip_noise(),
+            self.slip,
+            self.play,
+            self.max_step,
+            self.dt,
+            self._lag,
+            self.profile.drive == "ddd",
+        )
+        self.x, self.y, self.theta = pose[0], pose[1], pose[2]
         self.seq += 1
         return self.raw()
-
-
-def _where(mask: npt.NDArray[np.bool_], yes: Outputs, no: Outputs) -> Outputs:
-    """Per motor: `yes` where mask, else `no`."""
-    if not mask.any():
-        return no
-    return Outputs(
-        np.where(mask, yes.driven, no.driven),
-        np.where(mask, yes.target, no.target),
-        np.where(mask, yes.decel, no.decel),
-        np.where(mask, yes.keep, no.keep),
-    )
