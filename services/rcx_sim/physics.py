@@ -27,7 +27,6 @@ import numpy.typing as npt
 from lejon_bus.kinematics import Constants, FloatArray
 from schemas.profile import DriveParameters
 from schemas.rcx import MotorMode
-from services.rcx_sim.kernel import drive, substeps
 
 IntArray = npt.NDArray[np.int64]
 
@@ -60,6 +59,9 @@ class RcxSimBatch:
     """N robots advancing in lockstep, one time base per `step`."""
 
     def __init__(self, profile: DriveParameters, seeds: Sequence[int], noise: bool = True) -> None:
+        from services.rcx_sim import kernel  # numba takes 0.4 s to import: only a simulation pays it
+
+        self._kernel = kernel
         self.profile = profile
         self.noise = noise
         n = self.n = len(seeds)
@@ -138,7 +140,7 @@ class RcxSimBatch:
         """What the motor outputs (mode, power) do to the wheels on one internal step (4, N, 2)."""
         sim = self.profile.sim
         out = np.empty((4, self.n, 2))
-        drive(
+        self._kernel.drive(
             np.ascontiguousarray(mode, dtype=np.int64),
             np.ascontiguousarray(power, dtype=np.int64),
             _CODES,
@@ -191,7 +193,7 @@ class RcxSimBatch:
         start = np.floor(self.counted)
         braked = armed & (limit <= 0)
         pose = np.stack([self.x, self.y, self.theta])
-        substeps(
+        self._kernel.substeps(
             self.speed,
             self.wheel,
             self.sensor,
