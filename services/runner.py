@@ -7,6 +7,12 @@ Usage (`lejon run`, `lejon demo` and the tests)::
         ...                       # clients connect to the endpoint, or use running.bus
         await running.failed()    # returns the exception when a service dies (e.g. LockstepTimeout)
 
+A fleet (`lejon run --robots didi-1,didi-2`): several robots on one session, each with its own
+key space, liveliness tokens, seed and services, so each behaves exactly as a lone robot::
+
+    async with running_fleet(["didi-1", "didi-2"], "didi", mode="lockstep", seed=3) as fleet:
+        fleet.robots[1]           # the Running of didi-2 (seed 4: robot i has seed + i)
+
 Start order: rcx-sim, steerer, drive-model (each declares its subscriptions before its token).
 Stop order (leaving the block, SIGINT/SIGTERM): drive-model ends the running figure with
 `cancelled` and cancels the queue, the steerer drops the figure and stops the motors, rcx-sim
@@ -17,8 +23,9 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import logging
-from collections.abc import AsyncIterator, Iterable
+from collections.abc import AsyncIterator, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -79,6 +86,10 @@ class Running:
         assert self._failure is not None
         return await asyncio.shield(self._failure)
 
+    def close_failure(self) -> None:
+        if self._failure is not None and not self._failure.done():
+            self._failure.cancel()
+
     async def stop(self, reason: str = STOP_REASON) -> None:
         """Stop in order: drive-model, steerer, rcx-sim; an error in one does not keep the rest."""
         for name in ("drive-model", "steerer", "rcx-sim"):
@@ -89,6 +100,51 @@ class Running:
                 await service.shutdown(reason)
             except Exception:
                 log.exception("%s did not shut down cleanly", name)
+
+
+@dataclass(frozen=True)
+class RobotOptions:
+    """How the services of a robot run (everything but the robot id, the seed and the bus)."""
+
+    profile: DriveParameters | str = "didi"
+    services: str | Iterable[str] = SERVICES
+    mode: Mode = "realtime"
+    noise: bool = True
+    controller: ControllerName | None = None
+    lockstep_timeout_s: float = LOCKSTEP_TIMEOUT_S
+    id_prefix: str = "cmd"
+    stall_timeout_s: float = STALL_TIMEOUT_S
+
+
+def start_robot(bus: Bus, robot: str, seed: int, options: RobotOptions) -> Running:
+    """Start the services of one robot on an open bus (stop them with `Running.stop`)."""
+    keys = Keys(robot)
+    names = parse_services(options.services)
+    profile = options.profile
+    drive = profile if isinstance(profile, DriveParameters) else load_profile(profile)
+    running = Running(bus, keys, drive, _failure=bus.loop.create_future())
+    try:
+        for name in names:
+            service: Service
+            if name == "rcx-sim":
+                service = RcxSimService(
+                    bus, keys, drive, options.mode, seed, options.noise, options.lockstep_timeout_s
+                )
+            elif name == "steerer":
+                service = SteererService(bus, keys, drive, options.controller)
+            else:
+                service = DriveModelService(
+                    bus, keys, drive, options.controller, options.id_prefix, options.stall_timeout_s
+                )
+            service.start()
+            running.services[name] = service
+            if isinstance(service, RcxSimService) and service.task is not None:
+                service.task.add_done_callback(lambda task: _on_clock_done(running, task))
+    except BaseException:
+        running.close_failure()
+        raise
+    log.info("running %s for robot %s (%s, seed %d)", ", ".join(names), robot, options.mode, seed)
+    return running
 
 
 @contextlib.asynccontextmanager
@@ -107,34 +163,67 @@ async def running_services(
     stall_timeout_s: float = STALL_TIMEOUT_S,
 ) -> AsyncIterator[Running]:
     """Open a session, start the services, yield; on the way out stop them and close the session."""
-    keys = Keys(robot)
-    names = parse_services(services)
-    drive = profile if isinstance(profile, DriveParameters) else load_profile(profile)
+    options = RobotOptions(
+        profile, services, mode, noise, controller, lockstep_timeout_s, id_prefix, stall_timeout_s
+    )
+    async with running_fleet([robot], options, seed, bus) as fleet:
+        yield fleet.robots[0]
+
+
+@dataclass
+class Fleet:
+    """The robots of one process, on one session."""
+
+    bus: Bus
+    robots: list[Running]
+
+    async def failed(self) -> tuple[str, BaseException]:
+        """Wait until a service of any robot dies by itself: (robot, why)."""
+        waits = {asyncio.ensure_future(r.failed()): r.keys.robot for r in self.robots}
+        try:
+            done, _ = await asyncio.wait(waits, return_when=asyncio.FIRST_COMPLETED)
+            first = done.pop()
+            return waits[first], first.result()
+        finally:
+            for wait in waits:
+                wait.cancel()
+
+
+def parse_robots(text: str) -> tuple[str, ...]:
+    """`didi-1,didi-2` → ("didi-1", "didi-2"); empty, repeated or invalid ids refused."""
+    robots = tuple(r.strip() for r in text.split(","))
+    if not robots or any(not r for r in robots) or len(set(robots)) != len(robots):
+        raise InvalidInput("robots", "must be a comma-separated list of distinct robot ids")
+    for robot in robots:
+        try:
+            Keys(robot)
+        except InvalidInput as error:
+            raise InvalidInput("robots", f"{robot!r}: {error.rule}") from error
+    return robots
+
+
+@contextlib.asynccontextmanager
+async def running_fleet(
+    robots: Sequence[str], options: RobotOptions, seed: int = 0, bus: BusOptions | None = None
+) -> AsyncIterator[Fleet]:
+    """One session, the services of each robot on it (robot i with seed + i); on the way out every
+    robot stops (concurrently) and the session closes."""
+    parse_services(options.services)  # refuse bad input before joining the bus
+    if not isinstance(options.profile, DriveParameters):
+        options = dataclasses.replace(options, profile=load_profile(options.profile))
     session = await Bus.open(bus or BusOptions.for_daemon())
-    running = Running(session, keys, drive, _failure=asyncio.get_running_loop().create_future())
+    fleet = Fleet(session, [])
     try:
-        for name in names:
-            service: Service
-            if name == "rcx-sim":
-                rcx = RcxSimService(session, keys, drive, mode, seed, noise, lockstep_timeout_s)
-                service = rcx
-            elif name == "steerer":
-                service = SteererService(session, keys, drive, controller)
-            else:
-                service = DriveModelService(session, keys, drive, controller, id_prefix, stall_timeout_s)
-            service.start()
-            running.services[name] = service
-            if isinstance(service, RcxSimService) and service.task is not None:
-                service.task.add_done_callback(lambda task: _on_clock_done(running, task))
-        log.info("running %s for robot %s (%s, seed %d)", ", ".join(names), robot, mode, seed)
-        yield running
+        for i, robot in enumerate(robots):
+            fleet.robots.append(start_robot(session, robot, seed + i, options))
+        yield fleet
     finally:
         try:
-            await running.stop()
+            await asyncio.gather(*(r.stop() for r in fleet.robots))
         finally:
             await session.close()
-            if running._failure is not None and not running._failure.done():
-                running._failure.cancel()
+            for running in fleet.robots:
+                running.close_failure()
 
 
 def _on_clock_done(running: Running, task: asyncio.Task[None]) -> None:

@@ -1,4 +1,5 @@
-"""`lejon run`: the daemon. All three services in one process by default, or any subset of them.
+"""`lejon run`: the daemon. All three services in one process by default, or any subset of them;
+`--robots didi-1,didi-2,...` runs a fleet on one session, each robot with its own keys and seed.
 
 SIGINT/SIGTERM end the running figure with `cancelled`, stop the motors, close the session and
 exit 0 within 2 s. Exit 1 when a service dies by itself (e.g. a lockstep timeout), 3 when the bus
@@ -22,7 +23,7 @@ from lejon_bus.keys import SERVICES
 from lejon_bus.session import BusOptions, add_bus_arguments
 from schemas.profile import ControllerName
 from services.rcx_sim.service import LOCKSTEP_TIMEOUT_S
-from services.runner import STOP_REASON, parse_services, running_services
+from services.runner import STOP_REASON, RobotOptions, parse_robots, parse_services, running_fleet
 
 log = logging.getLogger("lejon.daemon")
 
@@ -33,6 +34,13 @@ STOP_BUDGET_S = 1.8
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("run", help="run the services of a robot (the daemon)")
     p.add_argument("--robot", default="didi", metavar="ID")
+    p.add_argument(
+        "--robots",
+        default=None,
+        metavar="ID,ID,...",
+        help="a fleet on one session instead of --robot: each robot its own keys and services, "
+        "robot i with seed S + i",
+    )
     p.add_argument("--profile", default="didi", metavar="NAME|PATH")
     p.add_argument(
         "--services", default=",".join(SERVICES), help=f"comma-separated subset of {','.join(SERVICES)}"
@@ -54,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
         level=args.log_level, stream=sys.stderr, format="%(asctime)s %(name)s %(levelname)s %(message)s"
     )
     parse_services(args.services)  # refuse a bad list before joining the bus
+    args.robots = parse_robots(args.robots) if args.robots is not None else (args.robot,)
     return asyncio.run(_serve(args))
 
 
@@ -64,28 +73,27 @@ async def _serve(args: argparse.Namespace) -> int:
         loop.add_signal_handler(sig, stop.set)
     stack = contextlib.AsyncExitStack()
     try:
-        context = running_services(
-            args.robot,
+        options = RobotOptions(
             args.profile,
             args.services,
             args.mode,
-            args.seed,
-            BusOptions.from_args(args, "daemon"),
             noise=not args.no_noise,
             controller=args.controller,
             lockstep_timeout_s=args.lockstep_timeout,
         )
-        running = await stack.enter_async_context(context)
+        context = running_fleet(args.robots, options, args.seed, BusOptions.from_args(args, "daemon"))
+        fleet = await stack.enter_async_context(context)
     except zenoh.ZError as error:
         detail = str(error).split(" at /")[0].strip()  # zenoh appends its source location
         print(f"lejon: cannot join the bus: {detail}", file=sys.stderr)
         return 3
     stopped = asyncio.create_task(stop.wait())
-    failed = asyncio.create_task(running.failed())
+    failed = asyncio.create_task(fleet.failed())
     await asyncio.wait({stopped, failed}, return_when=asyncio.FIRST_COMPLETED)
     code = 0
     if failed.done() and not failed.cancelled():
-        log.error("a service failed: %s", failed.result())
+        robot, why = failed.result()
+        log.error("a service of robot %s failed: %s", robot, why)
         code = 1
     else:
         log.info("signal received: stopping")
