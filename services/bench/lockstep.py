@@ -88,7 +88,7 @@ async def one_process(time_bases: int) -> float:
 async def three_processes(time_bases: int) -> float:
     keys = Keys("bench-lockstep-b")
     endpoint = free_endpoint()
-    common = ("--robot", keys.robot, "--mode", "lockstep", "--seed", "1", "--log-level", "WARNING")
+    common = ("--robot", keys.robot, "--mode", "lockstep", "--seed", "1", "--log-level", "ERROR")
     with processes() as procs:
         procs.lejon("run", "--services", "rcx-sim", "--listen", endpoint, *common)
         options = BusOptions.for_client(connect=(endpoint,), extra={"connect/timeout_ms": "-1"})

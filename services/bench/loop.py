@@ -7,7 +7,7 @@ when it arrives after the next sample is due (later than one time base). Topolog
 - `one-process`: steerer and drive-model on the benchmark's own session;
 - `three-processes`: the benchmark (the RCX), a `lejon run --services steerer` and a
   `lejon run --services drive-model` process, meshed as peers over TCP loopback;
-- `router`: the same three as zenoh clients of a bare router process.
+- `router`: the same three as zenoh clients of a bare router process (`lejon router`).
 """
 
 from __future__ import annotations
@@ -88,7 +88,7 @@ async def round_trips(
 @contextlib.asynccontextmanager
 async def topology_bus(topology: Topology, keys: Keys, procs: Processes) -> AsyncIterator[Bus]:
     """The benchmark's session with steerer and drive-model running in the given topology."""
-    robot = ("--robot", keys.robot, "--log-level", "WARNING")
+    robot = ("--robot", keys.robot, "--log-level", "ERROR")
     if topology == "one-process":
         async with await Bus.open(BusOptions.for_daemon(listen=(free_endpoint(),))) as bus:
             SteererService(bus, keys, load_profile("didi")).start()
@@ -101,7 +101,7 @@ async def topology_bus(topology: Topology, keys: Keys, procs: Processes) -> Asyn
         options = BusOptions.for_daemon(listen=(endpoint,))
         link = ("--connect", endpoint)
     else:
-        procs.python("services.bench.router", endpoint)
+        procs.lejon("router", "--listen", endpoint)
         options = BusOptions.for_client(connect=(endpoint,), extra={"connect/timeout_ms": "-1"})
         link = ("--zenoh-mode", "client", "--connect", endpoint)
     async with await Bus.open(options) as bus:

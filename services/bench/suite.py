@@ -14,7 +14,7 @@ from typing import Any
 
 import msgspec
 
-from services.bench import batch, lockstep, loop, submit
+from services.bench import batch, fleet, lockstep, loop, submit
 from services.bench.common import load_average, machine
 
 
@@ -36,6 +36,7 @@ BENCHMARKS: dict[str, Benchmark] = {
     "submit": Benchmark(submit.run, 120.0, "commands"),
     "lockstep": Benchmark(lockstep.run, 120.0, "time bases per topology"),
     "batch": Benchmark(_batch, 180.0, "robots per batch"),
+    "fleet": Benchmark(fleet.run, 400.0, "fleet sizes to try"),
 }
 
 

@@ -8,7 +8,7 @@ from typing import Any
 import msgspec
 import pytest
 
-from services.bench import batch, lockstep, loop, submit
+from services.bench import batch, fleet, lockstep, loop, submit
 from services.cli.bench import main as bench_main
 
 
@@ -64,3 +64,18 @@ async def test_that_the_lockstep_benchmark_has_its_four_topologies() -> None:
 
 def _plain(struct: Any) -> dict[str, Any]:
     return dict(msgspec.to_builtins(struct))
+
+
+@pytest.mark.asyncio
+async def test_that_the_fleet_benchmark_reports_both_topologies(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(fleet, "WINDOW_S", 0.5)
+    monkeypatch.setattr(fleet, "WARM_UP_S", 0.2)
+    rows = [_plain(f) for f in await fleet.run([2])]
+    assert [r["topology"] for r in rows] == ["peers", "router"]
+    assert keys_of(rows) == {
+        frozenset(
+            {"topology", "max_robots", "p99_ms", "missed_share", "cpu_share_per_robot", "rss_mb_per_robot"}
+        )
+    }
+    assert all(r["max_robots"] in (0, 2) and r["rss_mb_per_robot"] > 0 for r in rows)
+    assert all(0.0 <= r["missed_share"] <= 1.0 and r["cpu_share_per_robot"] > 0 for r in rows)
