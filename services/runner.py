@@ -116,8 +116,9 @@ class RobotOptions:
     stall_timeout_s: float = STALL_TIMEOUT_S
 
 
-def start_robot(bus: Bus, robot: str, seed: int, options: RobotOptions) -> Running:
-    """Start the services of one robot on an open bus (stop them with `Running.stop`)."""
+def start_robot(bus: Bus, robot: str, seed: int, options: RobotOptions, phase_s: float = 0.0) -> Running:
+    """Start the services of one robot on an open bus (stop them with `Running.stop`); `phase_s`
+    delays a realtime clock's steps (see `RcxSimService`)."""
     keys = Keys(robot)
     names = parse_services(options.services)
     profile = options.profile
@@ -128,7 +129,7 @@ def start_robot(bus: Bus, robot: str, seed: int, options: RobotOptions) -> Runni
             service: Service
             if name == "rcx-sim":
                 service = RcxSimService(
-                    bus, keys, drive, options.mode, seed, options.noise, options.lockstep_timeout_s
+                    bus, keys, drive, options.mode, seed, options.noise, options.lockstep_timeout_s, phase_s
                 )
             elif name == "steerer":
                 service = SteererService(bus, keys, drive, options.controller)
@@ -207,15 +208,21 @@ async def running_fleet(
     robots: Sequence[str], options: RobotOptions, seed: int = 0, bus: BusOptions | None = None
 ) -> AsyncIterator[Fleet]:
     """One session, the services of each robot on it (robot i with seed + i); on the way out every
-    robot stops (concurrently) and the session closes."""
+    robot stops (concurrently) and the session closes.
+
+    In realtime the robots' clocks are spread evenly over the time base: stepped all at once, the
+    last robot's sample would wait behind every other robot's loop (p99 grows with N), as robots
+    that were switched on together by hand never are."""
     parse_services(options.services)  # refuse bad input before joining the bus
     if not isinstance(options.profile, DriveParameters):
         options = dataclasses.replace(options, profile=load_profile(options.profile))
     session = await Bus.open(bus or BusOptions.for_daemon())
     fleet = Fleet(session, [])
     try:
+        assert isinstance(options.profile, DriveParameters)
+        spread_s = options.profile.time_base_ms / 1000.0 / max(1, len(robots))
         for i, robot in enumerate(robots):
-            fleet.robots.append(start_robot(session, robot, seed + i, options))
+            fleet.robots.append(start_robot(session, robot, seed + i, options, i * spread_s))
         yield fleet
     finally:
         try:

@@ -39,7 +39,7 @@ from services.bench.common import Spread, free_endpoint, processes
 
 Topology = Literal["peers", "router"]
 TOPOLOGIES: tuple[Topology, ...] = ("peers", "router")
-DEFAULT_ROBOTS = (25, 50, 100, 200)
+DEFAULT_ROBOTS = (50, 100, 150, 200, 300)
 WINDOW_S = 10.0
 WARM_UP_S = 2.0
 READY_TIMEOUT_S = 120.0

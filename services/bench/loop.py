@@ -36,8 +36,8 @@ from services.steerer.service import SteererService
 Topology = Literal["one-process", "three-processes", "router"]
 TOPOLOGIES: tuple[Topology, ...] = ("one-process", "three-processes", "router")
 TIME_BASES_MS = (100, 10)
-DEFAULT_SAMPLES = {100: 300, 10: 1000}
-"""Samples per (topology, time base) at the default size: 30 s and 10 s of pacing."""
+DEFAULT_SAMPLES = {100: 200, 10: 1000}
+"""Samples per (topology, time base) at the default size: 20 s and 10 s of pacing."""
 READY_TIMEOUT_S = 30.0
 REPLY_TIMEOUT_S = 5.0
 

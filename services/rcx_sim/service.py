@@ -50,6 +50,7 @@ class RcxSimService:
         seed: int = 0,
         noise: bool = True,
         lockstep_timeout_s: float = LOCKSTEP_TIMEOUT_S,
+        phase_s: float = 0.0,
     ) -> None:
         self.bus = bus
         self.keys = keys
@@ -58,6 +59,9 @@ class RcxSimService:
         self.core = RcxSimCore(profile, seed=seed, noise=noise)
         self.lockstep_timeout_s = lockstep_timeout_s
         self.time_base_s = profile.time_base_ms / 1000.0
+        self.phase_s = phase_s
+        """realtime: the clock's first step comes this much later than one time base (a fleet
+        spreads its robots' clocks over the time base instead of stepping them all at once)."""
         self.sample: SensorSample | None = None
         self.task: asyncio.Task[None] | None = None
         self._motors: Subscription[MotorCommand] | None = None
@@ -130,7 +134,7 @@ class RcxSimService:
         command = MotorCommand(0, _FLOAT, idle=True)
         silent = 0
         armed = False
-        deadline = loop.time()
+        deadline = loop.time() + self.phase_s
         while True:
             deadline += self.time_base_s
             if loop.time() - deadline > self.time_base_s:  # the loop stalled: skip, do not rush
