@@ -22,6 +22,12 @@ Usage::
         async for change in bus.watch_alive(keys.alive_all):       # PresenceChange(key, alive)
             ...
 
+Within one bus, a publication reaches the bus's own subscriptions directly on the loop (decoded
+from the same bytes, in publication order) and goes through zenoh only to other sessions
+(`Locality.REMOTE`): services of one process, e.g. a lockstep loop, do not pay two zenoh thread
+hops and two loop wake-ups per message. A local delivery never blocks the loop: a full RELIABLE
+queue takes the message all the same (it is the loop itself that will read it).
+
 Rules kept here: every queryable finalises each query (replied or not, also on errors and at
 close); every query has a timeout (NoReply); callbacks never touch a closed loop; `close()`
 undeclares everything, waits for the drop hooks (bounded), then closes the session. Handlers of
@@ -112,6 +118,8 @@ class Channel(Generic[T]):
         self._wake_pending = False
         self._ready = asyncio.Event()
         self._closed = False
+        self._overdraft = 0
+        """RELIABLE items taken by `push_local` beyond the capacity, not yet read."""
         self.dropped = 0
         """LATEST only: how many oldest messages were dropped for newer ones."""
 
@@ -134,6 +142,29 @@ class Channel(Generic[T]):
         self._wake_loop()
         return True
 
+    def push_local(self, item: T) -> bool:
+        """`push` from the loop itself (a publication of this bus): never blocks; a full RELIABLE
+        queue takes the item beyond its capacity rather than stall the loop that reads it."""
+        if self.delivery is Delivery.RELIABLE and not self._space.acquire(blocking=False):
+            self._overdraft += 1
+        with self._lock:
+            if self._closed:
+                return False
+            if self.delivery is Delivery.LATEST and len(self._items) >= self.capacity:
+                self._items.popleft()
+                self.dropped += 1
+            self._items.append(item)
+        self._ready.set()
+        return True
+
+    def _release(self) -> None:
+        """One RELIABLE item was taken: give its place back (or pay off an overdraft)."""
+        with self._lock:
+            if self._overdraft:
+                self._overdraft -= 1
+                return
+        self._space.release()
+
     def _wake_loop(self) -> None:
         try:
             if not self._loop.is_closed():
@@ -152,7 +183,7 @@ class Channel(Generic[T]):
                 return None
             item = self._items.popleft()
         if self.delivery is Delivery.RELIABLE:
-            self._space.release()
+            self._release()
         return item
 
     async def get(self) -> T:
@@ -167,7 +198,7 @@ class Channel(Generic[T]):
                 self._ready.clear()
             await self._ready.wait()
         if self.delivery is Delivery.RELIABLE:
-            self._space.release()
+            self._release()
         return item
 
     def close(self) -> list[T]:
@@ -194,6 +225,9 @@ class Subscription(Generic[T]):
         self.key = key
         self._channel = channel
         self._entity: Any = None
+        self._key_expr = zenoh.KeyExpr(key)
+        self._local: Callable[[str, bytes], object] | None = None
+        """Delivers a publication of this bus on the loop (data subscriptions only)."""
         self._dropped_hook = threading.Event()
         self.invalid = 0
         """Messages refused by the codec (logged, never delivered)."""
@@ -231,6 +265,8 @@ class Bus:
         self.loop = loop or asyncio.get_running_loop()
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._subscriptions: list[Subscription[Any]] = []
+        self._local: dict[str, list[Callable[[str, bytes], object]]] = {}
+        """Per published key, the deliveries to this bus's own subscriptions that match it."""
         self._tokens: list[zenoh.LivelinessToken] = []
         self._tasks: set[asyncio.Task[None]] = set()
         self._closed = False
@@ -264,10 +300,23 @@ class Bus:
         if publisher is None:
             policy = delivery or delivery_of(key)
             publisher = self.session.declare_publisher(
-                key, encoding=ENCODING, congestion_control=_CONGESTION[policy]
+                key,
+                encoding=ENCODING,
+                congestion_control=_CONGESTION[policy],
+                allowed_destination=zenoh.Locality.REMOTE,
             )
             self._publishers[key] = publisher
         publisher.put(payload)
+        local = self._local.get(key)
+        if local is None:
+            target = zenoh.KeyExpr(key)
+            local = self._local[key] = [
+                s._local
+                for s in self._subscriptions
+                if s._local is not None and s._key_expr.intersects(target)
+            ]
+        for deliver in local:
+            deliver(key, payload)
 
     # --------------------------------------------------------------- subscribe
 
@@ -287,15 +336,19 @@ class Bus:
         channel: Channel[Any] = Channel(self.loop, policy, capacity or _capacity(policy))
         sub: Subscription[Any] = Subscription(self, key, channel)
 
-        def on_sample(sample: zenoh.Sample) -> None:
+        def received(sample_key: str, payload: bytes, push: Callable[[Any], bool]) -> None:
             try:
-                message = decode(sample.payload.to_bytes(), kind)
+                message = decode(payload, kind)
             except InvalidInput as error:
                 sub.invalid += 1
-                log.warning("refused message on %s: %s: %s", sample.key_expr, error.field, error.rule)
+                log.warning("refused message on %s: %s: %s", sample_key, error.field, error.rule)
                 return
-            channel.push(message)
+            push(message)
 
+        def on_sample(sample: zenoh.Sample) -> None:
+            received(str(sample.key_expr), sample.payload.to_bytes(), channel.push)
+
+        sub._local = lambda sample_key, payload: received(sample_key, payload, channel.push_local)
         self._declare(sub, lambda cb: self.session.declare_subscriber(key, cb), on_sample)
         return sub
 
@@ -309,6 +362,7 @@ class Bus:
         def on_sample(sample: zenoh.Sample) -> None:
             channel.push(Raw(str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding)))
 
+        sub._local = lambda sample_key, payload: channel.push_local(Raw(sample_key, payload))
         self._declare(sub, lambda cb: self.session.declare_subscriber(key, cb), on_sample)
         return sub
 
@@ -329,10 +383,12 @@ class Bus:
 
         sub._entity = declare(zenoh.handlers.Callback(guarded, sub._dropped_hook.set))
         self._subscriptions.append(sub)
+        self._local.clear()  # the matches per key are found again
 
     async def _undeclare(self, sub: Subscription[Any]) -> None:
         if sub in self._subscriptions:
             self._subscriptions.remove(sub)
+            self._local.clear()
         entity, sub._entity = sub._entity, None
         left = sub._channel.close()
         if entity is not None:

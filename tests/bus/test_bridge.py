@@ -296,3 +296,51 @@ def test_no_callback_reaches_a_closed_loop(endpoint: str, caplog: pytest.LogCapt
     thread.join(10)
     bus.session.close()  # type: ignore[no-untyped-call]
     assert "Traceback" not in caplog.text
+
+
+# A publication of a bus reaches its own subscriptions on the loop, once, and other sessions via zenoh.
+L = Keys("localtest")
+
+
+def sample(seq: int) -> SensorSample:
+    return SensorSample(seq=seq, time_ms=0.0, ticks_left=seq, ticks_right=-seq)
+
+
+@pytest.mark.asyncio
+async def test_that_a_publication_reaches_its_own_bus_once_and_the_other_session_too(
+    daemon_bus: Bus, client_bus: Bus
+) -> None:
+    remote = client_bus.subscribe(L.sensors, SensorSample)
+    await wait_matched(client_bus, daemon_bus, L.sensors, SensorSample)
+    while remote.get_nowait() is not None:
+        pass
+    typed = daemon_bus.subscribe(L.sensors, SensorSample)
+    tap = daemon_bus.subscribe_raw(L.all)
+    daemon_bus.publish(L.sensors, sample(1))
+    daemon_bus.publish(L.sensors, sample(2))
+    assert typed.get_nowait() == sample(1)  # delivered before publish returned: no thread hop
+    assert typed.get_nowait() == sample(2)
+    assert [(r.key, r.payload) for r in (tap.get_nowait(), tap.get_nowait())] == [
+        (L.sensors, b'{"seq":1,"time_ms":0.0,"ticks_left":1,"ticks_right":-1}'),
+        (L.sensors, b'{"seq":2,"time_ms":0.0,"ticks_left":2,"ticks_right":-2}'),
+    ]
+    assert [(await remote.get(5.0)).seq, (await remote.get(5.0)).seq] == [1, 2]
+    await typed.close()
+    daemon_bus.publish(L.sensors, sample(3))
+    assert typed.get_nowait() is None and typed.pending() == 0  # closed: no longer delivered
+    assert tap.get_nowait() is not None and tap.get_nowait() is None  # exactly once each
+    assert (await remote.get(5.0)).seq == 3
+
+
+@pytest.mark.asyncio
+async def test_that_a_full_reliable_queue_of_its_own_bus_takes_everything_without_blocking(
+    daemon_bus: Bus,
+) -> None:
+    sub = daemon_bus.subscribe(L.motors, SensorSample, capacity=4)
+    for seq in range(10):
+        daemon_bus.publish(L.motors, sample(seq))  # would block the loop forever if it waited
+    assert [(await sub.get(1.0)).seq for _ in range(10)] == list(range(10))
+    for seq in range(10, 14):  # the overdraft is paid off: the capacity is the same again
+        daemon_bus.publish(L.motors, sample(seq))
+    assert [(await sub.get(1.0)).seq for _ in range(4)] == [10, 11, 12, 13]
+    assert sub.dropped == 0
