@@ -16,7 +16,10 @@ def keys_of(rows: list[dict[str, Any]]) -> set[frozenset[str]]:
     return {frozenset(row) for row in rows}
 
 
-def test_that_the_batch_json_has_machine_and_one_row_per_size(capsys: pytest.CaptureFixture[str]) -> None:
+def test_that_the_batch_json_has_machine_and_one_row_per_size(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(batch, "MIN_SECONDS", 0.0)
     assert bench_main(["batch", "--json", "1", "3"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert set(out) == {"machine", "batch"}
@@ -31,7 +34,8 @@ def test_that_sizes_without_a_benchmark_name_are_refused(capsys: pytest.CaptureF
     assert "invalid sizes" in capsys.readouterr().err
 
 
-def test_that_a_batch_of_one_counts_every_time_base() -> None:
+def test_that_a_batch_of_one_counts_every_time_base(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(batch, "MIN_SECONDS", 0.0)
     figure = batch.measure(1)
     assert figure.robots == 1 and figure.robot_time_bases_per_s > 0
 
