@@ -21,7 +21,9 @@ class RcxSimCore:
     def __init__(self, profile: DriveParameters, seed: int = 0, noise: bool = True) -> None:
         self.profile = profile
         self._batch = RcxSimBatch(profile, [seed], noise)
-        self._counts: dict[int, IntArray] = {0: self._batch.raw()[0]}
+        self._raw = self._batch.raw()[0]
+        """The raw counts now (they change only in `step`)."""
+        self._counts: dict[int, IntArray] = {0: self._raw}
         """Raw counts of the recent samples: `stop_after` counts from the sample it answers."""
 
     @property
@@ -30,8 +32,8 @@ class RcxSimCore:
 
     def sample(self) -> SensorSample:
         """The current sample k (k = 0 at power-on)."""
-        raw = self._batch.raw()
-        return SensorSample(self._batch.seq, self._batch.time_ms, int(raw[0, 0]), int(raw[0, 1]))
+        raw = self._raw
+        return SensorSample(self._batch.seq, self._batch.time_ms, int(raw[0]), int(raw[1]))
 
     def step(self, command: MotorCommand) -> SensorSample:
         """Apply the command for one time base → sample k+1. A bad power level changes nothing."""
@@ -46,8 +48,10 @@ class RcxSimCore:
             raise InvalidInput("stop_after", "ticks must be >= 0")
         mode = np.array([[MODES.index(m.mode) for m in command.motors]], dtype=np.int64)
         power = np.array([[m.power for m in command.motors]], dtype=np.int64)
-        self._batch.step(mode, power, None if limit is None else self._remaining(command.seq, limit))
-        self._counts[self._batch.seq] = self._batch.raw()[0]
+        self._raw = self._batch.step(
+            mode, power, None if limit is None else self._remaining(command.seq, limit)
+        )[0]
+        self._counts[self._batch.seq] = self._raw
         self._counts.pop(self._batch.seq - KEPT_SAMPLES, None)
         return self.sample()
 
@@ -57,7 +61,7 @@ class RcxSimCore:
         then = self._counts.get(seq)
         if then is None:
             return np.zeros((1, 2), dtype=np.int64)
-        counted = np.abs(self._batch.raw()[0] - then)
+        counted = np.abs(self._raw - then)
         left = np.array([limit.left, limit.right], dtype=np.int64)
         if self.profile.drive == "ddd":
             total = max(int(left.sum() - counted.sum()), 0)
