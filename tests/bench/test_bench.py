@@ -82,4 +82,6 @@ async def test_that_the_fleet_benchmark_reports_both_topologies(monkeypatch: pyt
         )
     }
     assert all(r["max_robots"] in (0, 2) and r["rss_mb_per_robot"] > 0 for r in rows)
-    assert all(0.0 <= r["missed_share"] <= 1.0 and r["cpu_share_per_robot"] > 0 for r in rows)
+    assert all(
+        0.0 <= r["missed_share"] <= 1.0 and r["cpu_share_per_robot"] >= 0 for r in rows
+    )  # ticks of 10 ms
