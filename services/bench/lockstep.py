@@ -33,6 +33,9 @@ from services.runner import running_services
 Topology = Literal["in-process", "one-process", "three-processes", "zenoh-floor"]
 TOPOLOGIES: tuple[Topology, ...] = ("in-process", "one-process", "three-processes", "zenoh-floor")
 DEFAULT_TIME_BASES = 3000
+REPEATS = 3
+"""Each topology drives its figure this many times and keeps the best rate: a burst of another
+process's load on a shared machine hits one run, not the figure."""
 READY_TIMEOUT_S = 30.0
 POWER = 5
 
@@ -51,25 +54,32 @@ def figure_for(profile: DriveParameters, time_bases: int) -> Translate:
 def in_process(time_bases: int) -> float:
     profile = load_profile("didi")
     simulate(profile, [Translate(1.0)], seed=1)  # load the compiled kernel first
-    started = time.perf_counter()
-    result = simulate(profile, [figure_for(profile, time_bases)], seed=1)
-    return result.steps / (time.perf_counter() - started)
+    best = 0.0
+    for _ in range(REPEATS):
+        started = time.perf_counter()
+        result = simulate(profile, [figure_for(profile, time_bases)], seed=1)
+        best = max(best, result.steps / (time.perf_counter() - started))
+    return best
 
 
 async def _drive(client: Bus, keys: Keys, figure: Translate) -> float:
-    """Wait for the three services, submit one figure, time it to its `finished` event."""
+    """Wait for the three services; REPEATS times submit the figure and time it to its `finished`
+    event (the RCX's sample count between two ends is the figure's time bases); the best rate."""
     finished = client.subscribe(keys.event("finished"), MotionEvent)
     wanted = {keys.alive(s) for s in ("drive-model", "steerer", "rcx-sim")}
     async with asyncio.timeout(READY_TIMEOUT_S):
         while await client.alive(keys.alive_all) != wanted:
             await asyncio.sleep(0.05)
-    started = time.perf_counter()
-    await client.query(keys.submit, SubmitPath([figure]), SubmitReply, timeout=5.0)
-    event = await finished.get(READY_TIMEOUT_S + 600.0)
-    elapsed = time.perf_counter() - started
+    best, last = 0.0, 0
+    for _ in range(REPEATS):
+        started = time.perf_counter()
+        await client.query(keys.submit, SubmitPath([figure]), SubmitReply, timeout=5.0)
+        event = await finished.get(READY_TIMEOUT_S + 600.0)
+        elapsed = time.perf_counter() - started
+        assert event.seq is not None
+        best, last = max(best, (event.seq - last) / elapsed), event.seq
     await finished.close()
-    assert event.seq is not None
-    return event.seq / elapsed
+    return best
 
 
 async def one_process(time_bases: int) -> float:
@@ -119,15 +129,18 @@ async def zenoh_floor(round_trips: int) -> float:
             session.declare_subscriber("bench/floor/pong", lambda s: loop.call_soon_threadsafe(answered)),
         ]
         payload = b"x" * 64
-        started = 0.0
-        for i in range(round_trips + 100):  # the first 100 warm up
-            if i == 100:
-                started = time.perf_counter()
-            waiter[:] = [loop.create_future()]
-            ping.put(payload)
-            async with asyncio.timeout(5.0):
-                await waiter[0]
-        rate = round_trips / (time.perf_counter() - started)
+
+        async def timed(count: int) -> float:
+            started = time.perf_counter()
+            for _ in range(count):
+                waiter[:] = [loop.create_future()]
+                ping.put(payload)
+                async with asyncio.timeout(5.0):
+                    await waiter[0]
+            return count / (time.perf_counter() - started)
+
+        await timed(100)  # warm up
+        rate = max([await timed(round_trips) for _ in range(REPEATS)])
         for subscriber in subscribers:
             subscriber.undeclare()  # type: ignore[no-untyped-call]
         return rate
