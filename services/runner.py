@@ -116,9 +116,12 @@ class RobotOptions:
     stall_timeout_s: float = STALL_TIMEOUT_S
 
 
-def start_robot(bus: Bus, robot: str, seed: int, options: RobotOptions, phase_s: float = 0.0) -> Running:
+async def start_robot(
+    bus: Bus, robot: str, seed: int, options: RobotOptions, phase_s: float = 0.0
+) -> Running:
     """Start the services of one robot on an open bus (stop them with `Running.stop`); `phase_s`
-    delays a realtime clock's steps (see `RcxSimService`)."""
+    delays a realtime clock's steps (see `RcxSimService`). If one fails to start, those already
+    started are stopped again."""
     keys = Keys(robot)
     names = parse_services(options.services)
     profile = options.profile
@@ -142,6 +145,7 @@ def start_robot(bus: Bus, robot: str, seed: int, options: RobotOptions, phase_s:
             if isinstance(service, RcxSimService) and service.task is not None:
                 service.task.add_done_callback(lambda task: _on_clock_done(running, task))
     except BaseException:
+        await running.stop()
         running.close_failure()
         raise
     log.info("running %s for robot %s (%s, seed %d)", ", ".join(names), robot, options.mode, seed)
@@ -222,7 +226,7 @@ async def running_fleet(
         assert isinstance(options.profile, DriveParameters)
         spread_s = options.profile.time_base_ms / 1000.0 / max(1, len(robots))
         for i, robot in enumerate(robots):
-            fleet.robots.append(start_robot(session, robot, seed + i, options, i * spread_s))
+            fleet.robots.append(await start_robot(session, robot, seed + i, options, i * spread_s))
         yield fleet
     finally:
         try:
