@@ -28,6 +28,7 @@ from lejon_bus.bridge import Bus, ErrorReply, NoReply, PresenceChange, Raw, Subs
 from lejon_bus.codec import decode
 from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import Keys
+from lejon_bus.navigation import Frame
 from lejon_bus.session import BusOptions
 from schemas.drive import (
     TERMINAL_EVENTS,
@@ -213,9 +214,12 @@ class LejonClient:
 
     # -- paths ----------------------------------------------------------------------------------------
 
-    async def submit(self, figures: Sequence[Figure], command_id: str | None = None) -> PathHandle:
-        """Queue a path; Refused(field, rule) when the drive-model rejects it."""
-        reply = await self._query(self.keys.submit, SubmitPath(list(figures), command_id), SubmitReply)
+    async def submit(
+        self, figures: Sequence[Figure], command_id: str | None = None, frame: Frame = "path"
+    ) -> PathHandle:
+        """Queue a path (`frame`: SubmitPath.frame); Refused(field, rule) when the drive-model rejects it."""
+        request = SubmitPath(list(figures), command_id, frame)
+        reply = await self._query(self.keys.submit, request, SubmitReply)
         if isinstance(reply, Rejected):
             raise Refused(reply.field, reply.rule)
         handle = self._handles.get(reply.command_id)

@@ -14,12 +14,11 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import msgspec
 import numpy as np
 import numpy.typing as npt
-from scipy.optimize import Bounds, OptimizeResult, differential_evolution
 
 from lejon_bus.errors import InvalidInput
 from lejon_bus.figures import plan, velocity
@@ -29,6 +28,9 @@ from schemas.profile import ControllerName, DriveParameters, SimParameters
 from services.calibration import NAVIGATOR_WHEEL_DIAMETER_CM, navigator_setup
 from services.harness import SimulationStuck, simulate_batch
 from services.measurements import POSE, Measurement
+
+if TYPE_CHECKING:
+    from scipy.optimize import OptimizeResult
 
 BOUNDS: dict[str, tuple[float, float]] = {
     "command_latency_ms": (0.0, 100.0),
@@ -215,6 +217,11 @@ def fit(
 
     `global` spreads the first population over the whole bounds (latin hypercube), `local`
     within LOCAL_SPREAD of the profile's values; either way the profile's values are a member."""
+    from scipy.optimize import (
+        Bounds,
+        differential_evolution,
+    )  # here: every `lejon` command would pay its import
+
     check_rows(profile, rows)
     names = list(bounds)
     start = {n: float(min(max(getattr(profile.sim, n), bounds[n][0]), bounds[n][1])) for n in names}
@@ -253,7 +260,7 @@ def fit(
 
     start_loss = objective(x0)
 
-    def callback(intermediate_result: OptimizeResult) -> None:
+    def callback(intermediate_result: OptimizeResult) -> None:  # the name tells scipy the signature
         nonlocal generation
         generation += 1
         if out_of_time():
@@ -268,6 +275,8 @@ def fit(
         maxiter=max_generations,
         seed=seed,
         polish=False,
+        tol=0.0,  # converged only when the population's losses are all alike, else the budget ends it
+        atol=1e-9,
         callback=callback,
     )
     return FitResult(

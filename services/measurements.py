@@ -18,7 +18,8 @@ from pathlib import Path
 from typing import Literal, get_args
 
 from lejon_bus.errors import InvalidInput
-from schemas.figures import Curve, Figure, Rotate, Translate
+from lejon_bus.figures import Primitive
+from schemas.figures import Curve, Rotate, Translate
 from schemas.profile import ControllerName, StopRule
 
 Software = ControllerName | Literal["rotation-navigator"]
@@ -54,7 +55,7 @@ Triple = tuple[float | None, float | None, float | None]
 class Measurement:
     """One cell: what a robot did, M (measured) and B (computed by its drive), x/y/θ."""
 
-    figure: Figure
+    figure: Primitive
     controller: Software
     stop: StopRule
     m: Triple
@@ -89,7 +90,7 @@ def _number(text: str, field: str) -> float | None:
     return value
 
 
-def _figure(kind: str, size: str, power: int, field: str) -> Figure:
+def _figure(kind: str, size: str, power: int, field: str) -> Primitive:
     parts = size.split()
     try:
         values = [float(p) for p in parts]

@@ -28,9 +28,10 @@ from typing import Literal
 import msgspec
 
 from lejon_bus.figures import compose, relative
+from lejon_bus.navigation import Frame
 from schemas.common import Pose
 from schemas.figures import Figure, Rotate, Translate
-from schemas.profile import DriveParameters
+from schemas.profile import ControllerName, DriveParameters
 from services.harness import simulate
 
 Direction = Literal["cw", "ccw"]
@@ -39,9 +40,16 @@ Point = tuple[float, float]
 
 
 def square(side_cm: float, direction: Direction, power: int | None = None) -> list[Figure]:
-    """One run: four legs, each followed by a 90° point turn (right for `cw`, left for `ccw`)."""
+    """One run: four legs, each followed by a 90° point turn (right for `cw`, left for `ccw`),
+    without MoveMentor's correction moves: UMBmark's formulas assume the figures driven as
+    commanded, each from where the last one ended (`frame = "figure"`, FRAME)."""
     turn = -90.0 if direction == "cw" else 90.0
-    return [f for _ in range(4) for f in (Translate(side_cm, power=power), Rotate(turn, power=power))]
+    leg, corner = Translate(side_cm, power=power, correct=False), Rotate(turn, power=power, correct=False)
+    return [f for _ in range(4) for f in (leg, corner)]
+
+
+FRAME: Frame = "figure"
+"""The frame UMBmark's paths are driven in, over the bus and in process."""
 
 
 def return_error(truth_start: Pose, truth_end: Pose, odometry_start: Pose, odometry_end: Pose) -> Point:
@@ -135,12 +143,13 @@ def simulate_umbmark(
     seed: int = 0,
     power: int | None = None,
     noise: bool = True,
+    controller: ControllerName | None = None,
 ) -> Umbmark:
     """UMBmark on the in-process harness: one robot drives `runs` squares clockwise, then `runs`
     counter-clockwise, in one path (as `lejon umbmark` drives them through the daemon)."""
     runs_of = [d for d in DIRECTIONS for _ in range(runs)]
     path = [f for d in runs_of for f in square(side_cm, d, power)]
-    result = simulate(profile, path, seed=seed, noise=noise)
+    result = simulate(profile, path, seed=seed, noise=noise, controller=controller, frame=FRAME)
     errors: dict[Direction, list[Point]] = {"cw": [], "ccw": []}
     for k, direction in enumerate(runs_of):
         truth = odometry = Pose()

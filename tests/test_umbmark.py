@@ -72,8 +72,9 @@ def test_the_return_error_is_frame_free(dx: float, x: float, y: float, heading: 
 
 def test_the_square_turns_right_clockwise() -> None:
     cw, ccw = square(50.0, "cw", power=3), square(50.0, "ccw")
-    assert cw[:2] == [Translate(50.0, power=3), Rotate(-90.0, power=3)] and len(cw) == 8
-    assert ccw[1] == Rotate(90.0)
+    assert cw[:2] == [Translate(50.0, power=3, correct=False), Rotate(-90.0, power=3, correct=False)]
+    assert len(cw) == 8
+    assert ccw[1] == Rotate(90.0, correct=False)
 
 
 def test_nominal_diameters_change_nothing() -> None:
@@ -136,7 +137,9 @@ def test_umbmark_in_process_estimates_the_wheel_ratio_of_a_simulated_robot() -> 
     profile = load_profile("nxt")
     diameters, _ = RcxSimBatch(profile, [0]).geometry()
     true_e_d = diameters[0, 1] / diameters[0, 0]
-    u = simulate_umbmark(profile, 100.0, 2, seed=0)
+    u = simulate_umbmark(profile, 100.0, 2, seed=0, controller="lejon2006")
     assert u.e_d - 1 == pytest.approx(true_e_d - 1, rel=0.2)
-    fixed = simulate_umbmark(with_geometry(profile, corrected_geometry(profile, u)), 100.0, 2, seed=0)
+    fixed = simulate_umbmark(
+        with_geometry(profile, corrected_geometry(profile, u)), 100.0, 2, seed=0, controller="lejon2006"
+    )
     assert fixed.e_max_syst_cm < u.e_max_syst_cm / 2

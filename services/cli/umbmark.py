@@ -1,8 +1,10 @@
 """`lejon umbmark`: Borenstein & Feng's bidirectional square through the running daemon.
 
-A client of the daemon (lejon_bus.client): each run is one queued path of four legs and four
-90° turns, `--runs` clockwise then `--runs` counter-clockwise. The return error of a run is the
-true end position minus the odometric one, both relative to the run's start: the truth from
+A client of the daemon (lejon_bus.client): a run is four legs and four 90° turns, `--runs`
+clockwise then `--runs` counter-clockwise; with the truth all runs are one queued path (as the
+in-process harness drives them), asking the user each run is a path of its own. The return
+error of a run is the true end position minus the odometric one, both relative to the run's
+start: the truth from
 the simulator's `rcx/truth` (the sample after the last figure's finished one: the robot has come
 to rest), or typed in by the user for a real robot (`--measure ask`: put the robot on the start
 mark facing +x before each run, and measure where it stopped). The formulas are in
@@ -28,7 +30,16 @@ from lejon_bus.session import BusOptions, add_bus_arguments
 from schemas.common import Pose
 from schemas.profile import DriveParameters
 from services.profile_patch import patch_profile
-from services.umbmark import DIRECTIONS, Direction, Point, Umbmark, corrected_geometry, return_error, square
+from services.umbmark import (
+    DIRECTIONS,
+    FRAME,
+    Direction,
+    Point,
+    Umbmark,
+    corrected_geometry,
+    return_error,
+    square,
+)
 
 TRUTH_WAIT_S = 5.0
 Ask = Callable[[Direction, int], Awaitable[Point]]
@@ -97,31 +108,40 @@ async def run_umbmark(
 
         follower = client.bus.spawn(follow(), "umbmark truth")
     try:
-        # at rest before the first run: the latest truth so far (realtime), or the first one the
-        # run brings (lockstep: the simulator steps only while a path runs)
-        truth_start: Pose | None = truth[max(truth)] if truth else None
         errors: dict[Direction, list[Point]] = {"cw": [], "ccw": []}
-        for direction in DIRECTIONS:
-            for k in range(runs):
+        runs_of = [d for d in DIRECTIONS for _ in range(runs)]
+        if ask is None:
+            # one path of every run, as the harness drives it (simulate_umbmark); at rest before
+            # the first run: the latest truth so far (realtime), or the first one the path brings
+            # (lockstep: the simulator steps only while a path runs)
+            odometry_start = (await client.state()).pose
+            truth_start = truth[max(truth)] if truth else None
+            handle = await client.submit([f for d in runs_of for f in square(side_cm, d, power)], frame=FRAME)
+            ends = await handle.finished(timeout=timeout * len(runs_of))
+            if any(e.kind != "finished" for e in ends):
+                bad = next(e for e in ends if e.kind != "finished")
+                raise UmbmarkFailed(f"figure {bad.figure_index} of the path ended {bad.kind}")
+            for k, direction in enumerate(runs_of):
+                end = ends[8 * k + 7]
+                rest = (end.seq or 0) + 1
+                await _until(partial(truth.__contains__, rest), arrived, f"no truth of sample {rest}")
+                if truth_start is None:
+                    truth_start = truth[min(truth)]
+                error = return_error(truth_start, truth[rest], odometry_start, end.global_pose)
+                truth_start, odometry_start = truth[rest], end.global_pose
+                errors[direction].append(error)
+                on_run(direction, k % runs, error)
+        else:
+            for k, direction in enumerate(runs_of):  # one path per run: the robot goes back on its mark
                 odometry_start = (await client.state()).pose
-                handle = await client.submit(square(side_cm, direction, power))
+                handle = await client.submit(square(side_cm, direction, power), frame=FRAME)
                 ends = await handle.finished(timeout=timeout)
                 if any(e.kind != "finished" for e in ends):
-                    raise UmbmarkFailed(f"{direction} run {k + 1}: a figure ended {ends[-1].kind}")
-                odometry_end = ends[-1].global_pose
-                if ask is None:
-                    rest = (ends[-1].seq or 0) + 1
-                    await _until(partial(truth.__contains__, rest), arrived, f"no truth of sample {rest}")
-                    if truth_start is None:
-                        truth_start = truth[min(truth)]
-                    truth_end = truth[rest]
-                    error = return_error(truth_start, truth_end, odometry_start, odometry_end)
-                    truth_start = truth_end
-                else:
-                    x, y = await ask(direction, k)
-                    error = return_error(Pose(), Pose(x, y, 0.0), odometry_start, odometry_end)
+                    raise UmbmarkFailed(f"{direction} run {k % runs + 1}: a figure ended {ends[-1].kind}")
+                x, y = await ask(direction, k % runs)
+                error = return_error(Pose(), Pose(x, y, 0.0), odometry_start, ends[-1].global_pose)
                 errors[direction].append(error)
-                on_run(direction, k, error)
+                on_run(direction, k % runs, error)
     finally:
         if follower is not None:
             follower.cancel()

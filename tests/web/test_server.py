@@ -1,0 +1,159 @@
+"""The web server over a real bus (lockstep daemon), spoken to over HTTP and its WebSocket."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from pathlib import Path
+from typing import Any
+
+import aiohttp
+import pytest
+
+from lejon_bus.bridge import Bus
+from lejon_bus.session import BusOptions
+from services.runner import running_services
+from services.web.server import WebServer
+
+DEPLOY = Path(__file__).resolve().parents[2] / "deploy" / "zenoh"
+WAIT_S = 15.0
+SUBMIT = {"figures": [{"type": "translate", "distance_cm": 20.0}], "command_id": "web-t20"}
+
+
+async def until(ws: aiohttp.ClientWebSocketResponse, found: Any, timeout: float = WAIT_S) -> dict[str, Any]:
+    """The first robot update of the stream for which `found(update)` is true."""
+    async with asyncio.timeout(timeout):
+        async for message in ws:
+            data = json.loads(message.data)
+            for update in data["robots"].values():
+                if found(update):
+                    return dict(update)
+    raise AssertionError("the stream ended")
+
+
+def kinds(update: dict[str, Any]) -> list[str]:
+    return [e["kind"] for e in update.get("events", [])]
+
+
+@pytest.mark.asyncio
+async def test_that_the_stream_shows_the_robot_and_a_submitted_figure_finishes(web: str) -> None:
+    async with aiohttp.ClientSession() as http, http.ws_connect(f"{web}/ws") as ws:
+        first = await until(ws, lambda u: u.get("presence", {}).get("drive-model"))
+        assert first["presence"] == {"drive-model": True, "steerer": True, "rcx-sim": True}
+        async with http.post(f"{web}/api/robots/didi/submit", json=SUBMIT) as response:
+            assert response.status == 200
+            assert await response.json() == {
+                "type": "accepted",
+                "command_id": "web-t20",
+                "queue_position": 0,
+                "figure_count": 1,
+            }
+        finished = await until(ws, lambda u: "finished" in kinds(u))
+        end = finished["events"][-1]
+        assert end["command_id"] == "web-t20"
+        assert 19.0 < end["global_pose"][0] < 25.0, "DIDI coasts a little past its target"
+        assert finished["track"] or finished.get("pose"), "the stream carries where the robot went"
+
+
+@pytest.mark.asyncio
+async def test_that_refusals_name_their_field_and_rule(web: str) -> None:
+    base = f"{web}/api/robots"
+    async with aiohttp.ClientSession() as http:
+        bad = {"figures": [{"type": "translate", "distance_cm": 0}]}
+        async with http.post(f"{base}/didi/submit", json=bad) as response:
+            assert response.status == 400
+            assert await response.json() == {
+                "type": "rejected",
+                "field": "figures[0].distance_cm",
+                "rule": "must not be zero",
+            }
+        strong = {"figures": [{"type": "translate", "distance_cm": 10, "power": 9}]}
+        async with http.post(f"{base}/didi/submit", json=strong) as response:  # refused by the daemon
+            assert response.status == 200
+            reply = await response.json()
+            assert (reply["type"], reply["field"]) == ("rejected", "figures[0].power")
+        async with http.post(f"{base}/didi/control", json={"type": "cancel"}) as response:
+            assert (await response.json())["field"] == "command_id"
+        async with http.post(f"{base}/no%2Fsuch/control", json={"type": "pause"}) as response:
+            assert (await response.json())["field"] == "robot"
+        async with http.post(f"{base}/ghost/control", json={"type": "pause"}) as response:
+            assert response.status == 504, "nobody answers for a robot that is not there"
+
+
+@pytest.mark.asyncio
+async def test_that_other_sites_and_other_hosts_are_refused(web: str) -> None:
+    async with aiohttp.ClientSession() as http:
+        control = f"{web}/api/robots/didi/control"
+        async with http.post(control, data='{"type": "pause"}') as response:  # a form's content type
+            assert response.status == 415
+        async with http.post(control, json={"type": "pause"}, headers={"Origin": "http://evil.test"}) as r:
+            assert r.status == 403 and (await r.json())["field"] == "origin"
+        async with http.get(f"{web}/", headers={"Host": "rebound.test"}) as response:
+            assert response.status == 403 and (await response.json())["field"] == "host"
+        async with http.get(f"{web}/") as response:
+            page = await response.text()
+            assert response.status == 200 and "/static/web.js" in page
+        async with http.get(f"{web}/static/web.js") as response:
+            assert response.status == 200 and "WebSocket" in await response.text()
+
+
+@pytest.mark.asyncio
+async def test_that_with_a_token_the_controls_need_it_and_the_page_holds_none(
+    guarded_web: str, token: str
+) -> None:
+    control = f"{guarded_web}/api/robots/didi/control"
+    async with aiohttp.ClientSession() as http:
+        for headers, query in (({}, ""), ({"X-Lejon-Token": "wrong"}, ""), ({}, "?token=wrong")):
+            async with http.post(control + query, json={"type": "pause"}, headers=headers) as response:
+                assert response.status == 401 and (await response.json())["field"] == "token"
+        async with http.post(control, json={"type": "clear"}, headers={"X-Lejon-Token": token}) as r:
+            assert (await r.json())["type"] == "done"
+        async with http.post(f"{control}?token={token}", json={"type": "reset-pose"}) as response:
+            assert (await response.json())["type"] == "done"
+        for path in ("/", "/static/web.js", "/static/web.css"):
+            async with http.get(guarded_web + path) as response:
+                assert token not in await response.text()
+
+
+@pytest.mark.asyncio
+async def test_that_behind_the_access_control_example_it_drives_with_the_operators_credentials(
+    tmp_path: Path, endpoint: str
+) -> None:
+    """deploy/zenoh/router-acl.json5: the daemon joins as `robot`, `lejon web --robots didi` as
+    `operator` (who may ask and follow, never touch the motors): the page's figure still runs."""
+    users = tmp_path / "users.txt"
+    users.write_text((DEPLOY / "users.example.txt").read_text())
+    text = (DEPLOY / "router-acl.json5").read_text()
+    config = tmp_path / "router-acl.json5"
+    config.write_text(
+        text.replace("/etc/lejon/zenoh-users.txt", str(users)).replace("tcp/0.0.0.0:7447", endpoint)
+    )
+
+    def credentials(user: str) -> dict[str, str]:
+        return {"transport/auth/usrpwd": json.dumps({"user": user, "password": f"change-me-{user}"})}
+
+    robot = BusOptions.for_daemon(connect=(endpoint,), extra=credentials("robot"))
+    operator = BusOptions.for_client(connect=(endpoint,), extra=credentials("operator"))
+    router = await Bus.open(BusOptions.for_daemon(config_file=config))
+    try:
+        async with running_services("didi", "didi", mode="lockstep", seed=7, bus=robot):
+            server = WebServer(await Bus.open(operator), ["didi"])
+            host, port = await server.start("127.0.0.1", 0)
+            web = f"http://{host}:{port}"
+            try:
+                async with aiohttp.ClientSession() as http, http.ws_connect(f"{web}/ws") as ws:
+                    await until(ws, lambda u: len([s for s in u.get("presence", {}).values() if s]) == 3)
+                    for _ in range(10):  # the queryable's declaration reaches the router asynchronously
+                        async with http.post(f"{web}/api/robots/didi/submit", json=SUBMIT) as response:
+                            if response.status == 200:
+                                assert (await response.json())["type"] == "accepted"
+                                break
+                    else:
+                        raise AssertionError("the operator's submit never got through")
+                    finished = await until(ws, lambda u: "finished" in kinds(u))
+                    assert finished["events"][-1]["command_id"] == "web-t20"
+            finally:
+                await server.close()
+                await server.bus.close()
+    finally:
+        await router.close()
