@@ -13,7 +13,9 @@ it draws, the report drawn and the time of the frame (`window.lejonDrawn`), so t
 measured window (utime + stime, % of one core): the web server, Chromium (the driver's process
 tree), this publisher, and the daemons.
 
-Options: --robots N (100), --daemons K (4), --seconds S (20). Needs chromium + chromedriver.
+Options: --robots N (100), --daemons K (4), --fleet F (0: F real robots in one `lejon run --robots`
+process, the fleet of `lejon bench fleet`), --seconds S (20). Needs chromium + chromedriver.
+`--robots 100 --daemons 0 --fleet 100` shows 100 real simulated robots and no synthetic one.
 """
 
 from __future__ import annotations
@@ -190,7 +192,8 @@ async def main(args: argparse.Namespace) -> None:
     router = f"tcp/127.0.0.1:{free_port()}"
     http = free_port()
     daemons = [f"d{k:02d}" for k in range(args.daemons)]
-    synthetic = [f"s{k:03d}" for k in range(args.robots - args.daemons)]
+    fleet_robots = [f"f{k:03d}" for k in range(args.fleet)]
+    synthetic = [f"s{k:03d}" for k in range(args.robots - args.daemons - args.fleet)]
     bus = await Bus.open(BusOptions(role="daemon", mode="router", listen=(router,)))
     seen: dict[tuple[str, str, int, int], float] = {}
 
@@ -219,6 +222,10 @@ async def main(args: argparse.Namespace) -> None:
         ]
         for i, r in enumerate(daemons)
     ]
+    if fleet_robots:  # one process, one session, every robot its own keys and services
+        robots = ",".join(fleet_robots)
+        fleet_command = [LEJON, "run", "--robots", robots, "--mode", "realtime", "--connect", router]
+        commands.append([*fleet_command, "--log-level", "WARNING"])
     web = [LEJON, "web", "--all", "--listen", f"127.0.0.1:{http}", "--connect", router]
     with processes(commands) as daemon_procs, processes([web], subprocess.PIPE) as (web_proc,):
         assert web_proc.stdout is not None
@@ -226,7 +233,7 @@ async def main(args: argparse.Namespace) -> None:
             line = await asyncio.to_thread(web_proc.stdout.readline)
         if not line.startswith(b"lejon web: http://"):
             raise SystemExit(f"lejon web did not start: {line!r}")
-        for robot in daemons:  # each drives laps of a 40 cm circle for the whole run
+        for robot in daemons + fleet_robots:  # each drives laps of a 40 cm circle for the whole run
             async with LejonClient(robot, BusOptions.for_client(connect=(router,)), timeout=10.0) as client:
                 for _ in range(100):
                     with contextlib.suppress(Exception):
@@ -250,7 +257,7 @@ async def main(args: argparse.Namespace) -> None:
                 "web server": Cpu([web_proc.pid]),
                 "Chromium": Cpu(descendants(driver_pid)),
                 "publisher + router (this process)": Cpu([os.getpid()]),
-                f"{args.daemons} daemons": Cpu([p.pid for p in daemon_procs]),
+                f"{args.daemons} daemons + a fleet of {args.fleet}": Cpu([p.pid for p in daemon_procs]),
             }
             for cpu in cpus.values():
                 cpu.start()
@@ -284,7 +291,8 @@ async def main(args: argparse.Namespace) -> None:
     quarter = len(bus_to_page) // 4
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} (other jobs included)")
     print(
-        f"lejon web --all, {robots_shown} robots shown: {args.daemons} `lejon run` realtime daemons + ",
+        f"lejon web --all, {robots_shown} robots shown: {args.daemons} `lejon run` realtime daemons + "
+        f"a fleet of {args.fleet} in one `lejon run --robots` + ",
         end="",
     )
     print(f"{len(synthetic)} synthetic robots, {elapsed:.0f} s measured")
@@ -311,6 +319,7 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--robots", type=int, default=100)
     parser.add_argument("--daemons", type=int, default=4)
+    parser.add_argument("--fleet", type=int, default=0)
     parser.add_argument("--seconds", type=float, default=20.0)
     arguments = parser.parse_args()
     if not 0 <= arguments.daemons <= arguments.robots:

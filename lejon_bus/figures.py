@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import math
 
+import msgspec
+
 from lejon_bus.errors import InvalidInput
 from lejon_bus.kinematics import Constants
 from schemas.common import Pose, WheelPair
 from schemas.figures import Curve, Figure, Rotate, Translate
 from schemas.profile import DriveParameters
-from schemas.steer import SteeringParameters
+from schemas.steer import LegReference, SteeringParameters
+
+ORIGIN = Pose()
 
 Primitive = Translate | Rotate | Curve
 """The figures the steerer drives; a goto is planned from them (`lejon_bus.navigation`)."""
@@ -59,8 +63,22 @@ def check(figure: Figure, profile: DriveParameters, field: str = "figure") -> No
         )
 
 
+def reference(figure: Primitive, start: Pose = ORIGIN) -> LegReference:
+    """The figure's ideal path for the `lejon` controller, the robot at `start` in its frame."""
+    if isinstance(figure, Translate):
+        return LegReference("translate", figure.distance_cm, start=start)
+    if isinstance(figure, Rotate):
+        return LegReference("rotate", figure.angle_deg, start=start)
+    return LegReference("curve", figure.radius_cm, figure.angle_deg, start)
+
+
 def plan(figure: Primitive, profile: DriveParameters, field: str = "figure") -> SteeringParameters:
-    """The steering parameters of one figure (seed table 1.2, set in state SETUP)."""
+    """The steering parameters of one figure (seed table 1.2, set in state SETUP), with its ideal
+    path from where it starts (`reference`)."""
+    return msgspec.structs.replace(_plan(figure, profile, field), reference=reference(figure))
+
+
+def _plan(figure: Primitive, profile: DriveParameters, field: str) -> SteeringParameters:
     check(figure, profile, field)
     k = Constants.of(profile)
     p_max = figure_power(figure, profile)

@@ -26,18 +26,16 @@ from typing import Literal
 import msgspec
 
 from lejon_bus.errors import InvalidInput
-from lejon_bus.figures import compose, plan, relative, target_pose
+from lejon_bus.figures import ORIGIN, compose, plan, reference, relative, target_pose
 from lejon_bus.kinematics import Constants
 from schemas.common import Pose
 from schemas.figures import Curve, Figure, Goto, Rotate, Translate
 from schemas.profile import DriveParameters
-from schemas.steer import LegReference, SteeringParameters
+from schemas.steer import SteeringParameters
 
 Primitive = Translate | Rotate | Curve
 Frame = Literal["path", "figure"]
 
-ORIGIN = Pose()
-"""A path starts at the origin of its own frame."""
 ANGLE_EPSILON_DEG = 1e-6
 """A goto's turn smaller than this is no turn."""
 
@@ -120,15 +118,6 @@ def path_legs(figures: Sequence[Figure], profile: DriveParameters, start: Pose =
         for one in figure_legs:
             plan(one.figure, profile, f"figures[{i}]")
     return legs
-
-
-def reference(figure: Primitive, start: Pose) -> LegReference:
-    """The leg's ideal path, the robot at `start` in the leg's commanded start frame."""
-    if isinstance(figure, Translate):
-        return LegReference("translate", figure.distance_cm, start=start)
-    if isinstance(figure, Rotate):
-        return LegReference("rotate", figure.angle_deg, start=start)
-    return LegReference("curve", figure.radius_cm, figure.angle_deg, start)
 
 
 def steer(one: Leg, pose: Pose, profile: DriveParameters, field: str = "figure") -> SteeringParameters:

@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lejon_bus.figures import compose, relative
+from lejon_bus.figures import ORIGIN, compose, relative
 from lejon_bus.kinematics import FloatArray
-from lejon_bus.navigation import ORIGIN, Frame, PathNavigator, path_legs
+from lejon_bus.navigation import Frame, PathNavigator, path_legs
 from lejon_bus.odometry import OdometryMethod
 from schemas.common import Pose, WheelPair
 from schemas.figures import Figure

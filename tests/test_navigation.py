@@ -11,10 +11,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from lejon_bus.errors import InvalidInput
-from lejon_bus.figures import compose, relative
+from lejon_bus.figures import ORIGIN, compose, relative
 from lejon_bus.kinematics import Constants
 from lejon_bus.navigation import (
-    ORIGIN,
     PathNavigator,
     commanded_legs,
     correction,

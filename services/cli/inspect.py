@@ -10,9 +10,9 @@ from typing import Any
 import msgspec
 
 from lejon_bus.errors import InvalidInput
-from lejon_bus.figures import plan
+from lejon_bus.figures import ORIGIN, plan
 from lejon_bus.kinematics import Constants
-from lejon_bus.navigation import ORIGIN, Leg, legs_of
+from lejon_bus.navigation import Leg, legs_of
 from lejon_bus.profile import load_profile
 from schemas import export
 from schemas.figures import Curve, Figure, Goto, Rotate, Translate

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import msgspec
 
 from lejon_bus.errors import InvalidInput
-from lejon_bus.figures import compose, path_errors
-from lejon_bus.navigation import ORIGIN, Frame, PathNavigator, path_legs
+from lejon_bus.figures import ORIGIN, compose, path_errors
+from lejon_bus.navigation import Frame, PathNavigator, path_legs
 from schemas.common import Pose
 from schemas.drive import (
     Accepted,
