@@ -7,6 +7,7 @@ from collections.abc import Iterable
 
 from lejon_bus.errors import InvalidInput
 from lejon_bus.kinematics import Constants
+from lejon_bus.ranges import check_figure
 from schemas.common import Pose, WheelPair
 from schemas.figures import Curve, Figure, Rotate, Translate
 from schemas.profile import DriveParameters
@@ -48,13 +49,15 @@ def figure_power(figure: Figure, profile: DriveParameters, field: str = "power")
 
 
 def check(figure: Figure, profile: DriveParameters, field: str = "figure") -> None:
-    """The rules that depend on the robot; the rest are checked when the figure is built."""
+    """The rules that depend on the robot (power levels, ranges); the rest are checked when the
+    figure is built. `plan` of a checked figure cannot fail."""
     figure_power(figure, profile, f"{field}.power")
     if isinstance(figure, Curve) and figure.radius_cm < profile.axle_cm / 2.0:
         raise InvalidInput(
             f"{field}.radius_cm",
             f"must be at least l/2 = {profile.axle_cm / 2.0:g} cm (half the axle), got {figure.radius_cm:g}",
         )
+    check_figure(figure, profile, field)  # the tick counters' and the turns' ranges
 
 
 def plan(figure: Figure, profile: DriveParameters, field: str = "figure") -> SteeringParameters:

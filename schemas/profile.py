@@ -136,6 +136,10 @@ class DriveParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     command carries the ticks left, `stop_after`); `sample`, the steerer brakes it on the first
     sample at or past the target, up to one time base's ticks late (the 2006 Steerer's timer;
     for a bridge whose brick cannot count to a limit by itself)."""
+    counter_max: PositiveInt = 32767
+    """Largest count the rotation sensor's counter holds (the RCX's is a signed 16-bit word;
+    NXT/EV3 tacho counts are 32-bit): no figure may ask one wheel for more ticks than this
+    (`lejon_bus.ranges`)."""
     ports: Ports = Ports()
     sim: SimParameters = SimParameters()
 

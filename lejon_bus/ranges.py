@@ -1,0 +1,94 @@
+"""The numeric ranges of a figure, derived from the robot profile: one place for every bound.
+
+A figure that passes `check_figure` plans to whole tick targets the sensors can count: every
+wheel at most `profile.counter_max` ticks (the RCX counts in a signed 16-bit word), and at least
+one tick on the wheel that drives furthest, so nothing "finishes" without moving. Angles are
+limited to `MAX_TURNS` turns. The comparisons are made on floats before any tick is rounded, so
+no finite value (1e308 included) can overflow. `lejon_bus.figures.check` calls this, so the
+drive-model, `lejon plan`, `lejon simulate` and the client's CLI all refuse the same way.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from lejon_bus.errors import InvalidInput
+from lejon_bus.kinematics import Constants
+from schemas.figures import Curve, Figure, Rotate, Translate
+from schemas.profile import DriveParameters
+
+MAX_TURNS = 10
+"""A ROTATE or a CURVE turns at most this many full turns (3600°) either way."""
+
+MIN_TICKS = 0.5
+"""The wheel that drives furthest must round to at least one tick (targets round half up)."""
+
+
+@dataclass(frozen=True)
+class Ranges:
+    """The closed ranges of one profile's figure fields, as magnitudes (the sign picks a direction)."""
+
+    counter_max: int
+    distance_cm: tuple[float, float]
+    """TRANSLATE: one tick to `counter_max` ticks."""
+    rotate_deg: tuple[float, float]
+    """ROTATE: one tick per wheel to the lower of `counter_max` ticks and `MAX_TURNS` turns."""
+    radius_cm: tuple[float, float]
+    """CURVE: half the axle (the inner wheel stands) to `counter_max` ticks of one wheel."""
+    curve_deg: float
+    """CURVE: the largest angle; the smallest is the one whose outer wheel drives one tick."""
+
+    @classmethod
+    def of(cls, profile: DriveParameters) -> Ranges:
+        k = Constants.of(profile)
+        top = float(profile.counter_max)
+        turns = 360.0 * MAX_TURNS
+        return cls(
+            counter_max=profile.counter_max,
+            distance_cm=(MIN_TICKS / k.tpc, top / k.tpc),
+            rotate_deg=(MIN_TICKS / k.tpd, min(turns, top / k.tpd)),
+            radius_cm=(profile.axle_cm / 2.0, top / k.tpc),
+            curve_deg=turns,
+        )
+
+    def rules(self) -> dict[str, str]:
+        """Each range in words, by field (for `lejon profile` and the documentation)."""
+        d, r, c = self.distance_cm, self.rotate_deg, self.radius_cm
+        return {
+            "translate.distance_cm": f"{d[0]:.4g} to {d[1]:.6g} cm either way",
+            "rotate.angle_deg": f"{r[0]:.4g} to {r[1]:.6g} degrees either way",
+            "curve.radius_cm": f"{c[0]:.4g} to {c[1]:.6g} cm",
+            "curve.angle_deg": f"up to {self.curve_deg:g} degrees either way, the outer wheel 1 to "
+            f"{self.counter_max} ticks",
+        }
+
+
+def check_figure(figure: Figure, profile: DriveParameters, field: str = "figure") -> None:
+    """Refuse a figure outside its profile's ranges: InvalidInput names the field and the range."""
+    ranges = Ranges.of(profile)
+    if isinstance(figure, Translate):
+        _within(f"{field}.distance_cm", abs(figure.distance_cm), ranges.distance_cm, "cm", ranges)
+    elif isinstance(figure, Rotate):
+        _within(f"{field}.angle_deg", abs(figure.angle_deg), ranges.rotate_deg, "degrees", ranges)
+    elif isinstance(figure, Curve):
+        _within(f"{field}.radius_cm", figure.radius_cm, ranges.radius_cm, "cm", ranges)
+        _within(f"{field}.angle_deg", abs(figure.angle_deg), (0.0, ranges.curve_deg), "degrees", ranges)
+        k = Constants.of(profile)
+        outer = (figure.radius_cm + profile.axle_cm / 2.0) * math.radians(abs(figure.angle_deg)) * k.tpc
+        if not MIN_TICKS <= outer <= ranges.counter_max:
+            raise InvalidInput(
+                f"{field}.angle_deg",
+                f"the outer wheel must drive 1 to {ranges.counter_max} ticks, got {outer:.4g} "
+                f"(radius {figure.radius_cm:g} cm, angle {figure.angle_deg:g} degrees)",
+            )
+
+
+def _within(field: str, value: float, bounds: tuple[float, float], unit: str, ranges: Ranges) -> None:
+    low, high = bounds
+    if not low <= value <= high:
+        raise InvalidInput(
+            field,
+            f"must be from {low:.4g} to {high:.6g} {unit} in magnitude (1 to {ranges.counter_max} "
+            f"ticks of the rotation counter, at most {MAX_TURNS} turns), got {value:g}",
+        )
