@@ -399,14 +399,16 @@ class Bus:
         request_type: Any,
         handler: Callable[[Any], Any | Awaitable[Any]],
         on_invalid: Callable[[InvalidInput], Any],
+        empty: Callable[[], Any] | None = None,
     ) -> Subscription[zenoh.Query]:
         """Answer queries on `key`: decode the payload as `request_type`, reply `handler(request)`;
-        a request that does not decode is answered with `on_invalid(error)` (e.g. Rejected)."""
+        a request that does not decode is answered with `on_invalid(error)` (e.g. Rejected). With
+        `empty`, a query without payload is handled as `empty()` (an optional payload)."""
 
         async def answer(query: zenoh.Query) -> Any:
-            payload = query.payload
+            payload = b"" if query.payload is None else query.payload.to_bytes()
             try:
-                request = decode(b"" if payload is None else payload.to_bytes(), request_type)
+                request = empty() if empty is not None and not payload else decode(payload, request_type)
             except InvalidInput as error:
                 log.info("refused request on %s: %s: %s", key, error.field, error.rule)
                 return on_invalid(error)

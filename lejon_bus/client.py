@@ -22,6 +22,7 @@ import logging
 from collections.abc import AsyncIterator, Sequence
 from typing import Any
 
+import msgspec
 import zenoh
 
 from lejon_bus.bridge import Bus, ErrorReply, NoReply, PresenceChange, Raw, Subscription
@@ -30,6 +31,7 @@ from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import Keys
 from lejon_bus.session import BusOptions
 from schemas.drive import (
+    STATE_PAGE,
     TERMINAL_EVENTS,
     Accepted,
     Cancel,
@@ -40,10 +42,14 @@ from schemas.drive import (
     DriveState,
     MotionEvent,
     MotionReport,
+    PathStatus,
     Pause,
     Rejected,
     ResetPose,
     Resume,
+    StateRequest,
+    StatusReply,
+    StatusRequest,
     SubmitPath,
     SubmitReply,
 )
@@ -84,6 +90,8 @@ class PathHandle:
         self._terminal: dict[int, MotionEvent] = {}
         self._changed = asyncio.Event()
         self._error: ClientError | None = None
+        for event in accepted.terminal:  # a retry: the outcome so far, which went by before we asked
+            self._add(event)
 
     @property
     def command_id(self) -> str:
@@ -95,9 +103,11 @@ class PathHandle:
         return len(self._terminal) >= self.accepted.figure_count
 
     def _add(self, event: MotionEvent) -> None:
-        self.events.append(event)
         if event.kind in TERMINAL_EVENTS:
-            self._terminal.setdefault(event.figure_index, event)
+            if event.figure_index in self._terminal:
+                return  # already known from a retry's reply
+            self._terminal[event.figure_index] = event
+        self.events.append(event)
         self._changed.set()
 
     def _fail(self, error: ClientError) -> None:
@@ -223,7 +233,18 @@ class LejonClient:
             handle = self._handles[reply.command_id] = PathHandle(reply)
             for event in self._unclaimed.pop(reply.command_id, []):
                 handle._add(event)
+        else:
+            for event in reply.terminal:
+                handle._add(event)
         return handle
+
+    async def status(self, command_id: str) -> PathStatus:
+        """Where the path with this id is: queued, running, ended (with its terminal events) or unknown."""
+        reply = await self._query(self.keys.status, StatusRequest(command_id), StatusReply)
+        if isinstance(reply, Rejected):
+            raise Refused(reply.field, reply.rule)
+        assert isinstance(reply, PathStatus)
+        return reply
 
     # -- control --------------------------------------------------------------------------------------
 
@@ -244,8 +265,14 @@ class LejonClient:
     async def reset_pose(self) -> Done:
         return await self._control(ResetPose())
 
-    async def state(self) -> DriveState:
-        result: DriveState = await self._query(self.keys.state, None, DriveState)
+    async def state(self, offset: int = 0, limit: int = STATE_PAGE) -> DriveState:
+        """The state and one page of the queue: `limit` queued paths from `offset`; InvalidInput
+        for a page out of range (limit at most 100)."""
+        try:
+            request = msgspec.convert({"offset": offset, "limit": limit}, StateRequest)
+        except msgspec.ValidationError as error:
+            raise InvalidInput.from_msgspec(error) from error
+        result: DriveState = await self._query(self.keys.state, request, DriveState)
         return result
 
     # -- streams --------------------------------------------------------------------------------------

@@ -79,10 +79,20 @@ KEY_SPECS: tuple[KeySpec, ...] = (
     KeySpec(
         "drive/state",
         "query",
-        None,
+        drive.StateRequest,
         drive.DriveState,
+        schema="state-request",
         reply_schema="drive-state",
-        doc="client → drive-model, no payload: state, current figure, queue, pose",
+        doc="client → drive-model, payload optional (a page of the queue): state, current, queue, pose",
+    ),
+    KeySpec(
+        "drive/status",
+        "query",
+        drive.StatusRequest,
+        drive.StatusReply,
+        schema="status-request",
+        reply_schema="status-reply",
+        doc="client → drive-model: queued, running, ended (its terminal events) or unknown",
     ),
     KeySpec(
         "drive/report",
@@ -198,6 +208,10 @@ class Keys:
     @property
     def state(self) -> str:
         return self.key("drive/state")
+
+    @property
+    def status(self) -> str:
+        return self.key("drive/status")
 
     @property
     def report(self) -> str:

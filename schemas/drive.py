@@ -21,11 +21,23 @@ class SubmitPath(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """Client-chosen id; a retry with the same id and content is answered with the first reply."""
 
 
-class Accepted(msgspec.Struct, frozen=True, tag="accepted", tag_field="type", forbid_unknown_fields=True):
+class Accepted(
+    msgspec.Struct,
+    frozen=True,
+    tag="accepted",
+    tag_field="type",
+    forbid_unknown_fields=True,
+    omit_defaults=True,
+):
+    """A queued path (or a retry of one); `terminal` is left out of the JSON while empty."""
+
     command_id: str
     queue_position: NonNegativeInt
     """0: this path runs now; n: n paths run before it."""
     figure_count: NonNegativeInt
+    terminal: list[MotionEvent] = []
+    """A retry: the terminal events the path has had so far (all of them once it has ended), so
+    that the client need not wait for events that went by before it asked."""
 
 
 class Rejected(msgspec.Struct, frozen=True, tag="rejected", tag_field="type", forbid_unknown_fields=True):
@@ -83,20 +95,45 @@ class CurrentFigure(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     figure: Figure
 
 
+STATE_PAGE = 10
+"""Queued paths a state query lists unless it asks for another page (`StateRequest`)."""
+STATE_PAGE_MAX = 100
+STATE_FIGURES = 10
+"""Figures listed of each queued path in a state reply; `figure_count` says how many it has."""
+
+
+class StateRequest(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """The payload of a state query (none: the first page): which page of the queue to list."""
+
+    offset: NonNegativeInt = 0
+    limit: Annotated[int, msgspec.Meta(ge=0, le=STATE_PAGE_MAX)] = STATE_PAGE
+
+
 class QueuedPath(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     command_id: str
     figures: list[Figure]
+    """The first `STATE_FIGURES` figures of the path."""
+    figure_count: NonNegativeInt = 0
+    """How many figures the path has."""
 
 
 class DriveState(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     state: MotionState
     current: CurrentFigure | None
     queue: list[QueuedPath]
+    """One page of the queued paths, from `queue_offset` (`StateRequest`; the first 10 by default)."""
     pose: Pose
     """Global pose: the local poses of every finished figure composed, plus the running one."""
     local_pose: Pose
     steerer_alive: bool = False
     rcx_alive: bool = False
+    queue_offset: NonNegativeInt = 0
+    queued_paths: NonNegativeInt = 0
+    """Paths waiting in the queue (all of them, not only the page)."""
+    queued_figures: NonNegativeInt = 0
+    """Figures waiting: the queued paths' and the rest of the running path's (the queue limit)."""
+    queue_limit: NonNegativeInt = 0
+    """The most figures that may wait; a submit beyond is Rejected ("queue full")."""
 
 
 class MotionReport(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -132,3 +169,28 @@ class MotionEvent(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     seq: NonNegativeInt | None = None
     """`finished`: the RCX sample at which the steerer saw the target ticks (the `seq` of
     `rcx/truth`, to compare the odometric with the true end pose); None for the other kinds."""
+
+
+class StatusRequest(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """`drive/status`: where is the path with this id?"""
+
+    command_id: CommandId
+
+
+PathState = Literal["queued", "running", "ended", "unknown"]
+
+
+class PathStatus(msgspec.Struct, frozen=True, tag="status", tag_field="type", forbid_unknown_fields=True):
+    """The answer to a status query; `unknown`: never accepted, or ended and forgotten (the
+    drive-model keeps the outcome of the last 10,000 ended paths, services/drive_model/history.py)."""
+
+    command_id: str
+    status: PathState
+    figure_count: NonNegativeInt = 0
+    terminal: list[MotionEvent] = []
+    """The terminal events so far, in figure order."""
+    queue_position: NonNegativeInt | None = None
+    """`queued`: how many paths run before it."""
+
+
+StatusReply = PathStatus | Rejected

@@ -28,6 +28,7 @@ from lejon_bus.keys import SERVICES, Keys
 from lejon_bus.profile import load_profile
 from lejon_bus.session import BusOptions
 from schemas.profile import ControllerName, DriveParameters
+from services.drive_model.core import QUEUE_LIMIT
 from services.drive_model.service import STALL_TIMEOUT_S, DriveModelService
 from services.rcx_sim.service import LOCKSTEP_TIMEOUT_S, Mode, RcxSimService
 from services.steerer.service import SteererService
@@ -105,6 +106,7 @@ async def running_services(
     lockstep_timeout_s: float = LOCKSTEP_TIMEOUT_S,
     id_prefix: str = "cmd",
     stall_timeout_s: float = STALL_TIMEOUT_S,
+    queue_limit: int = QUEUE_LIMIT,
 ) -> AsyncIterator[Running]:
     """Open a session, start the services, yield; on the way out stop them and close the session."""
     keys = Keys(robot)
@@ -121,7 +123,9 @@ async def running_services(
             elif name == "steerer":
                 service = SteererService(session, keys, drive, controller)
             else:
-                service = DriveModelService(session, keys, drive, controller, id_prefix, stall_timeout_s)
+                service = DriveModelService(
+                    session, keys, drive, controller, id_prefix, stall_timeout_s, queue_limit
+                )
             service.start()
             running.services[name] = service
             if isinstance(service, RcxSimService) and service.task is not None:

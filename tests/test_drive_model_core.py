@@ -27,7 +27,6 @@ from schemas.steer import (
     SteerPause,
     SteerSetup,
 )
-from services.drive_model import core as core_module
 from services.drive_model.core import DriveModelCore, Effect
 
 DIDI = load_profile("didi")
@@ -414,14 +413,14 @@ def test_shutdown_cancels_everything_and_accepts_nothing_more() -> None:
     assert core.on_presence(steerer=True, rcx=True) == []
 
 
-def test_old_ended_ids_are_forgotten_beyond_the_limit(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(core_module, "REMEMBERED_IDS", 2)
+def test_old_ended_ids_are_forgotten_beyond_the_limit() -> None:
     core = DriveModelCore(DIDI)  # nobody alive: every path stays queued, none may be forgotten
+    core._known.max_paths = 2
     for cid in "abc":
         submit(core, T100, cid=cid)
     assert core.submit(SubmitPath([R90], "a"))[0] == Rejected(
         "command_id", "'a' is already used by a different path"
     )
     core.control(Clear())
-    submit(core, T100, cid="d")  # a, b, c ended: the oldest, a, is forgotten
+    submit(core, T100, cid="d")  # a, b, c ended: the oldest, a, was forgotten
     assert core.submit(SubmitPath([R90], "a"))[0] == Accepted("a", 1, 1)

@@ -3,6 +3,7 @@ every accepted path ends with exactly one terminal event, and paths start in FIF
 
 from collections import Counter
 
+import msgspec
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -93,7 +94,19 @@ def test_every_figure_ends_once_and_paths_never_interleave(ops: list[tuple[objec
             assert isinstance(content, int)
             reply, out = core.submit(SubmitPath(CONTENTS[content], cid))
             if isinstance(reply, Accepted):
-                assert accepted.setdefault(reply.command_id, reply) == reply  # a retry: the first reply
+                first = accepted.setdefault(reply.command_id, reply)
+                assert msgspec.structs.replace(reply, terminal=[]) == first  # a retry: the first reply
+                so_far = {
+                    (e.command_id, e.figure_index): e
+                    for e in effects
+                    if isinstance(e, MotionEvent) and e.kind in TERMINAL_EVENTS
+                }
+                ended = [
+                    so_far[reply.command_id, i]
+                    for i in range(reply.figure_count)
+                    if (reply.command_id, i) in so_far
+                ]
+                assert reply.terminal == ended  # ...with the outcome so far
             apply(out)
         elif op[0] == "finish":
             finish()

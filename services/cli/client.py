@@ -1,7 +1,8 @@
-"""`lejon send | path | pause | resume | cancel | clear | state | reset-pose | watch`: the client CLI.
+"""The client CLI: send, path, pause, resume, cancel, clear, state, status, reset-pose, watch.
 
 Built on `lejon_bus.client`. Exit codes: 0 done (with `--wait`: every figure finished), 1 a figure
-ended cancelled or failed, 2 refused (the field and the rule on stderr), 3 no daemon reachable.
+ended cancelled or failed (`status`: or the id is unknown; any command: the daemon answered with
+an error), 2 refused (the field and the rule on stderr), 3 no daemon reachable.
 """
 
 from __future__ import annotations
@@ -19,11 +20,11 @@ from typing import Any
 
 import msgspec
 
-from lejon_bus.client import DEFAULT_TIMEOUT_S, LejonClient, NoDaemon, PathHandle, Refused
+from lejon_bus.client import DEFAULT_TIMEOUT_S, ClientError, LejonClient, NoDaemon, PathHandle, Refused
 from lejon_bus.errors import InvalidInput
 from lejon_bus.session import BusOptions, add_bus_arguments
 from schemas.common import Pose
-from schemas.drive import DriveState, MotionEvent, MotionReport, SubmitPath
+from schemas.drive import STATE_PAGE, DriveState, MotionEvent, MotionReport, SubmitPath
 from schemas.figures import Figure
 from services.cli.inspect import add_figure_arguments, figure_from_args
 
@@ -55,6 +56,20 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     _command(sub, "reset-pose", "set the global pose back to (0, 0, 0)", _control("reset-pose"))
 
     p = _command(sub, "state", "the drive-model's state, current figure, queue and pose", _state)
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--offset", type=int, default=0, metavar="N", help="list the queue from path N")
+    p.add_argument(
+        "--limit",
+        type=int,
+        default=STATE_PAGE,
+        metavar="N",
+        help=f"list N queued paths (default {STATE_PAGE})",
+    )
+
+    p = _command(
+        sub, "status", "where one path is: queued, running, ended (with its outcome), unknown", _status
+    )
+    p.add_argument("id", metavar="ID")
     p.add_argument("--json", action="store_true")
 
     p = _command(sub, "watch", "one line per report and event, until Ctrl-C", _watch)
@@ -105,6 +120,9 @@ def _run(command: Command, args: argparse.Namespace) -> int:
     except NoDaemon as error:
         print(f"lejon: {error} (is `lejon run` running? see --connect)", file=sys.stderr)
         return EXIT_NO_DAEMON
+    except ClientError as error:  # e.g. the daemon answered with an error reply
+        print(f"lejon: {error}", file=sys.stderr)
+        return EXIT_NOT_FINISHED
     except KeyboardInterrupt:
         return EXIT_OK if args.command == "watch" else 130  # watch runs until Ctrl-C
     except asyncio.CancelledError:  # SIGTERM
@@ -187,8 +205,26 @@ async def _cancel(client: LejonClient, args: argparse.Namespace) -> int:
 
 
 async def _state(client: LejonClient, args: argparse.Namespace) -> int:
-    state = await client.state()
+    state = await client.state(args.offset, args.limit)
     print(json.dumps(msgspec.to_builtins(state)) if args.json else state_text(state))
+    return EXIT_OK
+
+
+async def _status(client: LejonClient, args: argparse.Namespace) -> int:
+    """Exit 0 for a path that is queued, running or ended with every figure finished; 1 otherwise."""
+    status = await client.status(args.id)
+    if args.json:
+        print(json.dumps(msgspec.to_builtins(status)))
+    else:
+        where = f", queue position {status.queue_position}" if status.queue_position is not None else ""
+        count = (
+            f": {len(status.terminal)} of {status.figure_count} figures ended" if status.figure_count else ""
+        )
+        print(f"{status.command_id} {status.status}{count}{where}")
+        for event in status.terminal:
+            print(event_line(event, False))
+    if status.status == "unknown" or any(e.kind != "finished" for e in status.terminal):
+        return EXIT_NOT_FINISHED
     return EXIT_OK
 
 
@@ -199,8 +235,15 @@ def state_text(state: DriveState) -> str:
     if state.current is not None:
         current = state.current
         lines.append(f"current  {current.command_id} #{current.figure_index} {figure_text(current.figure)}")
+    if state.queued_paths:
+        last = state.queue_offset + len(state.queue)
+        lines.append(
+            f"queue    {state.queued_paths} paths, {state.queued_figures} figures waiting "
+            f"(limit {state.queue_limit}); paths {state.queue_offset + 1}-{last} listed"
+        )
     for path in state.queue:
-        lines.append(f"queued   {path.command_id}: {', '.join(figure_text(f) for f in path.figures)}")
+        more = f", ... ({path.figure_count} figures)" if path.figure_count > len(path.figures) else ""
+        lines.append(f"queued   {path.command_id}: {', '.join(figure_text(f) for f in path.figures)}{more}")
     lines.append(f"pose     {pose_text(state.pose)}  (local {pose_text(state.local_pose)})")
     return "\n".join(lines)
 

@@ -18,9 +18,11 @@ from typing import get_args
 
 import zenoh
 
+from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import SERVICES
 from lejon_bus.session import BusOptions, add_bus_arguments
 from schemas.profile import ControllerName
+from services.drive_model.core import QUEUE_LIMIT
 from services.rcx_sim.service import LOCKSTEP_TIMEOUT_S
 from services.runner import STOP_REASON, parse_services, running_services
 
@@ -44,6 +46,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--controller", choices=get_args(ControllerName), default=None, help="default: the profile's"
     )
     p.add_argument("--lockstep-timeout", type=float, default=LOCKSTEP_TIMEOUT_S, metavar="S")
+    p.add_argument(
+        "--queue-limit",
+        type=int,
+        default=QUEUE_LIMIT,
+        metavar="N",
+        help=f"figures that may wait before a submit is refused (default {QUEUE_LIMIT})",
+    )
     p.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
     add_bus_arguments(p, "daemon")
     p.set_defaults(func=run)
@@ -54,6 +63,8 @@ def run(args: argparse.Namespace) -> int:
         level=args.log_level, stream=sys.stderr, format="%(asctime)s %(name)s %(levelname)s %(message)s"
     )
     parse_services(args.services)  # refuse a bad list before joining the bus
+    if args.queue_limit < 1:
+        raise InvalidInput("queue-limit", f"must be at least 1, got {args.queue_limit}")
     return asyncio.run(_serve(args))
 
 
@@ -74,6 +85,7 @@ async def _serve(args: argparse.Namespace) -> int:
             noise=not args.no_noise,
             controller=args.controller,
             lockstep_timeout_s=args.lockstep_timeout,
+            queue_limit=args.queue_limit,
         )
         running = await stack.enter_async_context(context)
     except zenoh.ZError as error:

@@ -12,15 +12,16 @@ refused request changes nothing.
 
 from __future__ import annotations
 
-from collections import OrderedDict, deque
-from dataclasses import dataclass
+import itertools
+from collections import deque
 
 import msgspec
 
 from lejon_bus.errors import InvalidInput
-from lejon_bus.figures import check, compose, path_errors, plan
+from lejon_bus.figures import compose, path_errors, plan
 from schemas.common import Pose
 from schemas.drive import (
+    STATE_FIGURES,
     Accepted,
     Cancel,
     Clear,
@@ -33,15 +34,18 @@ from schemas.drive import (
     MotionEvent,
     MotionReport,
     MotionState,
+    PathStatus,
     Pause,
     QueuedPath,
     Rejected,
     ResetPose,
     Resume,
+    StateRequest,
+    StatusReply,
+    StatusRequest,
     SubmitPath,
     SubmitReply,
 )
-from schemas.figures import Figure
 from schemas.profile import ControllerName, DriveParameters
 from schemas.steer import (
     SteerCancel,
@@ -52,13 +56,17 @@ from schemas.steer import (
     SteerPause,
     SteerSetup,
 )
+from services.drive_model.history import PathBook
+from services.drive_model.history import PathRecord as _Path
 from services.drive_model.state_machine import Action, State, TransitionError, next_state
 
 Effect = MotionEvent | MotionReport | SteerCommand
 """What the adapter publishes: events and reports to the clients, commands to the steerer."""
 
-REMEMBERED_IDS = 10_000
-"""Command ids kept for idempotent retries; the oldest ended paths are forgotten beyond this."""
+QUEUE_LIMIT = 10_000
+"""Figures that may wait (queued paths and the rest of the running one) unless the daemon says
+otherwise (`lejon run --queue-limit`): beyond it a submit is Rejected ("queue full"), so that
+`state`, `cancel --all` and `clear` stay small and quick."""
 
 _MOTION_STATE: dict[State, MotionState] = {
     State.IDLE: "IDLE",
@@ -68,22 +76,20 @@ _MOTION_STATE: dict[State, MotionState] = {
 }
 
 
-@dataclass(eq=False)
-class _Path:
-    command_id: str
-    figures: list[Figure]
-    accepted: Accepted
-
-
 class DriveModelCore:
     """The seed's DriveModel/DDModel, with a queue of paths in front of it."""
 
     def __init__(
-        self, profile: DriveParameters, controller: ControllerName | None = None, id_prefix: str = "cmd"
+        self,
+        profile: DriveParameters,
+        controller: ControllerName | None = None,
+        id_prefix: str = "cmd",
+        queue_limit: int = QUEUE_LIMIT,
     ) -> None:
         self.profile = profile
         self.controller = controller
         self.id_prefix = id_prefix
+        self.queue_limit = queue_limit
         self._state = State.IDLE
         self._queue: deque[_Path] = deque()
         """Accepted paths that have not started yet."""
@@ -94,7 +100,8 @@ class DriveModelCore:
         """Global pose at the start of the current figure: every ended figure's final local pose composed."""
         self._local = Pose()
         """Local pose of the running figure (from the steerer's odometry)."""
-        self._known: OrderedDict[str, _Path] = OrderedDict()
+        self._known = PathBook()
+        """Every active path, and the outcome of the last ended ones (retries, status queries)."""
         self._issued = 0
         self._steerer = False
         self._rcx = False
@@ -103,23 +110,28 @@ class DriveModelCore:
     # -- clients -------------------------------------------------------------------------------------
 
     def submit(self, request: SubmitPath) -> tuple[SubmitReply, list[Effect]]:
-        """Use case "set up a motion" for a whole path: validate, queue, start when the drive is free."""
+        """Use case "set up a motion" for a whole path: validate and plan every figure, then queue
+        and start when the drive is free. Nothing changes before every check has passed."""
         try:
             request = _validated(request)
             if self._closed:
                 raise InvalidInput("command_id", "the drive-model is shutting down and accepts no path")
             for i, figure in enumerate(request.figures):
-                check(figure, self.profile, f"figures[{i}]")
+                plan(figure, self.profile, f"figures[{i}]")
         except InvalidInput as error:
             return Rejected(error.field, error.rule), []
         if request.command_id is not None and (known := self._known.get(request.command_id)):
-            if known.figures == request.figures:
-                return known.accepted, []  # a retry: the first answer again, never queued twice
+            if known.figures == request.figures:  # a retry: the first answer again, never queued twice
+                return msgspec.structs.replace(known.accepted, terminal=known.outcome()), []
             return Rejected("command_id", f"{request.command_id!r} is already used by a different path"), []
+        waiting = self._waiting_figures()
+        if waiting + len(request.figures) > self.queue_limit:
+            rule = f"queue full: {waiting} figures wait, at most {self.queue_limit} may (retry later)"
+            return Rejected("figures", rule), []
         command_id = request.command_id or self._new_id()
         ahead = len(self._queue) + (self._current is not None)
         path = _Path(command_id, list(request.figures), Accepted(command_id, ahead, len(request.figures)))
-        self._remember(path)
+        self._known.add(path)
         self._queue.append(path)
         effects: list[Effect] = [self._event("accepted", command_id, 0, Pose())]
         return path.accepted, effects + self._start_next()
@@ -144,21 +156,40 @@ class DriveModelCore:
             return Rejected(error.field, error.rule), []
         raise TypeError(f"not a control request: {request!r}")  # unreachable for the typed union
 
-    def drive_state(self) -> DriveState:
-        """Use case "get a motion report", for the state queryable."""
+    def drive_state(self, request: StateRequest | None = None) -> DriveState:
+        """Use case "get a motion report", for the state queryable: a summary and one page of the queue."""
+        request = request or StateRequest()
         current = None
         if self._current is not None and self._state is not State.IDLE:
             figure = self._current.figures[self._index]
             current = CurrentFigure(self._current.command_id, self._index, figure)
+        page = itertools.islice(self._queue, request.offset, request.offset + request.limit)
         return DriveState(
             state=_MOTION_STATE[self._state],
             current=current,
-            queue=[QueuedPath(p.command_id, list(p.figures)) for p in self._queue],
+            queue=[QueuedPath(p.command_id, p.figures[:STATE_FIGURES], len(p.figures)) for p in page],
             pose=compose(self._base, self._local),
             local_pose=self._local,
             steerer_alive=self._steerer,
             rcx_alive=self._rcx,
+            queue_offset=request.offset,
+            queued_paths=len(self._queue),
+            queued_figures=self._waiting_figures(),
+            queue_limit=self.queue_limit,
         )
+
+    def status(self, request: StatusRequest) -> StatusReply:
+        """Where the path with this id is: queued, running, ended (with its outcome) or unknown."""
+        path = self._known.get(request.command_id)
+        if path is None:
+            return PathStatus(request.command_id, "unknown")
+        count, outcome = len(path.figures), path.outcome()
+        if path.ended:
+            return PathStatus(path.command_id, "ended", count, outcome)
+        if path is self._current:
+            return PathStatus(path.command_id, "running", count, outcome)
+        position = next(i for i, p in enumerate(self._queue) if p is path) + (self._current is not None)
+        return PathStatus(path.command_id, "queued", count, outcome, position)
 
     # -- steerer ---------------------------------------------------------------------------------------
 
@@ -360,7 +391,9 @@ class DriveModelCore:
         reason: str = "",
         seq: int | None = None,
     ) -> MotionEvent:
-        return MotionEvent(kind, command_id, index, local, compose(self._base, local), reason, seq)
+        event = MotionEvent(kind, command_id, index, local, compose(self._base, local), reason, seq)
+        self._known.record(event)  # the outcome outlives the event (history.py)
+        return event
 
     def _done(self, affected: list[str]) -> Done:
         return Done(_MOTION_STATE[self._state], affected)
@@ -372,16 +405,10 @@ class DriveModelCore:
             if command_id not in self._known:
                 return command_id
 
-    def _remember(self, path: _Path) -> None:
-        self._known[path.command_id] = path
-        if len(self._known) <= REMEMBERED_IDS:
-            return
-        active = {p.command_id for p in self._queue} | (
-            {self._current.command_id} if self._current else set()
-        )
-        ended = [c for c in self._known if c not in active][: len(self._known) - REMEMBERED_IDS]
-        for command_id in ended:  # the oldest first: OrderedDict keeps submission order
-            del self._known[command_id]
+    def _waiting_figures(self) -> int:
+        """Figures not yet started or running: the queued paths' and the rest of the current one."""
+        rest = len(self._current.figures) - self._index if self._current is not None else 0
+        return rest + sum(len(p.figures) for p in self._queue)
 
 
 def _validated(request: SubmitPath) -> SubmitPath:

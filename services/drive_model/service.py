@@ -1,7 +1,8 @@
 """The drive-model service: the drive-model core on the bus.
 
 Queryables `drive/submit` (SubmitPath → Accepted | Rejected), `drive/control` (ControlRequest →
-Done | Rejected) and `drive/state` (→ DriveState); it follows the steerer on `steer/odometry` and
+Done | Rejected), `drive/state` ([StateRequest] → DriveState) and `drive/status` (StatusRequest →
+PathStatus | Rejected); it follows the steerer on `steer/odometry` and
 `steer/finished` and the services' liveliness tokens on `alive/*`, and publishes every effect of
 the core in order: MotionEvents on `drive/event/<kind>`, MotionReports on `drive/report`,
 SteerCommands on `steer/command`. A request that does not decode is refused with the field and
@@ -11,6 +12,7 @@ the rule and never reaches the core. Everything runs on the loop, so the core ne
 from __future__ import annotations
 
 import asyncio
+import collections
 import logging
 
 from lejon_bus.bridge import Bus, PresenceChange
@@ -22,18 +24,22 @@ from schemas.drive import (
     MotionEvent,
     MotionReport,
     Rejected,
+    StateRequest,
+    StatusRequest,
     SubmitPath,
     SubmitReply,
 )
 from schemas.profile import ControllerName, DriveParameters
 from schemas.steer import SteeringFinished, SteerOdometry
-from services.drive_model.core import DriveModelCore, Effect
+from services.drive_model.core import QUEUE_LIMIT, DriveModelCore, Effect
 
 log = logging.getLogger("lejon.drive-model")
 
 NAME = "drive-model"
 STALL_TIMEOUT_S = 2.0
 """A moving figure without odometry for this long fails (20 of DIDI's time bases)."""
+FLUSH_BATCH = 256
+"""Effects published per loop turn after a control reply (a cancel of 10,000 figures: 40 turns)."""
 RCX_SERVICES = frozenset({"rcx-sim", "rcx"})
 """Either the simulator or, later, a hardware bridge under `alive/rcx`."""
 
@@ -51,22 +57,27 @@ class DriveModelService:
         controller: ControllerName | None = None,
         id_prefix: str = "cmd",
         stall_timeout_s: float = STALL_TIMEOUT_S,
+        queue_limit: int = QUEUE_LIMIT,
     ) -> None:
         self.bus = bus
         self.keys = keys
-        self.core = DriveModelCore(profile, controller, id_prefix)
+        self.core = DriveModelCore(profile, controller, id_prefix, queue_limit)
         self.alive: set[str] = set()
         self.stall_timeout_s = stall_timeout_s
         self._heard = 0.0
         """Loop time of the last odometry (or of the last moment nothing was moving)."""
         self._watchdog_task: asyncio.Task[None] | None = None
+        self._outbox: collections.deque[Effect] = collections.deque()
+        """Effects of a control request, published after its reply (`publish_after_reply`)."""
+        self._flush_scheduled = False
 
     def start(self) -> None:
         """Declare the queryables, the subscriptions and the watcher, then the token."""
         bus, keys = self.bus, self.keys
         bus.serve(keys.submit, SubmitPath, self._submit, _rejected)
         bus.serve(keys.control, ControlRequest, self._control, _rejected)
-        bus.serve_empty(keys.state, self.core.drive_state)
+        bus.serve(keys.state, StateRequest, self.core.drive_state, _rejected, empty=StateRequest)
+        bus.serve(keys.status, StatusRequest, self.core.status, _rejected)
         bus.handle(bus.subscribe(keys.steer_odometry, SteerOdometry), self._odometry, "drive-model odometry")
         bus.handle(
             bus.subscribe(keys.steer_finished, SteeringFinished), self._finished, "drive-model finished"
@@ -78,6 +89,28 @@ class DriveModelService:
         log.info("drive-model up for robot %s", keys.robot)
 
     def publish(self, effects: list[Effect]) -> None:
+        """Publish at once, after whatever a control request left in the outbox: the bus sees the
+        effects in the order the core made them."""
+        while self._outbox:
+            self._flush(len(self._outbox))
+        self._send(effects)
+
+    def publish_after_reply(self, effects: list[Effect]) -> None:
+        """Publish from the next loop turns, `FLUSH_BATCH` at a time: the reply goes first, so that
+        a `cancel --all` or a `clear` of a full queue answers at once, and the loop stays free."""
+        self._outbox.extend(effects)
+        if self._outbox and not self._flush_scheduled:
+            self._flush_scheduled = True
+            self.bus.loop.call_soon(self._flush, FLUSH_BATCH)
+
+    def _flush(self, count: int) -> None:
+        batch = [self._outbox.popleft() for _ in range(min(count, len(self._outbox)))]
+        self._send(batch)
+        self._flush_scheduled = bool(self._outbox)
+        if self._flush_scheduled:
+            self.bus.loop.call_soon(self._flush, FLUSH_BATCH)
+
+    def _send(self, effects: list[Effect]) -> None:
         for effect in effects:
             if isinstance(effect, MotionEvent):
                 reason = f" ({effect.reason})" if effect.reason else ""
@@ -95,7 +128,7 @@ class DriveModelService:
 
     def _control(self, request: ControlRequest) -> ControlReply:
         reply, effects = self.core.control(request)
-        self.publish(effects)
+        self.publish_after_reply(effects)
         return reply
 
     def _odometry(self, msg: SteerOdometry) -> None:

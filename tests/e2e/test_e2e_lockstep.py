@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import msgspec
 import pytest
 
 from lejon_bus.figures import compose
@@ -111,7 +112,8 @@ async def test_a_retried_submit_is_not_queued_twice(in_process: Any) -> None:
         ends = await rig.terminals(2)
         assert [e.kind for e in ends] == ["finished", "finished"]
         late = await rig.submit([Translate(30.0), Rotate(45.0)], command_id="retry-1")
-        assert late == first  # still the first answer after it ran, and it does not run again
+        assert isinstance(late, Accepted)  # still the first answer after it ran, with its outcome,
+        assert late == msgspec.structs.replace(first, terminal=ends)  # and it does not run again
         marker = await rig.submit([Translate(5.0)], command_id="marker")
         assert isinstance(marker, Accepted)
         await rig.terminals(1)
