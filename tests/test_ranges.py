@@ -1,6 +1,7 @@
 """The figure ranges of lejon_bus.ranges: derived from the profile, refused with the field and the rule,
 and, for any float at all, `plan` either refuses or plans whole ticks the counter can hold."""
 
+import json
 import math
 
 import msgspec
@@ -111,3 +112,10 @@ def test_plan_of_any_floats_refuses_or_plans_ticks_the_counter_holds(
     assert all(0 <= t <= profile.counter_max for t in ticks)
     assert max(ticks) >= 1
     assert math.isfinite(params.drift_setpoint)
+
+
+def test_lejon_profile_shows_the_ranges(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["profile", "didi", "--json"]) == 0
+    ranges = json.loads(capsys.readouterr().out)["ranges"]
+    assert ranges["translate.distance_cm"] == "0.4123 to 27021.9 cm either way"
+    assert ranges["rotate.angle_deg"] == "4.5 to 3600 degrees either way"

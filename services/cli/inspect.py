@@ -13,6 +13,7 @@ from lejon_bus.errors import InvalidInput
 from lejon_bus.figures import plan, target_pose
 from lejon_bus.kinematics import Constants
 from lejon_bus.profile import load_profile
+from lejon_bus.ranges import Ranges
 from schemas import export
 from schemas.figures import Curve, Figure, Rotate, Translate
 
@@ -68,10 +69,11 @@ def _profile(args: argparse.Namespace) -> int:
     profile = load_profile(args.profile)
     data = msgspec.to_builtins(profile)
     data["derived"] = Constants.of(profile).derived()
+    data["ranges"] = Ranges.of(profile).rules()
     if args.json:
         print(json.dumps(data, indent=2))
         return 0
-    derived = data.pop("derived")
+    derived, ranges = data.pop("derived"), data.pop("ranges")
     print(f"profile {profile.name} ({profile.drive.upper()})")
     for key, value in data.items():
         if key != "name":
@@ -79,6 +81,9 @@ def _profile(args: argparse.Namespace) -> int:
     print("derived (seed 1.2.5-1.2.10)")
     for key, value in derived.items():
         print(f"  {key:26} {value:.6g}")
+    print("ranges (lejon_bus.ranges)")
+    for key, value in ranges.items():
+        print(f"  {key:26} {value}")
     return 0
 
 
