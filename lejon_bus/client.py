@@ -10,14 +10,19 @@ Usage::
             ...
 
 The client subscribes to every event of the robot when it connects, before it sends anything, so
-a path's events are never missed, not even those that overtake the submit's reply (the daemon
-may choose the id). Nothing answering a query within the timeout is `NoDaemon`.
+a path's events are never missed, not even those that overtake the submit's reply, however many
+paths are in flight: events of an id this client is submitting are held for it until the reply;
+while a submit without an id is in flight (the daemon chooses the id), every unknown id's events
+are held, up to `UNCLAIMED_EVENTS`. Beyond that bound the handles of those submits fail with
+`EventsLost` — a lost event raises, it never passes unnoticed. Nothing answering a query within
+the timeout is `NoDaemon`.
 """
 
 from __future__ import annotations
 
 import asyncio
 import collections
+import itertools
 import logging
 from collections.abc import AsyncIterator, Sequence
 from typing import Any
@@ -59,8 +64,11 @@ from schemas.rcx import TruthPose
 log = logging.getLogger("lejon.client")
 
 DEFAULT_TIMEOUT_S = 2.0
-UNCLAIMED_PATHS = 256
-"""Events of this many paths not (yet) claimed by a handle are kept, the oldest dropped beyond."""
+UNCLAIMED_EVENTS = 100_000
+"""Events of unknown ids held while submits without an id are in flight (the daemon picks their
+ids, so any unknown id may be theirs); beyond it the oldest are dropped and those submits'
+handles fail with EventsLost. Events for ids this client chose are always held, unbounded: at
+most the drive-model's queue limit of figures can be in flight."""
 
 
 class ClientError(Exception):
@@ -78,6 +86,10 @@ class Refused(ClientError):
 
 class NoDaemon(ClientError):
     """No daemon could be reached, or none answered within the timeout."""
+
+
+class EventsLost(ClientError):
+    """Raised by a handle some of whose events the client had to drop (`UNCLAIMED_EVENTS`)."""
 
 
 class PathHandle:
@@ -184,7 +196,15 @@ class LejonClient:
         self._bus = bus
         self._own_bus = bus is None
         self._handles: dict[str, PathHandle] = {}
+        self._held: dict[str, list[MotionEvent]] = {}
+        """Events of the ids this client is submitting, until the reply names the handle."""
         self._unclaimed: collections.OrderedDict[str, list[MotionEvent]] = collections.OrderedDict()
+        """Events of unknown ids, kept only while a submit without an id is in flight."""
+        self._unclaimed_count = 0
+        self._anonymous: set[int] = set()
+        """Tokens of the submits without an id in flight; `_lossy`: those in flight at a drop."""
+        self._lossy: set[int] = set()
+        self._tokens = itertools.count()
         self._subscriptions: list[Subscription[Any]] = []
 
     @property
@@ -225,14 +245,29 @@ class LejonClient:
 
     async def submit(self, figures: Sequence[Figure], command_id: str | None = None) -> PathHandle:
         """Queue a path; Refused(field, rule) when the drive-model rejects it."""
-        reply = await self._query(self.keys.submit, SubmitPath(list(figures), command_id), SubmitReply)
+        token = next(self._tokens)
+        if command_id is None:
+            self._anonymous.add(token)
+        elif command_id not in self._handles:
+            self._held.setdefault(command_id, [])
+        try:
+            reply = await self._query(self.keys.submit, SubmitPath(list(figures), command_id), SubmitReply)
+        except BaseException:
+            self._submitted(token, command_id, None)
+            raise
+        held, lossy = self._submitted(
+            token, command_id, None if isinstance(reply, Rejected) else reply.command_id
+        )
         if isinstance(reply, Rejected):
             raise Refused(reply.field, reply.rule)
         handle = self._handles.get(reply.command_id)
         if handle is None:  # a retry of a path submitted by this client keeps its handle
             handle = self._handles[reply.command_id] = PathHandle(reply)
-            for event in self._unclaimed.pop(reply.command_id, []):
+            for event in held:
                 handle._add(event)
+            if lossy:
+                lost = f"over {UNCLAIMED_EVENTS} events of unknown paths came while it was submitted"
+                handle._fail(EventsLost(f"{reply.command_id}: {lost}; some of its events may be lost"))
         else:
             for event in reply.terminal:
                 handle._add(event)
@@ -306,11 +341,35 @@ class LejonClient:
             handle = self._handles.get(event.command_id)
             if handle is not None:
                 handle._add(event)
-                continue
-            self._unclaimed.setdefault(event.command_id, []).append(event)
-            self._unclaimed.move_to_end(event.command_id)
-            while len(self._unclaimed) > UNCLAIMED_PATHS:
-                self._unclaimed.popitem(last=False)
+            elif (held := self._held.get(event.command_id)) is not None:
+                held.append(event)
+            elif self._anonymous:
+                self._hold_unclaimed(event)
+
+    def _submitted(
+        self, token: int, command_id: str | None, claimed: str | None
+    ) -> tuple[list[MotionEvent], bool]:
+        """A submit's reply came (naming the id `claimed`) or it failed: its held events, and
+        whether some may have been dropped while it was in flight."""
+        self._anonymous.discard(token)
+        lossy = token in self._lossy
+        self._lossy.discard(token)
+        held = self._held.pop(command_id, []) if command_id is not None else []
+        if claimed is not None and not held:
+            held = self._unclaimed.pop(claimed, [])
+        if not self._anonymous:  # nobody may still claim an unknown id's events: they are others'
+            self._unclaimed.clear()
+            self._unclaimed_count = 0
+        return held, lossy
+
+    def _hold_unclaimed(self, event: MotionEvent) -> None:
+        self._unclaimed.setdefault(event.command_id, []).append(event)
+        self._unclaimed_count += 1
+        while self._unclaimed_count > UNCLAIMED_EVENTS:
+            _, dropped = self._unclaimed.popitem(last=False)
+            self._unclaimed_count -= len(dropped)
+            self._lossy |= self._anonymous
+            log.warning("dropped %d events of an unknown path (over %d held)", len(dropped), UNCLAIMED_EVENTS)
 
     async def _watch_daemon(self, presence: Subscription[PresenceChange]) -> None:
         """A handle must not wait forever for a drive-model that is gone (its paths died with it)."""
