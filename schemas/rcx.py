@@ -11,8 +11,9 @@ from schemas.common import NonNegativeInt, Pose, WheelPair
 MotorMode = Literal["forward", "backward", "stop", "float"]
 
 
-class SensorSample(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    """One time base of the RCX: cumulative raw counts of the two rotation sensors."""
+class SensorSample(msgspec.Struct, frozen=True, forbid_unknown_fields=True, omit_defaults=True):
+    """One time base of the RCX: cumulative raw counts of the two rotation sensors (`epoch` is
+    left out of the JSON while 0)."""
 
     seq: NonNegativeInt
     time_ms: float
@@ -20,6 +21,10 @@ class SensorSample(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     ticks_left: int
     ticks_right: int
     """Raw counts as the sensors give them (counting backward where the profile says so)."""
+    epoch: NonNegativeInt = 0
+    """Boot epoch: a new value each time the RCX (the simulator or a brick's bridge) starts, when
+    `seq`, the time and the counts start again; a steerer that sees a new one takes the counts
+    as a new baseline. 0: not announced."""
 
 
 class MotorOutput(msgspec.Struct, frozen=True, forbid_unknown_fields=True):

@@ -18,8 +18,10 @@ KEPT_SAMPLES = 16
 class RcxSimCore:
     """Deterministic for a seed; `noise=False` is the ideal robot (quantisation and inertia only)."""
 
-    def __init__(self, profile: DriveParameters, seed: int = 0, noise: bool = True) -> None:
+    def __init__(self, profile: DriveParameters, seed: int = 0, noise: bool = True, epoch: int = 0) -> None:
+        """`epoch`: the boot epoch every sample announces (the adapter draws one per start)."""
         self.profile = profile
+        self.epoch = epoch
         self._batch = RcxSimBatch(profile, [seed], noise)
         self._counts: dict[int, IntArray] = {0: self._batch.raw()[0]}
         """Raw counts of the recent samples: `stop_after` counts from the sample it answers."""
@@ -31,7 +33,7 @@ class RcxSimCore:
     def sample(self) -> SensorSample:
         """The current sample k (k = 0 at power-on)."""
         raw = self._batch.raw()
-        return SensorSample(self._batch.seq, self._batch.time_ms, int(raw[0, 0]), int(raw[0, 1]))
+        return SensorSample(self._batch.seq, self._batch.time_ms, int(raw[0, 0]), int(raw[0, 1]), self.epoch)
 
     def step(self, command: MotorCommand) -> SensorSample:
         """Apply the command for one time base → sample k+1. A bad power level changes nothing."""

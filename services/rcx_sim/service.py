@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import secrets
 from typing import Literal
 
 from lejon_bus.bridge import Bus, PresenceChange, Subscription
@@ -55,7 +56,8 @@ class RcxSimService:
         self.keys = keys
         self.profile = profile
         self.mode = mode
-        self.core = RcxSimCore(profile, seed=seed, noise=noise)
+        self.core = RcxSimCore(profile, seed=seed, noise=noise, epoch=secrets.randbelow(2**53 - 1) + 1)
+        """A fresh boot epoch per start: a steerer tells a restarted simulator from stale samples."""
         self.lockstep_timeout_s = lockstep_timeout_s
         self.time_base_s = profile.time_base_ms / 1000.0
         self.sample: SensorSample | None = None

@@ -119,6 +119,15 @@ class SteererCore:
         self._figure = None
         self._idle = (_STOP, _STOP)
 
+    def rebase(self, sample: SensorSample) -> None:
+        """The RCX restarted: its counts start again, so a running figure counts on from this
+        sample's (the ticks between its last sample and the restart are unknown)."""
+        self._engine.last = np.where(
+            self._engine.started[:, None],
+            np.array([[sample.ticks_left, sample.ticks_right]], dtype=np.int64),
+            self._engine.last,
+        )
+
     def on_sample(self, sample: SensorSample) -> SteerStep:
         if self._phase is not Phase.MOVING or self._figure is None:
             if self._phase is not Phase.PAUSED:

@@ -5,7 +5,8 @@ then publishes the odometry and, once per figure, SteeringFinished. It keeps the
 its answer: after a `move` (setup + move, or resume) whose held sample was answered idle, it
 answers that sample again, so that in lockstep the figure starts on the very sample the in-process
 harness starts it on. A repeated sample (the RCX republishes when a steerer appears) gets the same
-answer again without touching the core; an older one is ignored.
+answer again without touching the core; an older one is ignored, unless it announces a new boot
+epoch (a restarted RCX counts from 0 again): then its counts are the new baseline at once.
 """
 
 from __future__ import annotations
@@ -51,6 +52,15 @@ class SteererService:
         log.info("steerer up for robot %s", self.keys.robot)
 
     def _on_sample(self, sample: SensorSample) -> None:
+        if self.held is not None and sample.epoch != self.held.epoch:
+            log.info(
+                "the RCX restarted (boot epoch %d, was %d): its counts from sample %d are the new baseline",
+                sample.epoch,
+                self.held.epoch,
+                sample.seq,
+            )
+            self.core.rebase(sample)
+            self.held = self.answer = None
         if self.held is not None and self.answer is not None:
             if sample.seq < self.held.seq:
                 log.debug("stale sample %d (holding %d) ignored", sample.seq, self.held.seq)
