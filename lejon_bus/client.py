@@ -23,7 +23,9 @@ from __future__ import annotations
 import asyncio
 import collections
 import itertools
+import json
 import logging
+import socket
 from collections.abc import AsyncIterator, Sequence
 from typing import Any
 
@@ -34,7 +36,7 @@ from lejon_bus.bridge import Bus, ErrorReply, NoReply, PresenceChange, Raw, Subs
 from lejon_bus.codec import decode
 from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import Keys
-from lejon_bus.session import BusOptions
+from lejon_bus.session import BusOptions, make_config
 from schemas.drive import (
     STATE_PAGE,
     TERMINAL_EVENTS,
@@ -86,6 +88,11 @@ class Refused(ClientError):
 
 class NoDaemon(ClientError):
     """No daemon could be reached, or none answered within the timeout."""
+
+
+class LoginRefused(ClientError):
+    """Something listens at the endpoint but refused the session: wrong user or password, TLS
+    settings that do not match, or not a zenoh router (zenoh says only "unable to connect")."""
 
 
 class EventsLost(ClientError):
@@ -218,9 +225,7 @@ class LejonClient:
             try:
                 self._bus = await Bus.open(self.options)
             except zenoh.ZError as error:
-                endpoints = ", ".join(self.options.resolved()[1]) or "the configured endpoints"
-                detail = str(error).split(" at /")[0].strip()  # zenoh appends its source location
-                raise NoDaemon(f"cannot reach a lejon daemon at {endpoints} ({detail})") from error
+                raise await _why_not(self.options, error) from error
         events = self._track(self.bus.subscribe(self.keys.events, MotionEvent))
         self.bus.spawn(self._dispatch(events), f"client events of {self.keys.robot}")
         presence = self._track(self.bus.watch_alive(self.keys.alive("drive-model")))
@@ -391,7 +396,40 @@ class LejonClient:
             return await self.bus.query(key, request, reply_type, timeout=self.timeout)
         except NoReply as error:
             raise NoDaemon(
-                f"no lejon daemon for robot {self.keys.robot!r} answered within {error.timeout:g} s"
+                f"no lejon daemon for robot {self.keys.robot!r} answered within {error.timeout:g} s "
+                f"(or the router's access control denies {key} to this user)"
             ) from error
         except ErrorReply as error:
             raise ClientError(str(error)) from error
+
+
+async def _why_not(options: BusOptions, error: zenoh.ZError) -> ClientError:
+    """Zenoh fails the same way for an absent router and a refused login: tell them apart by
+    whether anything accepts a TCP connection at the endpoints."""
+    try:
+        endpoints: list[str] = json.loads(make_config(options).get_json("connect/endpoints"))
+    except (zenoh.ZError, ValueError, InvalidInput):
+        endpoints = []
+    shown = ", ".join(endpoints) or "the configured endpoints"
+    detail = str(error).split(" at /")[0].strip()  # zenoh appends its source location
+    listening = [ep for ep in endpoints if await asyncio.to_thread(_accepts, ep)]
+    if listening:
+        return LoginRefused(
+            f"{', '.join(listening)} accepts connections but refused this session: a wrong user or "
+            "password, TLS settings that do not match (a tls/ endpoint, root_ca_certificate), or not a "
+            f"zenoh router ({detail})"
+        )
+    return NoDaemon(f"cannot reach a lejon daemon at {shown}: nothing listens there ({detail})")
+
+
+def _accepts(endpoint: str, timeout: float = 0.5) -> bool:
+    """Whether a TCP connection to a tcp/ or tls/ endpoint `HOST:PORT` is accepted."""
+    protocol, _, address = endpoint.partition("/")
+    if protocol not in ("tcp", "tls"):
+        return False
+    host, _, port = address.split("#")[0].split("?")[0].rpartition(":")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout):
+            return True
+    except (OSError, ValueError):
+        return False

@@ -2,7 +2,8 @@
 
 Built on `lejon_bus.client`. Exit codes: 0 done (with `--wait`: every figure finished), 1 a figure
 ended cancelled or failed (`status`: or the id is unknown; any command: the daemon answered with
-an error), 2 refused (the field and the rule on stderr), 3 no daemon reachable.
+an error), 2 refused (the field and the rule on stderr), 3 no daemon reachable, 4 the router refused
+this client's session (user, password or TLS settings).
 """
 
 from __future__ import annotations
@@ -20,7 +21,15 @@ from typing import Any
 
 import msgspec
 
-from lejon_bus.client import DEFAULT_TIMEOUT_S, ClientError, LejonClient, NoDaemon, PathHandle, Refused
+from lejon_bus.client import (
+    DEFAULT_TIMEOUT_S,
+    ClientError,
+    LejonClient,
+    LoginRefused,
+    NoDaemon,
+    PathHandle,
+    Refused,
+)
 from lejon_bus.errors import InvalidInput
 from lejon_bus.session import BusOptions, add_bus_arguments
 from schemas.common import Pose
@@ -28,7 +37,7 @@ from schemas.drive import STATE_PAGE, DriveState, MotionEvent, MotionReport, Sub
 from schemas.figures import Figure
 from services.cli.inspect import add_figure_arguments, figure_from_args
 
-EXIT_OK, EXIT_NOT_FINISHED, EXIT_REFUSED, EXIT_NO_DAEMON = 0, 1, 2, 3
+EXIT_OK, EXIT_NOT_FINISHED, EXIT_REFUSED, EXIT_NO_DAEMON, EXIT_LOGIN_REFUSED = 0, 1, 2, 3, 4
 
 Command = Callable[[LejonClient, argparse.Namespace], Awaitable[int]]
 
@@ -117,6 +126,9 @@ def _run(command: Command, args: argparse.Namespace) -> int:
     except Refused as error:
         print(f"lejon: refused {error.field}: {error.rule}", file=sys.stderr)
         return EXIT_REFUSED
+    except LoginRefused as error:
+        print(f"lejon: {error} (see --zenoh-config)", file=sys.stderr)
+        return EXIT_LOGIN_REFUSED
     except NoDaemon as error:
         print(f"lejon: {error} (is `lejon run` running? see --connect)", file=sys.stderr)
         return EXIT_NO_DAEMON
