@@ -6,7 +6,7 @@ from typing import Annotated, Literal
 
 import msgspec
 
-from schemas.common import NonNegativeInt, Pose
+from schemas.common import NonNegativeFloat, NonNegativeInt, Pose
 from schemas.figures import Figure
 
 MotionState = Literal["IDLE", "SETUP", "MOVING", "PAUSED"]
@@ -127,6 +127,10 @@ class DriveState(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     local_pose: Pose
     steerer_alive: bool = False
     rcx_alive: bool = False
+    pose_uncertainty_cm: NonNegativeFloat = 0.0
+    """How far the true pose may be from `pose` beyond odometry's own error: grows by the loss
+    bound (services/drive_model/loss.py) each time the steerer is lost mid-figure; `reset-pose`
+    sets it back to 0."""
     queue_offset: NonNegativeInt = 0
     queued_paths: NonNegativeInt = 0
     """Paths waiting in the queue (all of them, not only the page)."""

@@ -28,6 +28,7 @@ from schemas.steer import (
     SteerSetup,
 )
 from services.drive_model.core import DriveModelCore, Effect
+from services.drive_model.loss import brake
 
 DIDI = load_profile("didi")
 T100, R90, C50 = Translate(100.0), Rotate(90.0), Curve(50.0, 90.0)
@@ -358,13 +359,16 @@ def test_losing_the_steerer_fails_the_figure_and_cancels_the_rest_of_its_path() 
     submit(core, C50, cid="b")
     core.on_odometry(odo("a", 0, Pose(40.0)))
     effects = core.on_presence(steerer=False, rcx=True)
-    assert effects[0] == SteerCancel("a", 0)
-    failed, rest = effects[1], effects[2]
+    assert effects[0] == brake(1)  # the RCX brakes at once, not after its deadman
+    assert effects[1] == SteerCancel("a", 0)
+    failed, rest = effects[2], effects[3]
     assert isinstance(failed, MotionEvent) and (failed.kind, failed.reason) == ("failed", "steerer not alive")
     assert failed.pose == Pose(40.0)
     assert isinstance(rest, MotionEvent) and (rest.kind, rest.figure_index) == ("cancelled", 1)
     assert rest.reason == "figure 0 failed: steerer not alive"
-    assert len(effects) == 3  # b waits
+    assert len(effects) == 4  # b waits
+    assert core.drive_state().pose_uncertainty_cm == pytest.approx(2 * 6 / 1.21261, abs=1e-4)  # 9.9 cm
+    assert core.control(ResetPose())[0] == Done("IDLE", []) and core.drive_state().pose_uncertainty_cm == 0.0
     assert core.drive_state().state == "IDLE" and [q.command_id for q in core.drive_state().queue] == ["b"]
     assert core.on_presence(steerer=True, rcx=False) == []
     assert events(core.on_presence(steerer=True, rcx=True)) == [("started", "b", 0)]
@@ -376,9 +380,9 @@ def test_a_stalled_figure_fails_and_the_next_path_starts() -> None:
     submit(core, C50, cid="b")
     core.on_odometry(odo("a", 0, Pose(12.0)))
     effects = core.on_stalled("no odometry")
-    assert effects[0] == SteerCancel("a", 0)
+    assert effects[:2] == [brake(1), SteerCancel("a", 0)]
     assert events(effects) == [("failed", "a", 0), ("cancelled", "a", 1), ("started", "b", 0)]
-    failed = effects[1]
+    failed = effects[2]
     assert isinstance(failed, MotionEvent) and (failed.reason, failed.pose) == ("no odometry", Pose(12.0))
     assert core.drive_state().pose == Pose(12.0)  # the robot did drive that far
 

@@ -47,6 +47,7 @@ from schemas.drive import (
     SubmitReply,
 )
 from schemas.profile import ControllerName, DriveParameters
+from schemas.rcx import MotorCommand
 from schemas.steer import (
     SteerCancel,
     SteerCommand,
@@ -58,10 +59,12 @@ from schemas.steer import (
 )
 from services.drive_model.history import PathBook
 from services.drive_model.history import PathRecord as _Path
+from services.drive_model.loss import brake, loss_bound_cm
 from services.drive_model.state_machine import Action, State, TransitionError, next_state
 
-Effect = MotionEvent | MotionReport | SteerCommand
-"""What the adapter publishes: events and reports to the clients, commands to the steerer."""
+Effect = MotionEvent | MotionReport | SteerCommand | MotorCommand
+"""What the adapter publishes: events and reports to the clients, commands to the steerer, and
+a stop to the RCX when the steerer is lost mid-figure (`loss.py`)."""
 
 QUEUE_LIMIT = 10_000
 """Figures that may wait (queued paths and the rest of the running one) unless the daemon says
@@ -106,6 +109,10 @@ class DriveModelCore:
         self._steerer = False
         self._rcx = False
         self._closed = False
+        self._last_seq = 0
+        """The RCX sample of the last odometry: the seq of a stop sent on loss."""
+        self._uncertainty_cm = 0.0
+        """How far the global pose may be off beyond odometry: the steerer was lost mid-figure."""
 
     # -- clients -------------------------------------------------------------------------------------
 
@@ -172,6 +179,7 @@ class DriveModelCore:
             local_pose=self._local,
             steerer_alive=self._steerer,
             rcx_alive=self._rcx,
+            pose_uncertainty_cm=self._uncertainty_cm,
             queue_offset=request.offset,
             queued_paths=len(self._queue),
             queued_figures=self._waiting_figures(),
@@ -199,6 +207,7 @@ class DriveModelCore:
             return []
         assert self._current is not None
         self._local = msg.pose
+        self._last_seq = msg.seq
         lateral, directional = path_errors(self._current.figures[self._index], msg.pose)
         return [
             MotionReport(
@@ -237,7 +246,7 @@ class DriveModelCore:
         if self._state is State.IDLE:
             return []
         self._state = next_state(self._state, Action.FAIL)
-        return self._abort("failed", f"{' and '.join(missing)} not alive")
+        return self._lost() + self._abort("failed", f"{' and '.join(missing)} not alive")
 
     def on_stalled(self, reason: str) -> list[Effect]:
         """No odometry for a moving figure although steerer and RCX look alive: a hung loop keeps its
@@ -246,7 +255,7 @@ class DriveModelCore:
         if self._state is not State.MOVING:
             return []
         self._state = next_state(self._state, Action.FAIL)
-        return self._abort("failed", reason) + self._start_next()
+        return self._lost() + self._abort("failed", reason) + self._start_next()
 
     def shutdown(self, reason: str) -> list[Effect]:
         """Stop the running figure and cancel every remaining one; accept nothing afterwards."""
@@ -307,6 +316,7 @@ class DriveModelCore:
             state = self._state.value
             raise InvalidInput("state", f"cannot reset-pose in state {state} while a figure runs")
         self._base = self._local = Pose()
+        self._uncertainty_cm = 0.0
         return self._done([]), []
 
     # -- figures --------------------------------------------------------------------------------------
@@ -367,6 +377,12 @@ class DriveModelCore:
             for path in paths
             for i in range(len(path.figures))
         ]
+
+    def _lost(self) -> list[Effect]:
+        """The steerer is gone (or hung) mid-figure: brake the motors from here, and the pose is
+        uncertain by what the robot can drive before the stop takes effect."""
+        self._uncertainty_cm += loss_bound_cm(self.profile)
+        return [brake(self._last_seq)]
 
     # -- helpers --------------------------------------------------------------------------------------
 

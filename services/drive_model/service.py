@@ -30,6 +30,7 @@ from schemas.drive import (
     SubmitReply,
 )
 from schemas.profile import ControllerName, DriveParameters
+from schemas.rcx import MotorCommand
 from schemas.steer import SteeringFinished, SteerOdometry
 from services.drive_model.core import QUEUE_LIMIT, DriveModelCore, Effect
 
@@ -118,6 +119,9 @@ class DriveModelService:
                 self.bus.publish(self.keys.event(effect.kind), effect)
             elif isinstance(effect, MotionReport):
                 self.bus.publish(self.keys.report, effect)
+            elif isinstance(effect, MotorCommand):
+                log.warning("steerer lost mid-figure: the RCX is told to brake")
+                self.bus.publish(self.keys.motors, effect)
             else:
                 self.bus.publish(self.keys.steer_command, effect)
 

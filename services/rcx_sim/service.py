@@ -8,8 +8,9 @@ Every step it publishes a SensorSample on `rcx/sensors` and the ground truth on 
   RcxEvent `lockstep-timeout`, an error log, and `LockstepTimeout` raised (exit non-zero).
   When a steerer appears it republishes the sample it waits on, so start-up order does not matter.
 - realtime: it steps on the wall clock (absolute deadlines, no drift) with the latest command,
-  late or not, as on hardware. A deadman floats the motors when no command came for
-  DEADMAN_TIME_BASES time bases, and says so once per outage in an RcxEvent `deadman`.
+  late or not, as on hardware. A deadman brakes the motors (stop, never float: a robot that lost
+  its steerer must not coast on) when no command came for DEADMAN_TIME_BASES time bases, and says
+  so once per outage in an RcxEvent `deadman`.
 """
 
 from __future__ import annotations
@@ -147,9 +148,9 @@ class RcxSimService:
             else:
                 silent += 1
                 if armed and silent == DEADMAN_TIME_BASES:
-                    reason = f"no motor command for {DEADMAN_TIME_BASES} time bases: motors floated"
+                    reason = f"no motor command for {DEADMAN_TIME_BASES} time bases: motors braked"
                     log.warning("deadman: %s", reason)
-                    command = MotorCommand(command.seq, _FLOAT, idle=True)
+                    command = MotorCommand(command.seq, _STOP, idle=True)
                     self._event("deadman", reason)
             try:
                 sample = self.core.step(command)

@@ -110,7 +110,7 @@ async def test_killing_the_steerer_mid_figure_fails_it_and_the_motors_stop(
             deadman = await rig.rcx_events.get(5.0)
         while rig.truth.get_nowait() is not None:
             pass
-        # floated, coasted out (how long depends on the calibrated float deceleration), standing
+        # braked (by the drive-model at once, by the deadman at the latest), standing
         poses = [await rig.truth.get(2.0) for _ in range(3)]
         while not poses[-1].pose == poses[-2].pose == poses[-3].pose and len(poses) < 40:
             poses.append(await rig.truth.get(2.0))

@@ -1,10 +1,12 @@
-"""Issue 9, finding 4 over a real zenoh session: a rcx-sim killed with SIGKILL and restarted counts
-from sample 0 again under a new boot epoch; the steerer takes it as the new baseline at once, so
-the next figure runs (it used to fail with `no odometry for 2 s` for as long as the old one had run)."""
+"""Issue 9, findings 4 and 6 over a real zenoh session: a rcx-sim killed with SIGKILL and restarted
+counts from sample 0 again under a new boot epoch; the steerer takes it as the new baseline at
+once, so the next figure runs (it used to fail with `no odometry for 2 s` for as long as the old
+one had run). A steerer killed at full speed: the robot brakes within the loss bound."""
 
 from __future__ import annotations
 
 import asyncio
+import math
 import time
 from pathlib import Path
 from typing import Any
@@ -12,8 +14,12 @@ from typing import Any
 import pytest
 from test_e2e_processes import exit_code, listening
 
+from lejon_bus.profile import load_profile
 from schemas.drive import Accepted
 from schemas.figures import Translate
+from services.drive_model.loss import loss_bound_cm
+
+DIDI = load_profile("didi")
 
 
 async def gone(watch: Any, timeout: float = 10.0) -> None:
@@ -56,3 +62,39 @@ async def test_a_restarted_rcx_sim_runs_the_next_figure(
         assert end.pose.x_cm > 15.0
     print(f"restarted rcx-sim: first report of the next figure {to_report * 1000:.0f} ms after its submit")
     assert "the RCX restarted (boot epoch" in daemon.log("services")
+
+
+@pytest.mark.asyncio
+async def test_killing_the_steerer_at_full_speed_brakes_within_the_loss_bound(
+    daemon: Any, client_at: Any, endpoint_factory: Any, tmp_path: Path
+) -> None:
+    """Finding 6: the drive-model tells the RCX to brake as soon as the steerer's token goes (it
+    used to float after the deadman's 5 time bases and coast about 48 cm), and says how uncertain
+    the pose now is."""
+    endpoint = endpoint_factory()
+    common = ("--mode", "realtime", "--robot", "e2", "--seed", "1")
+    daemon.start("services", tmp_path, "--services", "drive-model,rcx-sim", "--listen", endpoint, *common)
+    await listening(endpoint)
+    steerer = daemon.start("steerer", tmp_path, "--services", "steerer", "--connect", endpoint, *common)
+    async with client_at("e2", endpoint) as rig:
+        await rig.ready()
+        await rig.submit([Translate(2000.0, power=7)], "full-speed")
+        while (await rig.reports.get(10.0)).time_base < 10:
+            pass
+        last = await rig.truth.get(5.0)
+        while (newer := rig.truth.get_nowait()) is not None:
+            last = newer
+        steerer.kill()
+        failed = await rig.until("failed", timeout=5.0)
+        assert "steerer not alive" in failed.reason
+        poses = [await rig.truth.get(5.0) for _ in range(3)]
+        while not poses[-1].pose == poses[-2].pose == poses[-3].pose and len(poses) < 50:
+            poses.append(await rig.truth.get(5.0))
+        assert poses[-1].pose == poses[-2].pose == poses[-3].pose, "still moving"
+        travelled = math.hypot(poses[-1].pose.x_cm - last.pose.x_cm, poses[-1].pose.y_cm - last.pose.y_cm)
+        bound = loss_bound_cm(DIDI)
+        print(f"travelled {travelled:.1f} cm after kill -9 of the steerer (bound {bound:.1f} cm)")
+        assert travelled < 2 * bound  # 5.3 cm measured here; 48 cm when the deadman floated the motors
+        state = await rig.state()
+        assert state.pose_uncertainty_cm == pytest.approx(bound)
+    assert "the RCX is told to brake" in daemon.log("services")

@@ -1,0 +1,30 @@
+"""Stop on loss: what the drive-model does when the steerer vanishes (or hangs) mid-figure.
+
+The steerer's liveliness token goes within milliseconds of a crash, long before the RCX's
+deadman (5 time bases) would act, so the drive-model tells the RCX itself to brake. A realtime
+RCX applies the latest command at its next step, whatever its seq, so the robot drives at most
+one more time base before it brakes; the odometry of that time base (and of the braking) never
+reaches anyone, so the global pose is marked uncertain by `loss_bound_cm`.
+"""
+
+from __future__ import annotations
+
+from lejon_bus.kinematics import Constants
+from schemas.profile import DriveParameters
+from schemas.rcx import MotorCommand, MotorOutput
+
+LOSS_TIME_BASES = 2
+"""The bound counts this many time bases at the profile's top speed: the one before the stop
+takes effect and the braking (DIDI brakes within about 3 ticks, seed 4.2.2)."""
+
+
+def brake(seq: int) -> MotorCommand:
+    """Both motors braked; `idle` (no figure): a lockstep RCX, which waits for the non-idle
+    command of its sample, is not stepped by it."""
+    stop = MotorOutput("stop")
+    return MotorCommand(seq, (stop, stop), idle=True)
+
+
+def loss_bound_cm(profile: DriveParameters) -> float:
+    """How far the robot can drive after the last odometry it sent: DIDI 2 × 6 ticks = 9.9 cm."""
+    return LOSS_TIME_BASES * profile.max_ticks_per_time_base / Constants.of(profile).tpc
