@@ -131,6 +131,10 @@ class DriveState(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """How far the true pose may be from `pose` beyond odometry's own error: grows by the loss
     bound (services/drive_model/loss.py) each time the steerer is lost mid-figure; `reset-pose`
     sets it back to 0."""
+    pose_uncertain: bool = False
+    """The pose is not known exactly: the steerer was lost mid-figure, or the pose was restored from
+    the journal after a restart of the drive-model (the robot may have moved meanwhile);
+    `reset-pose` makes it known again."""
     queue_offset: NonNegativeInt = 0
     queued_paths: NonNegativeInt = 0
     """Paths waiting in the queue (all of them, not only the page)."""

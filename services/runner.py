@@ -20,6 +20,7 @@ import contextlib
 import logging
 from collections.abc import AsyncIterator, Iterable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Protocol
 
 from lejon_bus.bridge import Bus
@@ -29,6 +30,7 @@ from lejon_bus.profile import load_profile
 from lejon_bus.session import BusOptions
 from schemas.profile import ControllerName, DriveParameters
 from services.drive_model.core import QUEUE_LIMIT
+from services.drive_model.journal import Journal
 from services.drive_model.service import STALL_TIMEOUT_S, DriveModelService
 from services.rcx_sim.service import LOCKSTEP_TIMEOUT_S, Mode, RcxSimService
 from services.steerer.service import SteererService
@@ -107,13 +109,16 @@ async def running_services(
     id_prefix: str = "cmd",
     stall_timeout_s: float = STALL_TIMEOUT_S,
     queue_limit: int = QUEUE_LIMIT,
+    state_dir: Path | None = None,
 ) -> AsyncIterator[Running]:
-    """Open a session, start the services, yield; on the way out stop them and close the session."""
+    """Open a session, start the services, yield; on the way out stop them and close the session.
+    `state_dir`: the drive-model's journal lives there (None: it keeps nothing across a restart)."""
     keys = Keys(robot)
     names = parse_services(services)
     drive = profile if isinstance(profile, DriveParameters) else load_profile(profile)
     session = await Bus.open(bus or BusOptions.for_daemon())
     running = Running(session, keys, drive, _failure=asyncio.get_running_loop().create_future())
+    journals: list[Journal] = []
     try:
         for name in names:
             service: Service
@@ -123,8 +128,10 @@ async def running_services(
             elif name == "steerer":
                 service = SteererService(session, keys, drive, controller)
             else:
+                journal = Journal.for_robot(state_dir, robot) if state_dir is not None else None
+                journals.extend([journal] if journal is not None else [])
                 service = DriveModelService(
-                    session, keys, drive, controller, id_prefix, stall_timeout_s, queue_limit
+                    session, keys, drive, controller, id_prefix, stall_timeout_s, queue_limit, journal
                 )
             service.start()
             running.services[name] = service
@@ -137,6 +144,8 @@ async def running_services(
             await running.stop()
         finally:
             await session.close()
+            for journal in journals:
+                journal.close()
             if running._failure is not None and not running._failure.done():
                 running._failure.cancel()
 

@@ -14,6 +14,7 @@ import logging
 import os
 import signal
 import sys
+from pathlib import Path
 from typing import get_args
 
 import zenoh
@@ -23,6 +24,7 @@ from lejon_bus.keys import SERVICES
 from lejon_bus.session import BusOptions, add_bus_arguments
 from schemas.profile import ControllerName
 from services.drive_model.core import QUEUE_LIMIT
+from services.drive_model.journal import default_state_dir
 from services.rcx_sim.service import LOCKSTEP_TIMEOUT_S
 from services.runner import STOP_REASON, parse_services, running_services
 
@@ -46,6 +48,14 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--controller", choices=get_args(ControllerName), default=None, help="default: the profile's"
     )
     p.add_argument("--lockstep-timeout", type=float, default=LOCKSTEP_TIMEOUT_S, metavar="S")
+    p.add_argument(
+        "--state-dir",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help=f"the drive-model's journal (ids, paths, outcomes, pose) lives here "
+        f"(default {default_state_dir()}, or $LEJON_STATE_DIR)",
+    )
     p.add_argument(
         "--queue-limit",
         type=int,
@@ -86,6 +96,7 @@ async def _serve(args: argparse.Namespace) -> int:
             controller=args.controller,
             lockstep_timeout_s=args.lockstep_timeout,
             queue_limit=args.queue_limit,
+            state_dir=args.state_dir or default_state_dir(),
         )
         running = await stack.enter_async_context(context)
     except zenoh.ZError as error:

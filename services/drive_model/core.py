@@ -66,6 +66,8 @@ Effect = MotionEvent | MotionReport | SteerCommand | MotorCommand
 """What the adapter publishes: events and reports to the clients, commands to the steerer, and
 a stop to the RCX when the steerer is lost mid-figure (`loss.py`)."""
 
+RESTARTED = "drive-model restarted"
+"""The reason of the `failed` of every figure the drive-model had accepted and not ended at a crash."""
 QUEUE_LIMIT = 10_000
 """Figures that may wait (queued paths and the rest of the running one) unless the daemon says
 otherwise (`lejon run --queue-limit`): beyond it a submit is Rejected ("queue full"), so that
@@ -113,6 +115,8 @@ class DriveModelCore:
         """The RCX sample of the last odometry: the seq of a stop sent on loss."""
         self._uncertainty_cm = 0.0
         """How far the global pose may be off beyond odometry: the steerer was lost mid-figure."""
+        self._restored = False
+        """The global pose came from the journal after a restart: nobody knows what moved meanwhile."""
 
     # -- clients -------------------------------------------------------------------------------------
 
@@ -180,6 +184,7 @@ class DriveModelCore:
             steerer_alive=self._steerer,
             rcx_alive=self._rcx,
             pose_uncertainty_cm=self._uncertainty_cm,
+            pose_uncertain=self._restored or self._uncertainty_cm > 0,
             queue_offset=request.offset,
             queued_paths=len(self._queue),
             queued_figures=self._waiting_figures(),
@@ -257,6 +262,35 @@ class DriveModelCore:
         self._state = next_state(self._state, Action.FAIL)
         return self._lost() + self._abort("failed", reason) + self._start_next()
 
+    def restore(self, issued: int, base: Pose, paths: list[_Path]) -> list[Effect]:
+        """After a restart, from the journal (`journal.py`): the id sequence goes on, the global pose
+        is restored but marked uncertain (the robot may have moved meanwhile), and every figure that
+        was accepted and had not ended gets exactly one `failed`. Nothing starts by itself (IEC
+        60204-1: a reset never restarts a machine): the restored paths have all ended."""
+        self._issued = max(self._issued, issued)
+        self._base, self._restored = base, True
+        effects: list[Effect] = []
+        for path in paths:
+            self._known.add(path)
+            for i in range(len(path.figures)):
+                if i not in path.terminal:
+                    effects.append(self._event("failed", path.command_id, i, Pose(), RESTARTED))
+        return effects
+
+    def path(self, command_id: str) -> _Path | None:
+        """The record of an accepted path (active, or ended and not yet forgotten)."""
+        return self._known.get(command_id)
+
+    @property
+    def issued(self) -> int:
+        """The last number of the id sequence (`cmd-N`), for the journal."""
+        return self._issued
+
+    @property
+    def base_pose(self) -> Pose:
+        """The global pose at the start of the current figure (every ended figure composed)."""
+        return self._base
+
     def shutdown(self, reason: str) -> list[Effect]:
         """Stop the running figure and cancel every remaining one; accept nothing afterwards."""
         self._closed = True
@@ -316,7 +350,7 @@ class DriveModelCore:
             state = self._state.value
             raise InvalidInput("state", f"cannot reset-pose in state {state} while a figure runs")
         self._base = self._local = Pose()
-        self._uncertainty_cm = 0.0
+        self._uncertainty_cm, self._restored = 0.0, False
         return self._done([]), []
 
     # -- figures --------------------------------------------------------------------------------------

@@ -59,7 +59,14 @@ class PathBook:
         return self._paths.get(command_id)
 
     def add(self, path: PathRecord) -> None:
+        """A newly accepted path, or one restored from the journal (which may have ended)."""
         self._paths[path.command_id] = path
+        if path.ended:
+            self._ended_now(path)
+
+    def paths(self) -> list[PathRecord]:
+        """Every path known, in the order they were added."""
+        return list(self._paths.values())
 
     def record(self, event: MotionEvent) -> None:
         """Keep a terminal event; once its path has ended, forget the oldest ended beyond the bounds."""
@@ -67,8 +74,10 @@ class PathBook:
         if path is None or event.kind not in TERMINAL_EVENTS or path.ended:
             return
         path.terminal.setdefault(event.figure_index, event)
-        if not path.ended:
-            return
+        if path.ended:
+            self._ended_now(path)
+
+    def _ended_now(self, path: PathRecord) -> None:
         self._ended[path.command_id] = None
         self._ended_figures += len(path.figures)
         while self._ended and (len(self._ended) > self.max_paths or self._ended_figures > self.max_figures):

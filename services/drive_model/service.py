@@ -33,6 +33,7 @@ from schemas.profile import ControllerName, DriveParameters
 from schemas.rcx import MotorCommand
 from schemas.steer import SteeringFinished, SteerOdometry
 from services.drive_model.core import QUEUE_LIMIT, DriveModelCore, Effect
+from services.drive_model.journal import Journal
 
 log = logging.getLogger("lejon.drive-model")
 
@@ -59,10 +60,13 @@ class DriveModelService:
         id_prefix: str = "cmd",
         stall_timeout_s: float = STALL_TIMEOUT_S,
         queue_limit: int = QUEUE_LIMIT,
+        journal: Journal | None = None,
     ) -> None:
         self.bus = bus
         self.keys = keys
         self.core = DriveModelCore(profile, controller, id_prefix, queue_limit)
+        self.journal = journal
+        """None: nothing outlives the process (tests, `lejon demo`)."""
         self.alive: set[str] = set()
         self.stall_timeout_s = stall_timeout_s
         self._heard = 0.0
@@ -84,6 +88,17 @@ class DriveModelService:
             bus.subscribe(keys.steer_finished, SteeringFinished), self._finished, "drive-model finished"
         )
         bus.handle(bus.watch_alive(keys.alive_all), self._presence, "drive-model presence")
+        if self.journal is not None:
+            recovered = self.journal.load()
+            effects = self.core.restore(recovered.issued, recovered.pose, recovered.paths)
+            log.info(
+                "journal %s: %d paths, next id after %d; %d figures had not ended: failed",
+                self.journal.path,
+                len(recovered.paths),
+                recovered.issued,
+                len(effects),
+            )
+            self.publish(effects)
         bus.declare_token(keys.alive(NAME))
         self._heard = bus.loop.time()
         self._watchdog_task = bus.loop.create_task(self._watchdog(), name="drive-model watchdog")
@@ -91,7 +106,8 @@ class DriveModelService:
 
     def publish(self, effects: list[Effect]) -> None:
         """Publish at once, after whatever a control request left in the outbox: the bus sees the
-        effects in the order the core made them."""
+        effects in the order the core made them. Journaled first: what is published is on disk."""
+        self._journal(effects)
         while self._outbox:
             self._flush(len(self._outbox))
         self._send(effects)
@@ -99,10 +115,22 @@ class DriveModelService:
     def publish_after_reply(self, effects: list[Effect]) -> None:
         """Publish from the next loop turns, `FLUSH_BATCH` at a time: the reply goes first, so that
         a `cancel --all` or a `clear` of a full queue answers at once, and the loop stays free."""
+        self._journal(effects, always=True)  # a reset-pose has no effect but changes the pose
         self._outbox.extend(effects)
         if self._outbox and not self._flush_scheduled:
             self._flush_scheduled = True
             self.bus.loop.call_soon(self._flush, FLUSH_BATCH)
+
+    def _journal(self, effects: list[Effect], always: bool = False) -> None:
+        if self.journal is None:
+            return
+        events = [e for e in effects if isinstance(e, MotionEvent)]
+        if not events and not always:
+            return  # reports: nothing durable changed
+        accepted = {
+            e.command_id: p for e in events if e.kind == "accepted" and (p := self.core.path(e.command_id))
+        }
+        self.journal.record(events, accepted, self.core.issued, self.core.base_pose)
 
     def _flush(self, count: int) -> None:
         batch = [self._outbox.popleft() for _ in range(min(count, len(self._outbox)))]
