@@ -161,6 +161,13 @@ KEY_SPECS: tuple[KeySpec, ...] = (
         doc="rcx → anyone: started, stopped, deadman, lockstep-timeout",
     ),
     KeySpec(
+        "rcx/fault",
+        "publish",
+        rcx.RcxFault,
+        schema="rcx-fault",
+        doc="anyone (the robot role) → rcx-sim: fault injection, block / delay / drop (simulator only)",
+    ),
+    KeySpec(
         "alive/*",
         "liveliness",
         None,
@@ -251,6 +258,10 @@ class Keys:
     @property
     def rcx_event(self) -> str:
         return self.key("rcx/event")
+
+    @property
+    def fault(self) -> str:
+        return self.key("rcx/fault")
 
     def alive(self, service: str) -> str:
         return self.key(f"alive/{service}")

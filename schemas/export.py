@@ -32,6 +32,7 @@ MESSAGES: dict[str, Any] = {
     "motor-command": rcx.MotorCommand,
     "truth-pose": rcx.TruthPose,
     "rcx-event": rcx.RcxEvent,
+    "rcx-fault": rcx.RcxFault,
     "profile": profile.DriveParameters,
 }
 """File stem → the type of the message (a Struct or a tagged union of Structs)."""

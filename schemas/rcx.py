@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import msgspec
 
@@ -56,6 +56,18 @@ class TruthPose(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     seq: NonNegativeInt
     time_ms: float
     pose: Pose
+
+
+class RcxFault(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """Faults injected into the simulated RCX on `rcx/fault` (simulator only), to rehearse failures.
+    Each message replaces the previous one: `RcxFault()` clears them all."""
+
+    blocked: bool = False
+    """The robot is held (a wall, a hand): its wheels do not turn, the counts do not change."""
+    delay_ms: Annotated[float, msgspec.Meta(ge=0, le=1000)] = 0.0
+    """Realtime: each sample is published this much late."""
+    drop: Annotated[float, msgspec.Meta(ge=0, le=1)] = 0.0
+    """Realtime: the probability that a sample is not published at all (the clock goes on)."""
 
 
 class RcxEvent(msgspec.Struct, frozen=True, forbid_unknown_fields=True):

@@ -7,9 +7,9 @@ import sys
 from collections.abc import Sequence
 
 from lejon_bus.errors import InvalidInput
-from services.cli import client, daemon, demo, inspect, simulate
+from services.cli import client, daemon, demo, fault, inspect, simulate
 
-COMMAND_MODULES = (inspect, client, daemon, demo, simulate)
+COMMAND_MODULES = (inspect, client, daemon, demo, simulate, fault)
 """Each module has `register(subparsers)`; a sub-parser sets `func(args) -> exit code`."""
 
 

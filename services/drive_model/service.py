@@ -34,6 +34,7 @@ from schemas.rcx import MotorCommand
 from schemas.steer import SteeringFinished, SteerOdometry
 from services.drive_model.core import QUEUE_LIMIT, DriveModelCore, Effect
 from services.drive_model.journal import Journal
+from services.drive_model.stall import StallWatch
 
 log = logging.getLogger("lejon.drive-model")
 
@@ -66,6 +67,7 @@ class DriveModelService:
         self.keys = keys
         self.core = DriveModelCore(profile, controller, id_prefix, queue_limit)
         self.journal = journal
+        self._stall = StallWatch(profile)
         """None: nothing outlives the process (tests, `lejon demo`)."""
         self.alive: set[str] = set()
         self.stall_timeout_s = stall_timeout_s
@@ -165,7 +167,11 @@ class DriveModelService:
 
     def _odometry(self, msg: SteerOdometry) -> None:
         self._heard = self.bus.loop.time()
-        self.publish(self.core.on_odometry(msg))
+        reports = self.core.on_odometry(msg)  # none: not the running figure's
+        self.publish(reports)
+        if reports and self._stall.stalled(msg):
+            log.warning("%s[%d] %s", msg.command_id, msg.figure_index, self._stall.reason())
+            self.publish(self.core.on_stalled(self._stall.reason()))
 
     async def _watchdog(self) -> None:
         """Fail a moving figure that gets no odometry: the steerer's or the RCX's loop is stuck

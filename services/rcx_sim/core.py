@@ -9,7 +9,7 @@ import numpy as np
 from lejon_bus.errors import InvalidInput
 from schemas.common import Pose, WheelPair
 from schemas.profile import DriveParameters
-from schemas.rcx import MotorCommand, SensorSample, TruthPose
+from schemas.rcx import MotorCommand, RcxFault, SensorSample, TruthPose
 from services.rcx_sim.physics import MODES, IntArray, RcxSimBatch
 
 KEPT_SAMPLES = 16
@@ -22,6 +22,8 @@ class RcxSimCore:
         """`epoch`: the boot epoch every sample announces (the adapter draws one per start)."""
         self.profile = profile
         self.epoch = epoch
+        self.fault = RcxFault()
+        """Injected faults (`rcx/fault`); `blocked` acts here, the others in the service."""
         self._batch = RcxSimBatch(profile, [seed], noise)
         self._counts: dict[int, IntArray] = {0: self._batch.raw()[0]}
         """Raw counts of the recent samples: `stop_after` counts from the sample it answers."""
@@ -48,7 +50,12 @@ class RcxSimCore:
             raise InvalidInput("stop_after", "ticks must be >= 0")
         mode = np.array([[MODES.index(m.mode) for m in command.motors]], dtype=np.int64)
         power = np.array([[m.power for m in command.motors]], dtype=np.int64)
-        self._batch.step(mode, power, None if limit is None else self._remaining(command.seq, limit))
+        b = self._batch
+        held = (b.wheel, b.sensor, b.counted, b.x, b.y, b.theta) if self.fault.blocked else None
+        b.step(mode, power, None if limit is None else self._remaining(command.seq, limit))
+        if held is not None:  # held: the time base passes, nothing turns (step makes new arrays)
+            b.wheel, b.sensor, b.counted, b.x, b.y, b.theta = held
+            b.speed = np.zeros_like(b.speed)
         self._counts[self._batch.seq] = self._batch.raw()[0]
         self._counts.pop(self._batch.seq - KEPT_SAMPLES, None)
         return self.sample()

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import random
 import secrets
 from typing import Literal
 
@@ -24,7 +25,7 @@ from lejon_bus.bridge import Bus, PresenceChange, Subscription
 from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import Keys
 from schemas.profile import DriveParameters
-from schemas.rcx import MotorCommand, MotorOutput, RcxEvent, SensorSample
+from schemas.rcx import MotorCommand, MotorOutput, RcxEvent, RcxFault, SensorSample
 from services.rcx_sim.core import RcxSimCore
 
 log = logging.getLogger("lejon.rcx-sim")
@@ -62,11 +63,14 @@ class RcxSimService:
         self.lockstep_timeout_s = lockstep_timeout_s
         self.time_base_s = profile.time_base_ms / 1000.0
         self.sample: SensorSample | None = None
+        self._faults = random.Random(seed)
+        """Which samples an injected `drop` drops: the same for the same seed."""
         self.task: asyncio.Task[None] | None = None
         self._motors: Subscription[MotorCommand] | None = None
 
     def start(self) -> None:
         self._motors = self.bus.subscribe(self.keys.motors, MotorCommand)
+        self.bus.handle(self.bus.subscribe(self.keys.fault, RcxFault), self._on_fault, "rcx-sim faults")
         steerers = self.bus.watch_alive(self.keys.alive("steerer"))
         self.bus.handle(steerers, self._on_steerer, "rcx-sim presence")
         self.bus.declare_token(self.keys.alive(NAME))
@@ -78,9 +82,14 @@ class RcxSimService:
         if change.alive and self.sample is not None and self.mode == "lockstep":
             self.bus.publish(self.keys.sensors, self.sample)  # the sample it waits on, for a new steerer
 
+    def _on_fault(self, fault: RcxFault) -> None:
+        log.warning("fault injected: %s", fault)
+        self.core.fault = fault
+
     def _publish(self, sample: SensorSample) -> None:
         self.sample = sample
-        self.bus.publish(self.keys.sensors, sample)
+        if self.mode == "lockstep" or self._faults.random() >= self.core.fault.drop:
+            self.bus.publish(self.keys.sensors, sample)
         self.bus.publish(self.keys.truth, self.core.truth())
 
     def _event(self, kind: Literal["deadman", "lockstep-timeout", "started", "stopped"], reason: str) -> None:
@@ -160,6 +169,8 @@ class RcxSimService:
                 )
                 command = MotorCommand(command.seq, _FLOAT, idle=True)
                 sample = self.core.step(command)
+            if self.core.fault.delay_ms > 0:
+                await asyncio.sleep(self.core.fault.delay_ms / 1000.0)
             self._publish(sample)
 
     async def shutdown(self, reason: str) -> None:

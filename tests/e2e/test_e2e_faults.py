@@ -1,0 +1,42 @@
+"""Faults on demand and stalls detected over the bus (issue 9): `lejon fault --block` holds the
+simulated robot; the drive-model fails the figure `stalled` within one second of its time bases,
+with its partial pose, and the motors brake; cleared, the next figure runs."""
+
+from __future__ import annotations
+
+import asyncio
+from typing import Any
+
+import pytest
+
+from schemas.figures import Translate
+from schemas.rcx import MotorCommand
+from services.cli.main import main
+from services.drive_model.stall import STALL_S
+
+
+@pytest.mark.asyncio
+async def test_a_blocked_robot_fails_stalled_within_a_second_and_brakes(in_process: Any) -> None:
+    async with in_process(mode="lockstep", seed=6) as rig:
+        motors = rig.client.subscribe(rig.keys.motors, MotorCommand)
+        await rig.submit([Translate(300.0)], "blocked")
+        while (moving := await rig.reports.get(10.0)).time_base < 5:
+            pass
+        at = ["--connect", rig.endpoint]
+        assert await asyncio.to_thread(main, ["fault", "--block", *at]) == 0
+        failed = await rig.until("failed", timeout=10.0)
+        assert failed.command_id == "blocked" and failed.reason.startswith("stalled: the wheels did not move")
+        assert failed.pose.x_cm > moving.pose.x_cm - 0.01 > 0  # the partial pose it reached
+        reports = [moving]
+        while (report := rig.reports.get_nowait()) is not None:
+            reports.append(report)
+        still = [r for r in reports if r.pose == failed.pose]  # the reports of the held robot
+        assert still and reports[-1].pose == failed.pose
+        print(f"stalled after {still[-1].time_base - still[0].time_base} still time bases")
+        assert still[-1].time_base - still[0].time_base <= 10 * STALL_S  # DIDI: 1 s = 10 time bases
+        stop = await motors.get(5.0)
+        while not all(m.mode == "stop" for m in stop.motors):
+            stop = await motors.get(5.0)
+        assert await asyncio.to_thread(main, ["fault", *at]) == 0  # cleared
+        await rig.submit([Translate(10.0)], "free")
+        assert (await rig.until("finished", timeout=10.0)).command_id == "free"
