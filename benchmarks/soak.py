@@ -5,7 +5,8 @@ steerer and the rcx-sim, each a client of the router (deploy/zenoh/client.json5)
 clients send COMMANDS requests in all: new paths of tiny figures, retries of ids already used,
 cancels, status queries and out-of-range figures, with random pauses. Meanwhile a chaos task kills
 one of the three services with SIGKILL at random times and starts it again, RESTARTS times. At
-the end, once every path has ended, it checks and prints:
+the end it lets the queue run empty (at most DRAIN_S; in realtime the clients queue faster than the
+robot drives, so `cancel --all` ends the rest), then it checks and prints:
 
 - every accepted figure has exactly one terminal event (from `drive/status` of every accepted id,
   and no terminal event seen twice on the bus by a watcher);
@@ -52,6 +53,8 @@ ROOT = Path(__file__).resolve().parents[1]
 CLIENT_CONFIG = ROOT / "deploy" / "zenoh" / "client.json5"
 SERVICES = ("drive-model", "steerer", "rcx-sim")
 RECOVERY_S = 10.0
+DRAIN_S = 30.0
+"""At the end, how long the queue may take to run empty before `cancel --all` ends the rest."""
 ANSWER_S = 60.0
 """A request unanswered (the drive-model down) is retried for this long before it counts as lost."""
 ROBOT = "soak"
@@ -89,6 +92,7 @@ class Tally:
     recovery_s: list[float] = field(default_factory=list)
     unrecovered: list[str] = field(default_factory=list)
     rss_by_pid: dict[int, list[float]] = field(default_factory=dict)
+    cancelled_at_end: int = 0
 
 
 class Services:
@@ -235,6 +239,21 @@ async def chaos(
         tally.restarts[name] += 1
 
 
+async def drain(services: Services, checker: LejonClient, tally: Tally, seconds: float) -> bool:
+    """Until the drive-model is IDLE with nothing queued (a service that died by itself, e.g. by a
+    lockstep timeout after the last kill, is started again)."""
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        for name, proc in services.procs.items():
+            if proc.poll() is not None:
+                services.start(name)
+        state = await answered(checker.state, tally)
+        if state is not None and state.state == "IDLE" and state.queued_figures == 0:
+            return True
+        await asyncio.sleep(0.2)
+    return False
+
+
 async def sample_rss(services: Services, tally: Tally) -> None:
     """The drive-model's RSS every 0.5 s, by process (a restart is a new process)."""
     while True:
@@ -291,18 +310,12 @@ async def soak(args: argparse.Namespace) -> dict[str, Any]:
                         if not await alive(bus, keys, name, RECOVERY_S):
                             tally.unrecovered.append(f"{name} at the end")
                     checker = clients[0]
-                    deadline = time.monotonic() + 120.0
-                    while time.monotonic() < deadline:
-                        for (
-                            name,
-                            proc,
-                        ) in services.procs.items():  # e.g. a lockstep timeout after the last kill
-                            if proc.poll() is not None:
-                                services.start(name)
+                    drained = await drain(services, checker, tally, DRAIN_S)
+                    if not drained:  # realtime: more figures queued than the robot drives in DRAIN_S
                         state = await answered(checker.state, tally)
-                        if state is not None and state.state == "IDLE" and state.queued_figures == 0:
-                            break
-                        await asyncio.sleep(0.2)
+                        tally.cancelled_at_end = state.queued_figures if state is not None else 0
+                        await answered(partial(checker.cancel, all=True), tally)
+                        await drain(services, checker, tally, DRAIN_S)
                     wrong: list[str] = []
                     for cid, count in tally.accepted.items():
                         status = await answered(partial(checker.status, cid), tally)
@@ -329,6 +342,7 @@ async def soak(args: argparse.Namespace) -> dict[str, Any]:
         "refused": dict(tally.refused),
         "requests_retried_over_a_restart": tally.retried_requests,
         "unanswered": tally.unanswered,
+        "figures_cancelled_at_the_end": tally.cancelled_at_end,
         "restarts": dict(tally.restarts),
         "restarts_total": sum(tally.restarts.values()),
         "unrecovered": tally.unrecovered,
