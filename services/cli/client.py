@@ -256,7 +256,11 @@ def state_text(state: DriveState) -> str:
     for path in state.queue:
         more = f", ... ({path.figure_count} figures)" if path.figure_count > len(path.figures) else ""
         lines.append(f"queued   {path.command_id}: {', '.join(figure_text(f) for f in path.figures)}{more}")
-    lines.append(f"pose     {pose_text(state.pose)}  (local {pose_text(state.local_pose)})")
+    doubt = ""
+    if state.pose_uncertain:
+        bound = f" by up to {state.pose_uncertainty_cm:.1f} cm" if state.pose_uncertainty_cm else ""
+        doubt = f"  uncertain{bound} (reset-pose once measured)"
+    lines.append(f"pose     {pose_text(state.pose)}  (local {pose_text(state.local_pose)}){doubt}")
     return "\n".join(lines)
 
 

@@ -10,7 +10,10 @@ import pytest
 
 from lejon_bus.client import LejonClient
 from lejon_bus.session import BusOptions
+from schemas.common import Pose
+from schemas.drive import DriveState, QueuedPath
 from schemas.figures import Translate
+from services.cli.client import state_text
 from services.cli.main import main
 
 WAIT_S = 20.0
@@ -75,3 +78,25 @@ async def test_an_absurd_figure_is_refused_with_exit_2(
     assert "invalid limit" in capsys.readouterr().err
     assert await lejon("state", *at) == 0
     assert capsys.readouterr().out.startswith("state    IDLE")
+
+
+def test_state_text_summarises_the_queue_and_says_when_the_pose_is_uncertain() -> None:
+    state = DriveState(
+        state="IDLE",
+        current=None,
+        queue=[QueuedPath("big", [Translate(10.0)] * 10, 1000)],
+        pose=Pose(20.0),
+        local_pose=Pose(),
+        pose_uncertainty_cm=9.9,
+        pose_uncertain=True,
+        queue_offset=3,
+        queued_paths=9,
+        queued_figures=9000,
+        queue_limit=10_000,
+    )
+    lines = state_text(state).splitlines()
+    assert lines[1] == "queue    9 paths, 9000 figures waiting (limit 10000); paths 4-4 listed"
+    assert lines[2].startswith("queued   big: translate(distance_cm=10), ") and lines[2].endswith(
+        ", ... (1000 figures)"
+    )
+    assert lines[3].endswith("uncertain by up to 9.9 cm (reset-pose once measured)")
