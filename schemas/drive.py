@@ -129,8 +129,8 @@ class DriveState(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     rcx_alive: bool = False
     pose_uncertainty_cm: NonNegativeFloat = 0.0
     """How far the true pose may be from `pose` beyond odometry's own error: grows by the loss
-    bound (services/drive_model/loss.py) each time the steerer is lost mid-figure; `reset-pose`
-    sets it back to 0."""
+    bound (services/drive_model/loss.py) each time the steerer is lost mid-figure, until the
+    ticks it drove after its last odometry are counted from the RCX; `reset-pose` sets it to 0."""
     pose_uncertain: bool = False
     """The pose is not known exactly: the steerer was lost mid-figure, or the pose was restored from
     the journal after a restart of the drive-model (the robot may have moved meanwhile);

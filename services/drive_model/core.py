@@ -268,7 +268,8 @@ class DriveModelCore:
         was accepted and had not ended gets exactly one `failed`. Nothing starts by itself (IEC
         60204-1: a reset never restarts a machine): the restored paths have all ended."""
         self._issued = max(self._issued, issued)
-        self._base, self._restored = base, True
+        self._base = base
+        self._restored = bool(paths) or issued > 0 or base != Pose()  # a first start knows its pose
         effects: list[Effect] = []
         for path in paths:
             self._known.add(path)
@@ -411,6 +412,15 @@ class DriveModelCore:
             for path in paths
             for i in range(len(path.figures))
         ]
+
+    def account(self, increment: Pose) -> bool:
+        """The motion after a lost figure's last odometry, counted from the RCX (`coast.py`): the
+        global pose takes it and the loss's uncertainty goes. Refused (False) once a figure runs."""
+        if self._state is not State.IDLE or self._current is not None or self._uncertainty_cm <= 0:
+            return False
+        self._base = compose(self._base, increment)
+        self._uncertainty_cm = max(0.0, self._uncertainty_cm - loss_bound_cm(self.profile))
+        return True
 
     def _lost(self) -> list[Effect]:
         """The steerer is gone (or hung) mid-figure: brake the motors from here, and the pose is

@@ -4,7 +4,8 @@ The steerer's liveliness token goes within milliseconds of a crash, long before 
 deadman (5 time bases) would act, so the drive-model tells the RCX itself to brake. A realtime
 RCX applies the latest command at its next step, whatever its seq, so the robot drives at most
 one more time base before it brakes; the odometry of that time base (and of the braking) never
-reaches anyone, so the global pose is marked uncertain by `loss_bound_cm`.
+reaches anyone, so the global pose is marked uncertain by `loss_bound_cm` until `coast.py` has
+counted those ticks from the RCX's samples.
 """
 
 from __future__ import annotations

@@ -30,8 +30,9 @@ from schemas.drive import (
     SubmitReply,
 )
 from schemas.profile import ControllerName, DriveParameters
-from schemas.rcx import MotorCommand
-from schemas.steer import SteeringFinished, SteerOdometry
+from schemas.rcx import MotorCommand, SensorSample
+from schemas.steer import SteeringFinished, SteerOdometry, SteerSetup
+from services.drive_model.coast import Coast
 from services.drive_model.core import QUEUE_LIMIT, DriveModelCore, Effect
 from services.drive_model.journal import Journal
 from services.drive_model.stall import StallWatch
@@ -68,6 +69,7 @@ class DriveModelService:
         self.core = DriveModelCore(profile, controller, id_prefix, queue_limit)
         self.journal = journal
         self._stall = StallWatch(profile)
+        self._coast = Coast(profile)
         """None: nothing outlives the process (tests, `lejon demo`)."""
         self.alive: set[str] = set()
         self.stall_timeout_s = stall_timeout_s
@@ -90,6 +92,7 @@ class DriveModelService:
             bus.subscribe(keys.steer_finished, SteeringFinished), self._finished, "drive-model finished"
         )
         bus.handle(bus.watch_alive(keys.alive_all), self._presence, "drive-model presence")
+        bus.handle(bus.subscribe(keys.sensors, SensorSample), self._sample, "drive-model samples")
         if self.journal is not None:
             recovered = self.journal.load()
             effects = self.core.restore(recovered.issued, recovered.pose, recovered.paths)
@@ -141,8 +144,15 @@ class DriveModelService:
         if self._flush_scheduled:
             self.bus.loop.call_soon(self._flush, FLUSH_BATCH)
 
+    def _sample(self, sample: SensorSample) -> None:
+        increment = self._coast.sample(sample)
+        if increment is not None and self.core.account(increment):
+            log.info("after the steerer's last odometry the robot drove %s: taken into the pose", increment)
+
     def _send(self, effects: list[Effect]) -> None:
         for effect in effects:
+            if isinstance(effect, SteerSetup):
+                self._coast.cancel()  # a new figure: too late to account a lost one's coasting
             if isinstance(effect, MotionEvent):
                 reason = f" ({effect.reason})" if effect.reason else ""
                 log.info("%s %s[%d]%s", effect.kind, effect.command_id, effect.figure_index, reason)
@@ -152,6 +162,7 @@ class DriveModelService:
             elif isinstance(effect, MotorCommand):
                 log.warning("steerer lost mid-figure: the RCX is told to brake")
                 self.bus.publish(self.keys.motors, effect)
+                self._coast.lost()
             else:
                 self.bus.publish(self.keys.steer_command, effect)
 
@@ -169,6 +180,8 @@ class DriveModelService:
         self._heard = self.bus.loop.time()
         reports = self.core.on_odometry(msg)  # none: not the running figure's
         self.publish(reports)
+        if reports:
+            self._coast.odometry(msg)
         if reports and self._stall.stalled(msg):
             log.warning("%s[%d] %s", msg.command_id, msg.figure_index, self._stall.reason())
             self.publish(self.core.on_stalled(self._stall.reason()))

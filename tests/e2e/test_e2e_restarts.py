@@ -69,8 +69,9 @@ async def test_killing_the_steerer_at_full_speed_brakes_within_the_loss_bound(
     daemon: Any, client_at: Any, endpoint_factory: Any, tmp_path: Path
 ) -> None:
     """Finding 6: the drive-model tells the RCX to brake as soon as the steerer's token goes (it
-    used to float after the deadman's 5 time bases and coast about 48 cm), and says how uncertain
-    the pose now is."""
+    used to float after the deadman's 5 time bases and coast about 48 cm), and the ticks driven
+    after the last odometry are counted from the RCX's cumulative counts into the pose (it used to
+    stay at the last odometry without any sign that it was wrong)."""
     endpoint = endpoint_factory()
     common = ("--mode", "realtime", "--robot", "e2", "--seed", "1")
     daemon.start("services", tmp_path, "--services", "drive-model,rcx-sim", "--listen", endpoint, *common)
@@ -95,6 +96,14 @@ async def test_killing_the_steerer_at_full_speed_brakes_within_the_loss_bound(
         bound = loss_bound_cm(DIDI)
         print(f"travelled {travelled:.1f} cm after kill -9 of the steerer (bound {bound:.1f} cm)")
         assert travelled < 2 * bound  # 5.3 cm measured here; 48 cm when the deadman floated the motors
-        state = await rig.state()
-        assert state.pose_uncertainty_cm == pytest.approx(bound)
-    assert "the RCX is told to brake" in daemon.log("services")
+        for _ in range(50):  # the drive-model counts the coasting from the RCX once it stands
+            state = await rig.state()
+            if not state.pose_uncertain:
+                break
+            await asyncio.sleep(0.1)
+        assert not state.pose_uncertain and state.pose_uncertainty_cm == 0.0
+        accounted = state.pose.x_cm - failed.global_pose.x_cm  # beyond the last odometry's pose
+        print(f"the pose took {accounted:.1f} cm driven after the last odometry (truth {travelled:.1f} cm)")
+        assert accounted == pytest.approx(travelled, abs=1.5)  # a tick is 0.8 cm; slip and play
+    log = daemon.log("services")
+    assert "the RCX is told to brake" in log and "taken into the pose" in log
