@@ -10,26 +10,35 @@ Usage::
             ...
 
 The client subscribes to every event of the robot when it connects, before it sends anything, so
-a path's events are never missed, not even those that overtake the submit's reply (the daemon
-may choose the id). Nothing answering a query within the timeout is `NoDaemon`.
+a path's events are never missed, not even those that overtake the submit's reply, however many
+paths are in flight: events of an id this client is submitting are held for it until the reply;
+while a submit without an id is in flight (the daemon chooses the id), every unknown id's events
+are held, up to `UNCLAIMED_EVENTS`. Beyond that bound the handles of those submits fail with
+`EventsLost` — a lost event raises, it never passes unnoticed. Nothing answering a query within
+the timeout is `NoDaemon`.
 """
 
 from __future__ import annotations
 
 import asyncio
 import collections
+import itertools
+import json
 import logging
+import socket
 from collections.abc import AsyncIterator, Sequence
 from typing import Any
 
+import msgspec
 import zenoh
 
 from lejon_bus.bridge import Bus, ErrorReply, NoReply, PresenceChange, Raw, Subscription
 from lejon_bus.codec import decode
 from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import Keys
-from lejon_bus.session import BusOptions
+from lejon_bus.session import BusOptions, make_config
 from schemas.drive import (
+    STATE_PAGE,
     TERMINAL_EVENTS,
     Accepted,
     Cancel,
@@ -40,10 +49,14 @@ from schemas.drive import (
     DriveState,
     MotionEvent,
     MotionReport,
+    PathStatus,
     Pause,
     Rejected,
     ResetPose,
     Resume,
+    StateRequest,
+    StatusReply,
+    StatusRequest,
     SubmitPath,
     SubmitReply,
 )
@@ -53,8 +66,11 @@ from schemas.rcx import TruthPose
 log = logging.getLogger("lejon.client")
 
 DEFAULT_TIMEOUT_S = 2.0
-UNCLAIMED_PATHS = 256
-"""Events of this many paths not (yet) claimed by a handle are kept, the oldest dropped beyond."""
+UNCLAIMED_EVENTS = 100_000
+"""Events of unknown ids held while submits without an id are in flight (the daemon picks their
+ids, so any unknown id may be theirs); beyond it the oldest are dropped and those submits'
+handles fail with EventsLost. Events for ids this client chose are always held, unbounded: at
+most the drive-model's queue limit of figures can be in flight."""
 
 
 class ClientError(Exception):
@@ -74,6 +90,15 @@ class NoDaemon(ClientError):
     """No daemon could be reached, or none answered within the timeout."""
 
 
+class LoginRefused(ClientError):
+    """Something listens at the endpoint but refused the session: wrong user or password, TLS
+    settings that do not match, or not a zenoh router (zenoh says only "unable to connect")."""
+
+
+class EventsLost(ClientError):
+    """Raised by a handle some of whose events the client had to drop (`UNCLAIMED_EVENTS`)."""
+
+
 class PathHandle:
     """One accepted path: its events as they arrive, and its end."""
 
@@ -84,6 +109,8 @@ class PathHandle:
         self._terminal: dict[int, MotionEvent] = {}
         self._changed = asyncio.Event()
         self._error: ClientError | None = None
+        for event in accepted.terminal:  # a retry: the outcome so far, which went by before we asked
+            self._add(event)
 
     @property
     def command_id(self) -> str:
@@ -95,9 +122,11 @@ class PathHandle:
         return len(self._terminal) >= self.accepted.figure_count
 
     def _add(self, event: MotionEvent) -> None:
-        self.events.append(event)
         if event.kind in TERMINAL_EVENTS:
-            self._terminal.setdefault(event.figure_index, event)
+            if event.figure_index in self._terminal:
+                return  # already known from a retry's reply
+            self._terminal[event.figure_index] = event
+        self.events.append(event)
         self._changed.set()
 
     def _fail(self, error: ClientError) -> None:
@@ -174,7 +203,15 @@ class LejonClient:
         self._bus = bus
         self._own_bus = bus is None
         self._handles: dict[str, PathHandle] = {}
+        self._held: dict[str, list[MotionEvent]] = {}
+        """Events of the ids this client is submitting, until the reply names the handle."""
         self._unclaimed: collections.OrderedDict[str, list[MotionEvent]] = collections.OrderedDict()
+        """Events of unknown ids, kept only while a submit without an id is in flight."""
+        self._unclaimed_count = 0
+        self._anonymous: set[int] = set()
+        """Tokens of the submits without an id in flight; `_lossy`: those in flight at a drop."""
+        self._lossy: set[int] = set()
+        self._tokens = itertools.count()
         self._subscriptions: list[Subscription[Any]] = []
 
     @property
@@ -188,9 +225,7 @@ class LejonClient:
             try:
                 self._bus = await Bus.open(self.options)
             except zenoh.ZError as error:
-                endpoints = ", ".join(self.options.resolved()[1]) or "the configured endpoints"
-                detail = str(error).split(" at /")[0].strip()  # zenoh appends its source location
-                raise NoDaemon(f"cannot reach a lejon daemon at {endpoints} ({detail})") from error
+                raise await _why_not(self.options, error) from error
         events = self._track(self.bus.subscribe(self.keys.events, MotionEvent))
         self.bus.spawn(self._dispatch(events), f"client events of {self.keys.robot}")
         presence = self._track(self.bus.watch_alive(self.keys.alive("drive-model")))
@@ -215,15 +250,41 @@ class LejonClient:
 
     async def submit(self, figures: Sequence[Figure], command_id: str | None = None) -> PathHandle:
         """Queue a path; Refused(field, rule) when the drive-model rejects it."""
-        reply = await self._query(self.keys.submit, SubmitPath(list(figures), command_id), SubmitReply)
+        token = next(self._tokens)
+        if command_id is None:
+            self._anonymous.add(token)
+        elif command_id not in self._handles:
+            self._held.setdefault(command_id, [])
+        try:
+            reply = await self._query(self.keys.submit, SubmitPath(list(figures), command_id), SubmitReply)
+        except BaseException:
+            self._submitted(token, command_id, None)
+            raise
+        held, lossy = self._submitted(
+            token, command_id, None if isinstance(reply, Rejected) else reply.command_id
+        )
         if isinstance(reply, Rejected):
             raise Refused(reply.field, reply.rule)
         handle = self._handles.get(reply.command_id)
         if handle is None:  # a retry of a path submitted by this client keeps its handle
             handle = self._handles[reply.command_id] = PathHandle(reply)
-            for event in self._unclaimed.pop(reply.command_id, []):
+            for event in held:
+                handle._add(event)
+            if lossy:
+                lost = f"over {UNCLAIMED_EVENTS} events of unknown paths came while it was submitted"
+                handle._fail(EventsLost(f"{reply.command_id}: {lost}; some of its events may be lost"))
+        else:
+            for event in reply.terminal:
                 handle._add(event)
         return handle
+
+    async def status(self, command_id: str) -> PathStatus:
+        """Where the path with this id is: queued, running, ended (with its terminal events) or unknown."""
+        reply = await self._query(self.keys.status, StatusRequest(command_id), StatusReply)
+        if isinstance(reply, Rejected):
+            raise Refused(reply.field, reply.rule)
+        assert isinstance(reply, PathStatus)
+        return reply
 
     # -- control --------------------------------------------------------------------------------------
 
@@ -244,8 +305,14 @@ class LejonClient:
     async def reset_pose(self) -> Done:
         return await self._control(ResetPose())
 
-    async def state(self) -> DriveState:
-        result: DriveState = await self._query(self.keys.state, None, DriveState)
+    async def state(self, offset: int = 0, limit: int = STATE_PAGE) -> DriveState:
+        """The state and one page of the queue: `limit` queued paths from `offset`; InvalidInput
+        for a page out of range (limit at most 100)."""
+        try:
+            request = msgspec.convert({"offset": offset, "limit": limit}, StateRequest)
+        except msgspec.ValidationError as error:
+            raise InvalidInput.from_msgspec(error) from error
+        result: DriveState = await self._query(self.keys.state, request, DriveState)
         return result
 
     # -- streams --------------------------------------------------------------------------------------
@@ -279,11 +346,35 @@ class LejonClient:
             handle = self._handles.get(event.command_id)
             if handle is not None:
                 handle._add(event)
-                continue
-            self._unclaimed.setdefault(event.command_id, []).append(event)
-            self._unclaimed.move_to_end(event.command_id)
-            while len(self._unclaimed) > UNCLAIMED_PATHS:
-                self._unclaimed.popitem(last=False)
+            elif (held := self._held.get(event.command_id)) is not None:
+                held.append(event)
+            elif self._anonymous:
+                self._hold_unclaimed(event)
+
+    def _submitted(
+        self, token: int, command_id: str | None, claimed: str | None
+    ) -> tuple[list[MotionEvent], bool]:
+        """A submit's reply came (naming the id `claimed`) or it failed: its held events, and
+        whether some may have been dropped while it was in flight."""
+        self._anonymous.discard(token)
+        lossy = token in self._lossy
+        self._lossy.discard(token)
+        held = self._held.pop(command_id, []) if command_id is not None else []
+        if claimed is not None and not held:
+            held = self._unclaimed.pop(claimed, [])
+        if not self._anonymous:  # nobody may still claim an unknown id's events: they are others'
+            self._unclaimed.clear()
+            self._unclaimed_count = 0
+        return held, lossy
+
+    def _hold_unclaimed(self, event: MotionEvent) -> None:
+        self._unclaimed.setdefault(event.command_id, []).append(event)
+        self._unclaimed_count += 1
+        while self._unclaimed_count > UNCLAIMED_EVENTS:
+            _, dropped = self._unclaimed.popitem(last=False)
+            self._unclaimed_count -= len(dropped)
+            self._lossy |= self._anonymous
+            log.warning("dropped %d events of an unknown path (over %d held)", len(dropped), UNCLAIMED_EVENTS)
 
     async def _watch_daemon(self, presence: Subscription[PresenceChange]) -> None:
         """A handle must not wait forever for a drive-model that is gone (its paths died with it)."""
@@ -305,7 +396,40 @@ class LejonClient:
             return await self.bus.query(key, request, reply_type, timeout=self.timeout)
         except NoReply as error:
             raise NoDaemon(
-                f"no lejon daemon for robot {self.keys.robot!r} answered within {error.timeout:g} s"
+                f"no lejon daemon for robot {self.keys.robot!r} answered within {error.timeout:g} s "
+                f"(or the router's access control denies {key} to this user)"
             ) from error
         except ErrorReply as error:
             raise ClientError(str(error)) from error
+
+
+async def _why_not(options: BusOptions, error: zenoh.ZError) -> ClientError:
+    """Zenoh fails the same way for an absent router and a refused login: tell them apart by
+    whether anything accepts a TCP connection at the endpoints."""
+    try:
+        endpoints: list[str] = json.loads(make_config(options).get_json("connect/endpoints"))
+    except (zenoh.ZError, ValueError, InvalidInput):
+        endpoints = []
+    shown = ", ".join(endpoints) or "the configured endpoints"
+    detail = str(error).split(" at /")[0].strip()  # zenoh appends its source location
+    listening = [ep for ep in endpoints if await asyncio.to_thread(_accepts, ep)]
+    if listening:
+        return LoginRefused(
+            f"{', '.join(listening)} accepts connections but refused this session: a wrong user or "
+            "password, TLS settings that do not match (a tls/ endpoint, root_ca_certificate), or not a "
+            f"zenoh router ({detail})"
+        )
+    return NoDaemon(f"cannot reach a lejon daemon at {shown}: nothing listens there ({detail})")
+
+
+def _accepts(endpoint: str, timeout: float = 0.5) -> bool:
+    """Whether a TCP connection to a tcp/ or tls/ endpoint `HOST:PORT` is accepted."""
+    protocol, _, address = endpoint.partition("/")
+    if protocol not in ("tcp", "tls"):
+        return False
+    host, _, port = address.split("#")[0].split("?")[0].rpartition(":")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout):
+            return True
+    except (OSError, ValueError):
+        return False

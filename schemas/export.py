@@ -20,6 +20,9 @@ MESSAGES: dict[str, Any] = {
     "control-request": drive.ControlRequest,
     "control-reply": drive.ControlReply,
     "drive-state": drive.DriveState,
+    "state-request": drive.StateRequest,
+    "status-request": drive.StatusRequest,
+    "status-reply": drive.StatusReply,
     "motion-report": drive.MotionReport,
     "motion-event": drive.MotionEvent,
     "steer-command": steer.SteerCommand,
@@ -29,6 +32,7 @@ MESSAGES: dict[str, Any] = {
     "motor-command": rcx.MotorCommand,
     "truth-pose": rcx.TruthPose,
     "rcx-event": rcx.RcxEvent,
+    "rcx-fault": rcx.RcxFault,
     "profile": profile.DriveParameters,
 }
 """File stem → the type of the message (a Struct or a tagged union of Structs)."""

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import msgspec
 
@@ -11,8 +11,9 @@ from schemas.common import NonNegativeInt, Pose, WheelPair
 MotorMode = Literal["forward", "backward", "stop", "float"]
 
 
-class SensorSample(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    """One time base of the RCX: cumulative raw counts of the two rotation sensors."""
+class SensorSample(msgspec.Struct, frozen=True, forbid_unknown_fields=True, omit_defaults=True):
+    """One time base of the RCX: cumulative raw counts of the two rotation sensors (`epoch` is
+    left out of the JSON while 0)."""
 
     seq: NonNegativeInt
     time_ms: float
@@ -20,6 +21,10 @@ class SensorSample(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     ticks_left: int
     ticks_right: int
     """Raw counts as the sensors give them (counting backward where the profile says so)."""
+    epoch: NonNegativeInt = 0
+    """Boot epoch: a new value each time the RCX (the simulator or a brick's bridge) starts, when
+    `seq`, the time and the counts start again; a steerer that sees a new one takes the counts
+    as a new baseline. 0: not announced."""
 
 
 class MotorOutput(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -51,6 +56,18 @@ class TruthPose(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     seq: NonNegativeInt
     time_ms: float
     pose: Pose
+
+
+class RcxFault(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """Faults injected into the simulated RCX on `rcx/fault` (simulator only), to rehearse failures.
+    Each message replaces the previous one: `RcxFault()` clears them all."""
+
+    blocked: bool = False
+    """The robot is held (a wall, a hand): its wheels do not turn, the counts do not change."""
+    delay_ms: Annotated[float, msgspec.Meta(ge=0, le=1000)] = 0.0
+    """Realtime: each sample is published this much late."""
+    drop: Annotated[float, msgspec.Meta(ge=0, le=1)] = 0.0
+    """Realtime: the probability that a sample is not published at all (the clock goes on)."""
 
 
 class RcxEvent(msgspec.Struct, frozen=True, forbid_unknown_fields=True):

@@ -27,6 +27,7 @@ import dataclasses
 import logging
 from collections.abc import AsyncIterator, Iterable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Protocol
 
 from lejon_bus.bridge import Bus
@@ -35,6 +36,8 @@ from lejon_bus.keys import SERVICES, Keys
 from lejon_bus.profile import load_profile
 from lejon_bus.session import BusOptions
 from schemas.profile import ControllerName, DriveParameters
+from services.drive_model.core import QUEUE_LIMIT
+from services.drive_model.journal import Journal
 from services.drive_model.service import STALL_TIMEOUT_S, DriveModelService
 from services.rcx_sim.service import LOCKSTEP_TIMEOUT_S, Mode, RcxSimService
 from services.steerer.service import SteererService
@@ -65,6 +68,8 @@ class Running:
     profile: DriveParameters
     services: dict[str, Service] = field(default_factory=dict)
     _failure: asyncio.Future[BaseException] | None = None
+    journal: Journal | None = None
+    """The drive-model's journal, closed when the robot's session closes."""
 
     @property
     def drive_model(self) -> DriveModelService | None:
@@ -114,6 +119,9 @@ class RobotOptions:
     lockstep_timeout_s: float = LOCKSTEP_TIMEOUT_S
     id_prefix: str = "cmd"
     stall_timeout_s: float = STALL_TIMEOUT_S
+    queue_limit: int = QUEUE_LIMIT
+    state_dir: Path | None = None
+    """The drive-model's journal lives there (None: it keeps nothing across a restart)."""
 
 
 async def start_robot(
@@ -137,8 +145,17 @@ async def start_robot(
             elif name == "steerer":
                 service = SteererService(bus, keys, drive, options.controller)
             else:
+                if options.state_dir is not None:
+                    running.journal = Journal.for_robot(options.state_dir, robot)
                 service = DriveModelService(
-                    bus, keys, drive, options.controller, options.id_prefix, options.stall_timeout_s
+                    bus,
+                    keys,
+                    drive,
+                    options.controller,
+                    options.id_prefix,
+                    options.stall_timeout_s,
+                    options.queue_limit,
+                    running.journal,
                 )
             service.start()
             running.services[name] = service
@@ -166,6 +183,8 @@ async def running_services(
     lockstep_timeout_s: float = LOCKSTEP_TIMEOUT_S,
     id_prefix: str = "cmd",
     stall_timeout_s: float = STALL_TIMEOUT_S,
+    queue_limit: int = QUEUE_LIMIT,
+    state_dir: Path | None = None,
 ) -> AsyncIterator[Running]:
     """Open a session, start the services, yield; on the way out stop them and close the session."""
     options = RobotOptions(
@@ -235,6 +254,8 @@ async def running_fleet(
             await session.close()
             for running in fleet.robots:
                 running.close_failure()
+                if running.journal is not None:
+                    running.journal.close()
 
 
 def _on_clock_done(running: Running, task: asyncio.Task[None]) -> None:

@@ -7,9 +7,9 @@ import sys
 from collections.abc import Sequence
 
 from lejon_bus.errors import InvalidInput
-from services.cli import bench, client, daemon, demo, evaluate, inspect, router, simulate, web
+from services.cli import bench, client, daemon, demo, evaluate, fault, inspect, router, simulate, web
 
-COMMAND_MODULES = (inspect, client, daemon, demo, simulate, evaluate, web, bench, router)
+COMMAND_MODULES = (inspect, client, daemon, demo, simulate, evaluate, fault, web, bench, router)
 """Each module has `register(subparsers)`; a sub-parser sets `func(args) -> exit code`."""
 
 

@@ -12,16 +12,17 @@ refused request changes nothing.
 
 from __future__ import annotations
 
-from collections import OrderedDict, deque
-from dataclasses import dataclass
+import itertools
+from collections import deque
 
 import msgspec
 
 from lejon_bus.errors import InvalidInput
 from lejon_bus.figures import ORIGIN, compose, path_errors
-from lejon_bus.navigation import Frame, PathNavigator, path_legs
+from lejon_bus.navigation import PathNavigator, path_legs
 from schemas.common import Pose
 from schemas.drive import (
+    STATE_FIGURES,
     Accepted,
     Cancel,
     Clear,
@@ -34,16 +35,20 @@ from schemas.drive import (
     MotionEvent,
     MotionReport,
     MotionState,
+    PathStatus,
     Pause,
     QueuedPath,
     Rejected,
     ResetPose,
     Resume,
+    StateRequest,
+    StatusReply,
+    StatusRequest,
     SubmitPath,
     SubmitReply,
 )
-from schemas.figures import Figure
 from schemas.profile import ControllerName, DriveParameters
+from schemas.rcx import MotorCommand
 from schemas.steer import (
     SteerCancel,
     SteerCommand,
@@ -53,13 +58,21 @@ from schemas.steer import (
     SteerPause,
     SteerSetup,
 )
+from services.drive_model.history import PathBook
+from services.drive_model.history import PathRecord as _Path
+from services.drive_model.loss import brake, loss_bound_cm
 from services.drive_model.state_machine import Action, State, TransitionError, next_state
 
-Effect = MotionEvent | MotionReport | SteerCommand
-"""What the adapter publishes: events and reports to the clients, commands to the steerer."""
+Effect = MotionEvent | MotionReport | SteerCommand | MotorCommand
+"""What the adapter publishes: events and reports to the clients, commands to the steerer, and
+a stop to the RCX when the steerer is lost mid-figure (`loss.py`)."""
 
-REMEMBERED_IDS = 10_000
-"""Command ids kept for idempotent retries; the oldest ended paths are forgotten beyond this."""
+RESTARTED = "drive-model restarted"
+"""The reason of the `failed` of every figure the drive-model had accepted and not ended at a crash."""
+QUEUE_LIMIT = 10_000
+"""Figures that may wait (queued paths and the rest of the running one) unless the daemon says
+otherwise (`lejon run --queue-limit`): beyond it a submit is Rejected ("queue full"), so that
+`state`, `cancel --all` and `clear` stay small and quick."""
 
 _MOTION_STATE: dict[State, MotionState] = {
     State.IDLE: "IDLE",
@@ -69,29 +82,20 @@ _MOTION_STATE: dict[State, MotionState] = {
 }
 
 
-@dataclass(eq=False)
-class _Path:
-    command_id: str
-    figures: list[Figure]
-    accepted: Accepted
-    frame: Frame = "path"
-    navigator: PathNavigator | None = None
-    """Made when the path starts: its frame's origin is where the robot then is."""
-    figure_local: Pose = ORIGIN
-    """The running figure's legs so far, composed: its odometric pose relative to its start."""
-    figure_time_base: int = 0
-    """Time bases of the running figure's legs so far: a report counts from the figure's start."""
-
-
 class DriveModelCore:
     """The seed's DriveModel/DDModel, with a queue of paths in front of it."""
 
     def __init__(
-        self, profile: DriveParameters, controller: ControllerName | None = None, id_prefix: str = "cmd"
+        self,
+        profile: DriveParameters,
+        controller: ControllerName | None = None,
+        id_prefix: str = "cmd",
+        queue_limit: int = QUEUE_LIMIT,
     ) -> None:
         self.profile = profile
         self.controller = controller
         self.id_prefix = id_prefix
+        self.queue_limit = queue_limit
         self._state = State.IDLE
         self._queue: deque[_Path] = deque()
         """Accepted paths that have not started yet."""
@@ -102,16 +106,24 @@ class DriveModelCore:
         """Global pose at the start of the current figure: every ended figure's final local pose composed."""
         self._local = Pose()
         """Local pose of the running figure (from the steerer's odometry)."""
-        self._known: OrderedDict[str, _Path] = OrderedDict()
+        self._known = PathBook()
+        """Every active path, and the outcome of the last ended ones (retries, status queries)."""
         self._issued = 0
         self._steerer = False
         self._rcx = False
         self._closed = False
+        self._last_seq = 0
+        """The RCX sample of the last odometry: the seq of a stop sent on loss."""
+        self._uncertainty_cm = 0.0
+        """How far the global pose may be off beyond odometry: the steerer was lost mid-figure."""
+        self._restored = False
+        """The global pose came from the journal after a restart: nobody knows what moved meanwhile."""
 
     # -- clients -------------------------------------------------------------------------------------
 
     def submit(self, request: SubmitPath) -> tuple[SubmitReply, list[Effect]]:
-        """Use case "set up a motion" for a whole path: validate, queue, start when the drive is free."""
+        """Use case "set up a motion" for a whole path: validate and plan every figure, then queue
+        and start when the drive is free. Nothing changes before every check has passed."""
         try:
             request = _validated(request)
             if self._closed:
@@ -120,14 +132,19 @@ class DriveModelCore:
         except InvalidInput as error:
             return Rejected(error.field, error.rule), []
         if request.command_id is not None and (known := self._known.get(request.command_id)):
-            if known.figures == request.figures and known.frame == request.frame:
-                return known.accepted, []  # a retry: the first answer again, never queued twice
+            if known.figures == request.figures and known.frame == request.frame:  # a retry: the first
+                # answer again, never queued twice
+                return msgspec.structs.replace(known.accepted, terminal=known.outcome()), []
             return Rejected("command_id", f"{request.command_id!r} is already used by a different path"), []
+        waiting = self._waiting_figures()
+        if waiting + len(request.figures) > self.queue_limit:
+            rule = f"queue full: {waiting} figures wait, at most {self.queue_limit} may (retry later)"
+            return Rejected("figures", rule), []
         command_id = request.command_id or self._new_id()
         ahead = len(self._queue) + (self._current is not None)
         accepted = Accepted(command_id, ahead, len(request.figures))
-        path = _Path(command_id, list(request.figures), accepted, request.frame)
-        self._remember(path)
+        path = _Path(command_id, list(request.figures), accepted, frame=request.frame)
+        self._known.add(path)
         self._queue.append(path)
         effects: list[Effect] = [self._event("accepted", command_id, 0, Pose())]
         return path.accepted, effects + self._start_next()
@@ -152,21 +169,42 @@ class DriveModelCore:
             return Rejected(error.field, error.rule), []
         raise TypeError(f"not a control request: {request!r}")  # unreachable for the typed union
 
-    def drive_state(self) -> DriveState:
-        """Use case "get a motion report", for the state queryable."""
+    def drive_state(self, request: StateRequest | None = None) -> DriveState:
+        """Use case "get a motion report", for the state queryable: a summary and one page of the queue."""
+        request = request or StateRequest()
         current = None
         if self._current is not None and self._state is not State.IDLE:
             figure = self._current.figures[self._index]
             current = CurrentFigure(self._current.command_id, self._index, figure)
+        page = itertools.islice(self._queue, request.offset, request.offset + request.limit)
         return DriveState(
             state=_MOTION_STATE[self._state],
             current=current,
-            queue=[QueuedPath(p.command_id, list(p.figures)) for p in self._queue],
+            queue=[QueuedPath(p.command_id, p.figures[:STATE_FIGURES], len(p.figures)) for p in page],
             pose=compose(self._base, self._local),
             local_pose=self._local,
             steerer_alive=self._steerer,
             rcx_alive=self._rcx,
+            pose_uncertainty_cm=self._uncertainty_cm,
+            pose_uncertain=self._restored or self._uncertainty_cm > 0,
+            queue_offset=request.offset,
+            queued_paths=len(self._queue),
+            queued_figures=self._waiting_figures(),
+            queue_limit=self.queue_limit,
         )
+
+    def status(self, request: StatusRequest) -> StatusReply:
+        """Where the path with this id is: queued, running, ended (with its outcome) or unknown."""
+        path = self._known.get(request.command_id)
+        if path is None:
+            return PathStatus(request.command_id, "unknown")
+        count, outcome = len(path.figures), path.outcome()
+        if path.ended:
+            return PathStatus(path.command_id, "ended", count, outcome)
+        if path is self._current:
+            return PathStatus(path.command_id, "running", count, outcome)
+        position = next(i for i, p in enumerate(self._queue) if p is path) + (self._current is not None)
+        return PathStatus(path.command_id, "queued", count, outcome, position)
 
     # -- steerer ---------------------------------------------------------------------------------------
 
@@ -176,12 +214,13 @@ class DriveModelCore:
             return []
         assert self._current is not None and self._current.navigator is not None
         self._local = msg.pose
+        self._last_seq = msg.seq
         lateral, directional = path_errors(self._current.navigator.current.figure, msg.pose)
         return [
             MotionReport(
                 command_id=msg.command_id,
                 figure_index=msg.figure_index,
-                time_base=self._running_path().figure_time_base + msg.time_base,
+                time_base=self._current.figure_time_base + msg.time_base,
                 state=_MOTION_STATE[self._state],
                 pose=msg.pose,
                 global_pose=compose(self._base, msg.pose),
@@ -205,15 +244,15 @@ class DriveModelCore:
         path.figure_time_base += msg.time_base + 1
         if end is None:  # the figure's next leg, or one of MoveMentor's moves: no event
             return self._setup_leg(path)
-        reason = "" if end.within else _outside(end.residual, self.profile, path.navigator)
-        finished = MotionEvent(
+        reason = "" if end.within else _outside(end.residual, self.profile)
+        finished = self._event(
             "finished",
             msg.command_id,
             msg.figure_index,
             local,
-            self._base,
             reason,
             msg.seq,
+            self._base,
             end.corrections,
             end.residual,
         )
@@ -232,7 +271,7 @@ class DriveModelCore:
         if self._state is State.IDLE:
             return []
         self._state = next_state(self._state, Action.FAIL)
-        return self._abort("failed", f"{' and '.join(missing)} not alive")
+        return self._lost() + self._abort("failed", f"{' and '.join(missing)} not alive")
 
     def on_stalled(self, reason: str) -> list[Effect]:
         """No odometry for a moving figure although steerer and RCX look alive: a hung loop keeps its
@@ -241,7 +280,37 @@ class DriveModelCore:
         if self._state is not State.MOVING:
             return []
         self._state = next_state(self._state, Action.FAIL)
-        return self._abort("failed", reason) + self._start_next()
+        return self._lost() + self._abort("failed", reason) + self._start_next()
+
+    def restore(self, issued: int, base: Pose, paths: list[_Path]) -> list[Effect]:
+        """After a restart, from the journal (`journal.py`): the id sequence goes on, the global pose
+        is restored but marked uncertain (the robot may have moved meanwhile), and every figure that
+        was accepted and had not ended gets exactly one `failed`. Nothing starts by itself (IEC
+        60204-1: a reset never restarts a machine): the restored paths have all ended."""
+        self._issued = max(self._issued, issued)
+        self._base = base
+        self._restored = bool(paths) or issued > 0 or base != Pose()  # a first start knows its pose
+        effects: list[Effect] = []
+        for path in paths:
+            self._known.add(path)
+            for i in range(len(path.figures)):
+                if i not in path.terminal:
+                    effects.append(self._event("failed", path.command_id, i, Pose(), RESTARTED))
+        return effects
+
+    def path(self, command_id: str) -> _Path | None:
+        """The record of an accepted path (active, or ended and not yet forgotten)."""
+        return self._known.get(command_id)
+
+    @property
+    def issued(self) -> int:
+        """The last number of the id sequence (`cmd-N`), for the journal."""
+        return self._issued
+
+    @property
+    def base_pose(self) -> Pose:
+        """The global pose at the start of the current figure (every ended figure composed)."""
+        return self._base
 
     def shutdown(self, reason: str) -> list[Effect]:
         """Stop the running figure and cancel every remaining one; accept nothing afterwards."""
@@ -302,6 +371,7 @@ class DriveModelCore:
             state = self._state.value
             raise InvalidInput("state", f"cannot reset-pose in state {state} while a figure runs")
         self._base = self._local = Pose()
+        self._uncertainty_cm, self._restored = 0.0, False
         return self._done([]), []
 
     # -- figures --------------------------------------------------------------------------------------
@@ -366,6 +436,21 @@ class DriveModelCore:
             for i in range(len(path.figures))
         ]
 
+    def account(self, increment: Pose) -> bool:
+        """The motion after a lost figure's last odometry, counted from the RCX (`coast.py`): the
+        global pose takes it and the loss's uncertainty goes. Refused (False) once a figure runs."""
+        if self._state is not State.IDLE or self._current is not None or self._uncertainty_cm <= 0:
+            return False
+        self._base = compose(self._base, increment)
+        self._uncertainty_cm = max(0.0, self._uncertainty_cm - loss_bound_cm(self.profile))
+        return True
+
+    def _lost(self) -> list[Effect]:
+        """The steerer is gone (or hung) mid-figure: brake the motors from here, and the pose is
+        uncertain by what the robot can drive before the stop takes effect."""
+        self._uncertainty_cm += loss_bound_cm(self.profile)
+        return [brake(self._last_seq)]
+
     # -- helpers --------------------------------------------------------------------------------------
 
     def _is_running(self, command_id: str, figure_index: int) -> bool:
@@ -388,8 +473,15 @@ class DriveModelCore:
         local: Pose,
         reason: str = "",
         seq: int | None = None,
+        global_pose: Pose | None = None,
+        corrections: int = 0,
+        residual: Pose | None = None,
     ) -> MotionEvent:
-        return MotionEvent(kind, command_id, index, local, compose(self._base, local), reason, seq)
+        """`global_pose` None: the base ⊕ `local` (a figure whose legs are composed passes it)."""
+        where = compose(self._base, local) if global_pose is None else global_pose
+        event = MotionEvent(kind, command_id, index, local, where, reason, seq, corrections, residual)
+        self._known.record(event)  # the outcome outlives the event (history.py)
+        return event
 
     def _done(self, affected: list[str]) -> Done:
         return Done(_MOTION_STATE[self._state], affected)
@@ -401,19 +493,13 @@ class DriveModelCore:
             if command_id not in self._known:
                 return command_id
 
-    def _remember(self, path: _Path) -> None:
-        self._known[path.command_id] = path
-        if len(self._known) <= REMEMBERED_IDS:
-            return
-        active = {p.command_id for p in self._queue} | (
-            {self._current.command_id} if self._current else set()
-        )
-        ended = [c for c in self._known if c not in active][: len(self._known) - REMEMBERED_IDS]
-        for command_id in ended:  # the oldest first: OrderedDict keeps submission order
-            del self._known[command_id]
+    def _waiting_figures(self) -> int:
+        """Figures not yet started or running: the queued paths' and the rest of the current one."""
+        rest = len(self._current.figures) - self._index if self._current is not None else 0
+        return rest + sum(len(p.figures) for p in self._queue)
 
 
-def _outside(residual: Pose, profile: DriveParameters, navigator: PathNavigator) -> str:
+def _outside(residual: Pose, profile: DriveParameters) -> str:
     """A correction that gave up says how far off the odometric end pose still is."""
     moves = profile.movementor.max_moves
     return (

@@ -1,7 +1,8 @@
 """The drive-model service: the drive-model core on the bus.
 
 Queryables `drive/submit` (SubmitPath → Accepted | Rejected), `drive/control` (ControlRequest →
-Done | Rejected) and `drive/state` (→ DriveState); it follows the steerer on `steer/odometry` and
+Done | Rejected), `drive/state` ([StateRequest] → DriveState) and `drive/status` (StatusRequest →
+PathStatus | Rejected); it follows the steerer on `steer/odometry` and
 `steer/finished` and the services' liveliness tokens on `alive/*`, and publishes every effect of
 the core in order: MotionEvents on `drive/event/<kind>`, MotionReports on `drive/report`,
 SteerCommands on `steer/command`. A request that does not decode is refused with the field and
@@ -11,6 +12,7 @@ the rule and never reaches the core. Everything runs on the loop, so the core ne
 from __future__ import annotations
 
 import asyncio
+import collections
 import logging
 
 from lejon_bus.bridge import Bus, PresenceChange
@@ -22,18 +24,26 @@ from schemas.drive import (
     MotionEvent,
     MotionReport,
     Rejected,
+    StateRequest,
+    StatusRequest,
     SubmitPath,
     SubmitReply,
 )
 from schemas.profile import ControllerName, DriveParameters
-from schemas.steer import SteeringFinished, SteerOdometry
-from services.drive_model.core import DriveModelCore, Effect
+from schemas.rcx import MotorCommand, SensorSample
+from schemas.steer import SteeringFinished, SteerOdometry, SteerSetup
+from services.drive_model.coast import Coast
+from services.drive_model.core import QUEUE_LIMIT, DriveModelCore, Effect
+from services.drive_model.journal import Journal
+from services.drive_model.stall import StallWatch
 
 log = logging.getLogger("lejon.drive-model")
 
 NAME = "drive-model"
 STALL_TIMEOUT_S = 2.0
 """A moving figure without odometry for this long fails (20 of DIDI's time bases)."""
+FLUSH_BATCH = 256
+"""Effects published per loop turn after a control reply (a cancel of 10,000 figures: 40 turns)."""
 RCX_SERVICES = frozenset({"rcx-sim", "rcx"})
 """Either the simulator or, later, a hardware bridge under `alive/rcx`."""
 
@@ -51,40 +61,108 @@ class DriveModelService:
         controller: ControllerName | None = None,
         id_prefix: str = "cmd",
         stall_timeout_s: float = STALL_TIMEOUT_S,
+        queue_limit: int = QUEUE_LIMIT,
+        journal: Journal | None = None,
     ) -> None:
         self.bus = bus
         self.keys = keys
-        self.core = DriveModelCore(profile, controller, id_prefix)
+        self.core = DriveModelCore(profile, controller, id_prefix, queue_limit)
+        self.journal = journal
+        self._stall = StallWatch(profile)
+        self._coast = Coast(profile)
+        """None: nothing outlives the process (tests, `lejon demo`)."""
         self.alive: set[str] = set()
         self.stall_timeout_s = stall_timeout_s
         self._heard = 0.0
         """Loop time of the last odometry (or of the last moment nothing was moving)."""
         self._watchdog_task: asyncio.Task[None] | None = None
+        self._outbox: collections.deque[Effect] = collections.deque()
+        """Effects of a control request, published after its reply (`publish_after_reply`)."""
+        self._flush_scheduled = False
 
     def start(self) -> None:
         """Declare the queryables, the subscriptions and the watcher, then the token."""
         bus, keys = self.bus, self.keys
         bus.serve(keys.submit, SubmitPath, self._submit, _rejected)
         bus.serve(keys.control, ControlRequest, self._control, _rejected)
-        bus.serve_empty(keys.state, self.core.drive_state)
+        bus.serve(keys.state, StateRequest, self.core.drive_state, _rejected, empty=StateRequest)
+        bus.serve(keys.status, StatusRequest, self.core.status, _rejected)
         bus.handle(bus.subscribe(keys.steer_odometry, SteerOdometry), self._odometry, "drive-model odometry")
         bus.handle(
             bus.subscribe(keys.steer_finished, SteeringFinished), self._finished, "drive-model finished"
         )
         bus.handle(bus.watch_alive(keys.alive_all), self._presence, "drive-model presence")
+        bus.handle(bus.subscribe(keys.sensors, SensorSample), self._sample, "drive-model samples")
+        if self.journal is not None:
+            recovered = self.journal.load()
+            effects = self.core.restore(recovered.issued, recovered.pose, recovered.paths)
+            log.info(
+                "journal %s: %d paths, next id after %d; %d figures had not ended: failed",
+                self.journal.path,
+                len(recovered.paths),
+                recovered.issued,
+                len(effects),
+            )
+            self.publish(effects)
         bus.declare_token(keys.alive(NAME))
         self._heard = bus.loop.time()
         self._watchdog_task = bus.loop.create_task(self._watchdog(), name="drive-model watchdog")
         log.info("drive-model up for robot %s", keys.robot)
 
     def publish(self, effects: list[Effect]) -> None:
+        """Publish at once, after whatever a control request left in the outbox: the bus sees the
+        effects in the order the core made them. Journaled first: what is published is on disk."""
+        self._journal(effects)
+        while self._outbox:
+            self._flush(len(self._outbox))
+        self._send(effects)
+
+    def publish_after_reply(self, effects: list[Effect]) -> None:
+        """Publish from the next loop turns, `FLUSH_BATCH` at a time: the reply goes first, so that
+        a `cancel --all` or a `clear` of a full queue answers at once, and the loop stays free."""
+        self._journal(effects, always=True)  # a reset-pose has no effect but changes the pose
+        self._outbox.extend(effects)
+        if self._outbox and not self._flush_scheduled:
+            self._flush_scheduled = True
+            self.bus.loop.call_soon(self._flush, FLUSH_BATCH)
+
+    def _journal(self, effects: list[Effect], always: bool = False) -> None:
+        if self.journal is None:
+            return
+        events = [e for e in effects if isinstance(e, MotionEvent)]
+        if not events and not always:
+            return  # reports: nothing durable changed
+        accepted = {
+            e.command_id: p for e in events if e.kind == "accepted" and (p := self.core.path(e.command_id))
+        }
+        self.journal.record(events, accepted, self.core.issued, self.core.base_pose)
+
+    def _flush(self, count: int) -> None:
+        batch = [self._outbox.popleft() for _ in range(min(count, len(self._outbox)))]
+        self._send(batch)
+        self._flush_scheduled = bool(self._outbox)
+        if self._flush_scheduled:
+            self.bus.loop.call_soon(self._flush, FLUSH_BATCH)
+
+    def _sample(self, sample: SensorSample) -> None:
+        increment = self._coast.sample(sample)
+        if increment is not None and self.core.account(increment):
+            log.info("after the steerer's last odometry the robot drove %s: taken into the pose", increment)
+
+    def _send(self, effects: list[Effect]) -> None:
         for effect in effects:
+            if isinstance(effect, SteerSetup):
+                self._coast.cancel()  # a new figure: too late to account a lost one's coasting
             if isinstance(effect, MotionEvent):
                 reason = f" ({effect.reason})" if effect.reason else ""
                 log.info("%s %s[%d]%s", effect.kind, effect.command_id, effect.figure_index, reason)
                 self.bus.publish(self.keys.event(effect.kind), effect)
             elif isinstance(effect, MotionReport):
                 self.bus.publish(self.keys.report, effect)
+            elif isinstance(effect, MotorCommand):
+                log.warning("steerer lost mid-figure: the RCX is told to brake")
+                self.bus.publish(self.keys.motors, effect)
+                self._coast.lost()
             else:
                 self.bus.publish(self.keys.steer_command, effect)
 
@@ -95,12 +173,18 @@ class DriveModelService:
 
     def _control(self, request: ControlRequest) -> ControlReply:
         reply, effects = self.core.control(request)
-        self.publish(effects)
+        self.publish_after_reply(effects)
         return reply
 
     def _odometry(self, msg: SteerOdometry) -> None:
         self._heard = self.bus.loop.time()
-        self.publish(self.core.on_odometry(msg))
+        reports = self.core.on_odometry(msg)  # none: not the running figure's
+        self.publish(reports)
+        if reports:
+            self._coast.odometry(msg)
+        if reports and self._stall.stalled(msg):
+            log.warning("%s[%d] %s", msg.command_id, msg.figure_index, self._stall.reason())
+            self.publish(self.core.on_stalled(self._stall.reason()))
 
     async def _watchdog(self) -> None:
         """Fail a moving figure that gets no odometry: the steerer's or the RCX's loop is stuck

@@ -9,7 +9,7 @@ import numpy as np
 from lejon_bus.errors import InvalidInput
 from schemas.common import Pose, WheelPair
 from schemas.profile import DriveParameters
-from schemas.rcx import MotorCommand, SensorSample, TruthPose
+from schemas.rcx import MotorCommand, RcxFault, SensorSample, TruthPose
 from services.rcx_sim.physics import MODES, IntArray, RcxSimBatch
 
 KEPT_SAMPLES = 16
@@ -18,8 +18,12 @@ KEPT_SAMPLES = 16
 class RcxSimCore:
     """Deterministic for a seed; `noise=False` is the ideal robot (quantisation and inertia only)."""
 
-    def __init__(self, profile: DriveParameters, seed: int = 0, noise: bool = True) -> None:
+    def __init__(self, profile: DriveParameters, seed: int = 0, noise: bool = True, epoch: int = 0) -> None:
+        """`epoch`: the boot epoch every sample announces (the adapter draws one per start)."""
         self.profile = profile
+        self.epoch = epoch
+        self.fault = RcxFault()
+        """Injected faults (`rcx/fault`); `blocked` acts here, the others in the service."""
         self._batch = RcxSimBatch(profile, [seed], noise)
         self._raw = self._batch.raw()[0]
         """The raw counts now (they change only in `step`)."""
@@ -33,7 +37,7 @@ class RcxSimCore:
     def sample(self) -> SensorSample:
         """The current sample k (k = 0 at power-on)."""
         raw = self._raw
-        return SensorSample(self._batch.seq, self._batch.time_ms, int(raw[0]), int(raw[1]))
+        return SensorSample(self._batch.seq, self._batch.time_ms, int(raw[0]), int(raw[1]), self.epoch)
 
     def step(self, command: MotorCommand) -> SensorSample:
         """Apply the command for one time base → sample k+1. A bad power level changes nothing."""
@@ -48,9 +52,18 @@ class RcxSimCore:
             raise InvalidInput("stop_after", "ticks must be >= 0")
         mode = np.array([[MODES.index(m.mode) for m in command.motors]], dtype=np.int64)
         power = np.array([[m.power for m in command.motors]], dtype=np.int64)
-        self._raw = self._batch.step(
-            mode, power, None if limit is None else self._remaining(command.seq, limit)
-        )[0]
+        b = self._batch
+        # blocked: the time base passes, nothing turns (the kernel updates the state in place)
+        held = (
+            tuple(a.copy() for a in (b.wheel, b.sensor, b.counted, b.x, b.y, b.theta))
+            if self.fault.blocked
+            else None
+        )
+        self._raw = b.step(mode, power, None if limit is None else self._remaining(command.seq, limit))[0]
+        if held is not None:
+            b.wheel, b.sensor, b.counted, b.x, b.y, b.theta = held
+            b.speed = np.zeros_like(b.speed)
+            self._raw = b.raw()[0]
         self._counts[self._batch.seq] = self._raw
         self._counts.pop(self._batch.seq - KEPT_SAMPLES, None)
         return self.sample()
