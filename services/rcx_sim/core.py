@@ -54,11 +54,9 @@ class RcxSimCore:
         power = np.array([[m.power for m in command.motors]], dtype=np.int64)
         b = self._batch
         # blocked: the time base passes, nothing turns (the kernel updates the state in place)
-        held = (
-            tuple(a.copy() for a in (b.wheel, b.sensor, b.counted, b.x, b.y, b.theta))
-            if self.fault.blocked
-            else None
-        )
+        held = None
+        if self.fault.blocked:
+            held = (b.wheel.copy(), b.sensor.copy(), b.counted.copy(), b.x.copy(), b.y.copy(), b.theta.copy())
         self._raw = b.step(mode, power, None if limit is None else self._remaining(command.seq, limit))[0]
         if held is not None:
             b.wheel, b.sensor, b.counted, b.x, b.y, b.theta = held
