@@ -4,12 +4,17 @@ from __future__ import annotations
 
 import math
 
+import msgspec
+
 from lejon_bus.errors import InvalidInput
 from lejon_bus.kinematics import Constants
+from lejon_bus.ranges import check_figure
 from schemas.common import Pose, WheelPair
 from schemas.figures import Curve, Figure, Rotate, Translate
 from schemas.profile import DriveParameters
-from schemas.steer import SteeringParameters
+from schemas.steer import LegReference, SteeringParameters
+
+ORIGIN = Pose()
 
 Primitive = Translate | Rotate | Curve
 """The figures the steerer drives; a goto is planned from them (`lejon_bus.navigation`)."""
@@ -50,17 +55,33 @@ def figure_power(figure: Figure, profile: DriveParameters, field: str = "power")
 
 
 def check(figure: Figure, profile: DriveParameters, field: str = "figure") -> None:
-    """The rules that depend on the robot; the rest are checked when the figure is built."""
+    """The rules that depend on the robot (power levels, ranges); the rest are checked when the
+    figure is built. `plan` of a checked figure cannot fail."""
     figure_power(figure, profile, f"{field}.power")
     if isinstance(figure, Curve) and figure.radius_cm < profile.axle_cm / 2.0:
         raise InvalidInput(
             f"{field}.radius_cm",
             f"must be at least l/2 = {profile.axle_cm / 2.0:g} cm (half the axle), got {figure.radius_cm:g}",
         )
+    check_figure(figure, profile, field)  # the tick counters' and the turns' ranges
+
+
+def reference(figure: Primitive, start: Pose = ORIGIN) -> LegReference:
+    """The figure's ideal path for the `lejon` controller, the robot at `start` in its frame."""
+    if isinstance(figure, Translate):
+        return LegReference("translate", figure.distance_cm, start=start)
+    if isinstance(figure, Rotate):
+        return LegReference("rotate", figure.angle_deg, start=start)
+    return LegReference("curve", figure.radius_cm, figure.angle_deg, start)
 
 
 def plan(figure: Primitive, profile: DriveParameters, field: str = "figure") -> SteeringParameters:
-    """The steering parameters of one figure (seed table 1.2, set in state SETUP)."""
+    """The steering parameters of one figure (seed table 1.2, set in state SETUP), with its ideal
+    path from where it starts (`reference`)."""
+    return msgspec.structs.replace(_plan(figure, profile, field), reference=reference(figure))
+
+
+def _plan(figure: Primitive, profile: DriveParameters, field: str) -> SteeringParameters:
     check(figure, profile, field)
     k = Constants.of(profile)
     p_max = figure_power(figure, profile)

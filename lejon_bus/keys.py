@@ -79,10 +79,20 @@ KEY_SPECS: tuple[KeySpec, ...] = (
     KeySpec(
         "drive/state",
         "query",
-        None,
+        drive.StateRequest,
         drive.DriveState,
+        schema="state-request",
         reply_schema="drive-state",
-        doc="client → drive-model, no payload: state, current figure, queue, pose",
+        doc="client → drive-model, payload optional (a page of the queue): state, current, queue, pose",
+    ),
+    KeySpec(
+        "drive/status",
+        "query",
+        drive.StatusRequest,
+        drive.StatusReply,
+        schema="status-request",
+        reply_schema="status-reply",
+        doc="client → drive-model: queued, running, ended (its terminal events) or unknown",
     ),
     KeySpec(
         "drive/report",
@@ -151,6 +161,13 @@ KEY_SPECS: tuple[KeySpec, ...] = (
         doc="rcx → anyone: started, stopped, deadman, lockstep-timeout",
     ),
     KeySpec(
+        "rcx/fault",
+        "publish",
+        rcx.RcxFault,
+        schema="rcx-fault",
+        doc="anyone (the robot role) → rcx-sim: fault injection, block / delay / drop (simulator only)",
+    ),
+    KeySpec(
         "alive/*",
         "liveliness",
         None,
@@ -200,6 +217,10 @@ class Keys:
         return self.key("drive/state")
 
     @property
+    def status(self) -> str:
+        return self.key("drive/status")
+
+    @property
     def report(self) -> str:
         return self.key("drive/report")
 
@@ -237,6 +258,10 @@ class Keys:
     @property
     def rcx_event(self) -> str:
         return self.key("rcx/event")
+
+    @property
+    def fault(self) -> str:
+        return self.key("rcx/fault")
 
     def alive(self, service: str) -> str:
         return self.key(f"alive/{service}")

@@ -191,6 +191,10 @@ class DriveParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """The same for the right wheel."""
     axle_effective_cm: PositiveFloat | None = None
     """What the navigator takes the axle to be (UMBmark's correction of E_b); None: `axle_cm`."""
+    counter_max: PositiveInt = 32767
+    """Largest count the rotation sensor's counter holds (the RCX's is a signed 16-bit word;
+    NXT/EV3 tacho counts are 32-bit): no figure may ask one wheel for more ticks than this
+    (`lejon_bus.ranges`)."""
     ports: Ports = Ports()
     control: Control = Control()
     movementor: MoveMentorSettings = MoveMentorSettings()

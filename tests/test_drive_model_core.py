@@ -30,8 +30,8 @@ from schemas.steer import (
     SteerPause,
     SteerSetup,
 )
-from services.drive_model import core as core_module
 from services.drive_model.core import DriveModelCore, Effect
+from services.drive_model.loss import brake
 
 DIDI = load_profile("didi")
 PLAIN = msgspec.structs.replace(DIDI, movementor=MoveMentorSettings(enabled=False))
@@ -365,13 +365,16 @@ def test_losing_the_steerer_fails_the_figure_and_cancels_the_rest_of_its_path() 
     submit(core, C50, cid="b")
     core.on_odometry(odo("a", 0, Pose(40.0)))
     effects = core.on_presence(steerer=False, rcx=True)
-    assert effects[0] == SteerCancel("a", 0)
-    failed, rest = effects[1], effects[2]
+    assert effects[0] == brake(1)  # the RCX brakes at once, not after its deadman
+    assert effects[1] == SteerCancel("a", 0)
+    failed, rest = effects[2], effects[3]
     assert isinstance(failed, MotionEvent) and (failed.kind, failed.reason) == ("failed", "steerer not alive")
     assert failed.pose == Pose(40.0)
     assert isinstance(rest, MotionEvent) and (rest.kind, rest.figure_index) == ("cancelled", 1)
     assert rest.reason == "figure 0 failed: steerer not alive"
-    assert len(effects) == 3  # b waits
+    assert len(effects) == 4  # b waits
+    assert core.drive_state().pose_uncertainty_cm == pytest.approx(2 * 6 / 1.21261, abs=1e-4)  # 9.9 cm
+    assert core.control(ResetPose())[0] == Done("IDLE", []) and core.drive_state().pose_uncertainty_cm == 0.0
     assert core.drive_state().state == "IDLE" and [q.command_id for q in core.drive_state().queue] == ["b"]
     assert core.on_presence(steerer=True, rcx=False) == []
     assert events(core.on_presence(steerer=True, rcx=True)) == [("started", "b", 0)]
@@ -383,9 +386,9 @@ def test_a_stalled_figure_fails_and_the_next_path_starts() -> None:
     submit(core, C50, cid="b")
     core.on_odometry(odo("a", 0, Pose(12.0)))
     effects = core.on_stalled("no odometry")
-    assert effects[0] == SteerCancel("a", 0)
+    assert effects[:2] == [brake(1), SteerCancel("a", 0)]
     assert events(effects) == [("failed", "a", 0), ("cancelled", "a", 1), ("started", "b", 0)]
-    failed = effects[1]
+    failed = effects[2]
     assert isinstance(failed, MotionEvent) and (failed.reason, failed.pose) == ("no odometry", Pose(12.0))
     assert core.drive_state().pose == Pose(12.0)  # the robot did drive that far
 
@@ -420,16 +423,16 @@ def test_shutdown_cancels_everything_and_accepts_nothing_more() -> None:
     assert core.on_presence(steerer=True, rcx=True) == []
 
 
-def test_old_ended_ids_are_forgotten_beyond_the_limit(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(core_module, "REMEMBERED_IDS", 2)
+def test_old_ended_ids_are_forgotten_beyond_the_limit() -> None:
     core = DriveModelCore(DIDI)  # nobody alive: every path stays queued, none may be forgotten
+    core._known.max_paths = 2
     for cid in "abc":
         submit(core, T100, cid=cid)
     assert core.submit(SubmitPath([R90], "a"))[0] == Rejected(
         "command_id", "'a' is already used by a different path"
     )
     core.control(Clear())
-    submit(core, T100, cid="d")  # a, b, c ended: the oldest, a, is forgotten
+    submit(core, T100, cid="d")  # a, b, c ended: the oldest, a, was forgotten
     assert core.submit(SubmitPath([R90], "a"))[0] == Accepted("a", 1, 1)
 
 

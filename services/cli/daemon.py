@@ -15,13 +15,17 @@ import logging
 import os
 import signal
 import sys
+from pathlib import Path
 from typing import get_args
 
 import zenoh
 
+from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import SERVICES
 from lejon_bus.session import BusOptions, add_bus_arguments
 from schemas.profile import ControllerName
+from services.drive_model.core import QUEUE_LIMIT
+from services.drive_model.journal import default_state_dir
 from services.rcx_sim.service import LOCKSTEP_TIMEOUT_S
 from services.runner import STOP_REASON, RobotOptions, parse_robots, parse_services, running_fleet
 
@@ -52,6 +56,21 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--controller", choices=get_args(ControllerName), default=None, help="default: the profile's"
     )
     p.add_argument("--lockstep-timeout", type=float, default=LOCKSTEP_TIMEOUT_S, metavar="S")
+    p.add_argument(
+        "--state-dir",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help=f"the drive-model's journal (ids, paths, outcomes, pose) lives here "
+        f"(default {default_state_dir()}, or $LEJON_STATE_DIR)",
+    )
+    p.add_argument(
+        "--queue-limit",
+        type=int,
+        default=QUEUE_LIMIT,
+        metavar="N",
+        help=f"figures that may wait before a submit is refused (default {QUEUE_LIMIT})",
+    )
     p.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
     add_bus_arguments(p, "daemon")
     p.set_defaults(func=run)
@@ -62,6 +81,8 @@ def run(args: argparse.Namespace) -> int:
         level=args.log_level, stream=sys.stderr, format="%(asctime)s %(name)s %(levelname)s %(message)s"
     )
     parse_services(args.services)  # refuse a bad list before joining the bus
+    if args.queue_limit < 1:
+        raise InvalidInput("queue-limit", f"must be at least 1, got {args.queue_limit}")
     args.robots = parse_robots(args.robots) if args.robots is not None else (args.robot,)
     return asyncio.run(_serve(args))
 
@@ -80,6 +101,8 @@ async def _serve(args: argparse.Namespace) -> int:
             noise=not args.no_noise,
             controller=args.controller,
             lockstep_timeout_s=args.lockstep_timeout,
+            queue_limit=args.queue_limit,
+            state_dir=args.state_dir or default_state_dir(),
         )
         context = running_fleet(args.robots, options, args.seed, BusOptions.from_args(args, "daemon"))
         fleet = await stack.enter_async_context(context)

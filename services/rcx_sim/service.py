@@ -8,21 +8,24 @@ Every step it publishes a SensorSample on `rcx/sensors` and the ground truth on 
   RcxEvent `lockstep-timeout`, an error log, and `LockstepTimeout` raised (exit non-zero).
   When a steerer appears it republishes the sample it waits on, so start-up order does not matter.
 - realtime: it steps on the wall clock (absolute deadlines, no drift) with the latest command,
-  late or not, as on hardware. A deadman floats the motors when no command came for
-  DEADMAN_TIME_BASES time bases, and says so once per outage in an RcxEvent `deadman`.
+  late or not, as on hardware. A deadman brakes the motors (stop, never float: a robot that lost
+  its steerer must not coast on) when no command came for DEADMAN_TIME_BASES time bases, and says
+  so once per outage in an RcxEvent `deadman`.
 """
 
 from __future__ import annotations
 
 import asyncio
 import logging
+import random
+import secrets
 from typing import Literal
 
 from lejon_bus.bridge import Bus, PresenceChange, Subscription
 from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import Keys
 from schemas.profile import DriveParameters
-from schemas.rcx import MotorCommand, MotorOutput, RcxEvent, SensorSample
+from schemas.rcx import MotorCommand, MotorOutput, RcxEvent, RcxFault, SensorSample
 from services.rcx_sim.core import RcxSimCore
 
 log = logging.getLogger("lejon.rcx-sim")
@@ -56,18 +59,22 @@ class RcxSimService:
         self.keys = keys
         self.profile = profile
         self.mode = mode
-        self.core = RcxSimCore(profile, seed=seed, noise=noise)
+        self.core = RcxSimCore(profile, seed=seed, noise=noise, epoch=secrets.randbelow(2**53 - 1) + 1)
+        """A fresh boot epoch per start: a steerer tells a restarted simulator from stale samples."""
         self.lockstep_timeout_s = lockstep_timeout_s
         self.time_base_s = profile.time_base_ms / 1000.0
         self.phase_s = phase_s
         """realtime: the clock's first step comes this much later than one time base (a fleet
         spreads its robots' clocks over the time base instead of stepping them all at once)."""
         self.sample: SensorSample | None = None
+        self._faults = random.Random(seed)
+        """Which samples an injected `drop` drops: the same for the same seed."""
         self.task: asyncio.Task[None] | None = None
         self._motors: Subscription[MotorCommand] | None = None
 
     def start(self) -> None:
         self._motors = self.bus.subscribe(self.keys.motors, MotorCommand)
+        self.bus.handle(self.bus.subscribe(self.keys.fault, RcxFault), self._on_fault, "rcx-sim faults")
         steerers = self.bus.watch_alive(self.keys.alive("steerer"))
         self.bus.handle(steerers, self._on_steerer, "rcx-sim presence")
         self.bus.declare_token(self.keys.alive(NAME))
@@ -79,9 +86,14 @@ class RcxSimService:
         if change.alive and self.sample is not None and self.mode == "lockstep":
             self.bus.publish(self.keys.sensors, self.sample)  # the sample it waits on, for a new steerer
 
+    def _on_fault(self, fault: RcxFault) -> None:
+        log.warning("fault injected: %s", fault)
+        self.core.fault = fault
+
     def _publish(self, sample: SensorSample) -> None:
         self.sample = sample
-        self.bus.publish(self.keys.sensors, sample)
+        if self.mode == "lockstep" or self._faults.random() >= self.core.fault.drop:
+            self.bus.publish(self.keys.sensors, sample)
         self.bus.publish(self.keys.truth, self.core.truth())
 
     def _event(self, kind: Literal["deadman", "lockstep-timeout", "started", "stopped"], reason: str) -> None:
@@ -149,9 +161,9 @@ class RcxSimService:
             else:
                 silent += 1
                 if armed and silent == DEADMAN_TIME_BASES:
-                    reason = f"no motor command for {DEADMAN_TIME_BASES} time bases: motors floated"
+                    reason = f"no motor command for {DEADMAN_TIME_BASES} time bases: motors braked"
                     log.warning("deadman: %s", reason)
-                    command = MotorCommand(command.seq, _FLOAT, idle=True)
+                    command = MotorCommand(command.seq, _STOP, idle=True)
                     self._event("deadman", reason)
             try:
                 sample = self.core.step(command)
@@ -161,6 +173,8 @@ class RcxSimService:
                 )
                 command = MotorCommand(command.seq, _FLOAT, idle=True)
                 sample = self.core.step(command)
+            if self.core.fault.delay_ms > 0:
+                await asyncio.sleep(self.core.fault.delay_ms / 1000.0)
             self._publish(sample)
 
     async def shutdown(self, reason: str) -> None:
