@@ -59,7 +59,7 @@ async def round_trips(
     presence = bus.watch_alive(keys.alive("steerer"))
     await presence.get(READY_TIMEOUT_S)  # the steerer declares its token after its subscriptions
     await presence.close()
-    bus.publish(keys.steer_command, SteerSetup("bench", 0, plan(Translate(1.0e6), profile)))
+    bus.publish(keys.steer_command, SteerSetup("bench", 0, plan(Translate(20_000.0), profile)))
     bus.publish(keys.steer_command, SteerMove("bench", 0))
     async with asyncio.timeout(READY_TIMEOUT_S):
         while True:  # sample 0 until the steerer answers it moving (its first answer may be idle)

@@ -7,12 +7,9 @@ from an absent daemon."""
 from __future__ import annotations
 
 import asyncio
-import json
 import shutil
-import subprocess
 from collections.abc import AsyncIterator
-from dataclasses import dataclass
-from pathlib import Path
+from typing import Any
 
 import pytest
 import pytest_asyncio
@@ -28,88 +25,14 @@ from schemas.rcx import MotorCommand, MotorOutput, TruthPose
 from services.cli.main import main
 from services.runner import running_services
 
-DEPLOY = Path(__file__).resolve().parents[2] / "deploy" / "zenoh"
 K = Keys("didi")
 WAIT_S = 20.0
 
 pytestmark = pytest.mark.skipif(shutil.which("openssl") is None, reason="needs the openssl binary")
 
 
-def openssl(*args: str, cwd: Path) -> None:
-    subprocess.run(["openssl", *args], cwd=cwd, check=True, capture_output=True, timeout=30)
-
-
-@pytest.fixture(scope="module")
-def tls(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A throw-away CA and a router certificate for 127.0.0.1 and localhost, signed by it."""
-    d = tmp_path_factory.mktemp("tls")
-    ec = ("-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-nodes")
-    openssl(
-        "req",
-        "-x509",
-        *ec,
-        "-keyout",
-        "ca.key",
-        "-out",
-        "ca.pem",
-        "-days",
-        "1",
-        "-subj",
-        "/CN=test-ca",
-        cwd=d,
-    )
-    openssl("req", *ec, "-keyout", "router.key", "-out", "router.csr", "-subj", "/CN=localhost", cwd=d)
-    (d / "ext.cnf").write_text(
-        "subjectAltName=IP:127.0.0.1,DNS:localhost\nbasicConstraints=CA:FALSE\nextendedKeyUsage=serverAuth\n"
-    )
-    openssl("x509", "-req", "-in", "router.csr", "-CA", "ca.pem", "-CAkey", "ca.key", "-CAcreateserial",
-            "-out", "router.pem", "-days", "1", "-extfile", "ext.cnf", cwd=d)  # fmt: skip
-    return d
-
-
-@dataclass(frozen=True)
-class Site:
-    router: BusOptions
-    endpoint: str
-    """tls/127.0.0.1:PORT"""
-    tls: Path
-    tmp: Path
-
-    def client(
-        self, user: str = "operator", password: str = "change-me-operator", **changes: str
-    ) -> BusOptions:
-        """deploy/zenoh/client-tls.json5 with this site's endpoint, CA and the given user."""
-        text = (DEPLOY / "client-tls.json5").read_text()
-        text = text.replace("tls/127.0.0.1:7447", changes.get("endpoint", self.endpoint))
-        text = text.replace("/etc/lejon/tls/ca.pem", changes.get("ca", str(self.tls / "ca.pem")))
-        path = self.tmp / f"client-{user}-{len(list(self.tmp.iterdir()))}.json5"
-        path.write_text(text)
-        auth = json.dumps({"user": user, "password": password})
-        return BusOptions.for_client(config_file=path, extra={"transport/auth/usrpwd": auth})
-
-
-@pytest.fixture
-def site(tls: Path, tmp_path: Path, endpoint: str) -> Site:
-    """deploy/zenoh/router-acl.json5 on a free loopback port, with the test's certificates."""
-    tls_endpoint = endpoint.replace("tcp/", "tls/")
-    users = tmp_path / "users.txt"
-    users.write_text((DEPLOY / "users.example.txt").read_text())
-    text = (DEPLOY / "router-acl.json5").read_text()
-    for old, new in (
-        ("/etc/lejon/zenoh-users.txt", str(users)),
-        ("tls/0.0.0.0:7447", tls_endpoint),
-        ("/etc/lejon/tls/router.pem", str(tls / "router.pem")),
-        ("/etc/lejon/tls/router.key", str(tls / "router.key")),
-    ):
-        assert old in text, old
-        text = text.replace(old, new)
-    path = tmp_path / "router-acl.json5"
-    path.write_text(text)
-    return Site(BusOptions.for_daemon(config_file=path), tls_endpoint, tls, tmp_path)
-
-
 @pytest_asyncio.fixture
-async def buses(site: Site) -> AsyncIterator[tuple[Bus, Bus, Bus]]:
+async def buses(site: Any) -> AsyncIterator[tuple[Bus, Bus, Bus]]:
     """(robot, operator a, operator b), each a TLS client of the secure router."""
     router = await Bus.open(site.router)
     opened = [router]
@@ -181,7 +104,7 @@ async def test_an_operator_asks_and_receives_but_forges_nothing(buses: tuple[Bus
 
 
 @pytest.mark.asyncio
-async def test_a_tls_operator_drives_the_robot_and_nobody_else_gets_in(site: Site) -> None:
+async def test_a_tls_operator_drives_the_robot_and_nobody_else_gets_in(site: Any) -> None:
     async with running_services("didi", "didi", mode="lockstep", seed=5, bus=site.router):
         async with LejonClient("didi", site.client(), timeout=5.0) as operator:
             handle = await operator.submit([Translate(20.0)], "over-tls")
@@ -198,7 +121,7 @@ async def test_a_tls_operator_drives_the_robot_and_nobody_else_gets_in(site: Sit
 
 @pytest.mark.asyncio
 async def test_the_cli_tells_a_refused_login_from_an_absent_daemon(
-    site: Site, capsys: pytest.CaptureFixture[str]
+    site: Any, capsys: pytest.CaptureFixture[str]
 ) -> None:
     router = await Bus.open(site.router)
     try:

@@ -32,12 +32,14 @@ async def test_the_zenoh_only_example_submits_and_follows_a_figure(in_process: A
         async with asyncio.timeout(30):
             out, err = await proc.communicate()
         assert proc.returncode == 0, err.decode()
-        text = out.decode()  # callbacks print from zenoh's threads: lines may interleave, not strings
-        assert (
-            'reply {"type":"accepted","command_id":"zenoh-only-1","queue_position":0,"figure_count":1}'
-            in text
+        lines = out.decode().splitlines()  # one line at a time: the example prints under a lock
+        reply = re.compile(
+            r'reply \{"type":"accepted","command_id":"(zenoh-only-[0-9a-f]{8})","queue_position":0,'
+            r'"figure_count":1\}'
         )
-        assert "accepted zenoh-only-1 0" in text
-        assert "report 1 {'x_cm': " in text
-        assert "finished zenoh-only-1 0 {'x_cm': " in text
-        assert "ended: True" in text
+        ids = [m.group(1) for line in lines if (m := reply.fullmatch(line))]
+        assert len(ids) == 1, lines
+        assert f"accepted {ids[0]} 0 {{'x_cm': 0.0, 'y_cm': 0.0, 'theta_deg': 0.0}}" in lines
+        assert any(line.startswith("report 1 {'x_cm': ") for line in lines)
+        assert any(line.startswith(f"finished {ids[0]} 0 {{'x_cm': ") for line in lines)
+        assert "ended: True" in lines

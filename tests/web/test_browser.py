@@ -119,7 +119,7 @@ async def test_that_a_refused_figure_shows_its_field(browser: WebDriver, web: st
 @pytest.mark.asyncio
 async def test_that_pause_and_cancel_from_the_page_act_on_the_robot(browser: WebDriver, web: str) -> None:
     await open_page(browser, web)
-    await fill(browser, "path-json", json.dumps({"figures": [{"type": "translate", "distance_cm": 1e5}]}))
+    await fill(browser, "path-json", json.dumps({"figures": [{"type": "translate", "distance_cm": 2e4}]}))
     await click(browser, "submit-path")
     await until(browser, f"{card_text('didi')}.includes('MOVING')", "MOVING")
     await click(browser, "pause")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -11,7 +12,6 @@ import aiohttp
 import pytest
 
 from lejon_bus.bridge import Bus
-from lejon_bus.session import BusOptions
 from services.runner import running_services
 from services.web.server import WebServer
 
@@ -116,28 +116,18 @@ async def test_that_with_a_token_the_controls_need_it_and_the_page_holds_none(
 
 
 @pytest.mark.asyncio
+@pytest.mark.skipif(shutil.which("openssl") is None, reason="needs the openssl binary")
 async def test_that_behind_the_access_control_example_it_drives_with_the_operators_credentials(
-    tmp_path: Path, endpoint: str
+    site: Any,
 ) -> None:
-    """deploy/zenoh/router-acl.json5: the daemon joins as `robot`, `lejon web --robots didi` as
-    `operator` (who may ask and follow, never touch the motors): the page's figure still runs."""
-    users = tmp_path / "users.txt"
-    users.write_text((DEPLOY / "users.example.txt").read_text())
-    text = (DEPLOY / "router-acl.json5").read_text()
-    config = tmp_path / "router-acl.json5"
-    config.write_text(
-        text.replace("/etc/lejon/zenoh-users.txt", str(users)).replace("tcp/0.0.0.0:7447", endpoint)
-    )
-
-    def credentials(user: str) -> dict[str, str]:
-        return {"transport/auth/usrpwd": json.dumps({"user": user, "password": f"change-me-{user}"})}
-
-    robot = BusOptions.for_daemon(connect=(endpoint,), extra=credentials("robot"))
-    operator = BusOptions.for_client(connect=(endpoint,), extra=credentials("operator"))
-    router = await Bus.open(BusOptions.for_daemon(config_file=config))
+    """deploy/zenoh/router-acl.json5 on TLS (tests/conftest.py's throw-away CA): the daemon joins as
+    `robot`, `lejon web --robots didi` as `operator` (who may ask and follow, never touch the
+    motors): the page's figure still runs."""
+    router = await Bus.open(site.router)
     try:
+        robot = site.client("robot", "change-me-robot")
         async with running_services("didi", "didi", mode="lockstep", seed=7, bus=robot):
-            server = WebServer(await Bus.open(operator), ["didi"])
+            server = WebServer(await Bus.open(site.client()), ["didi"])
             host, port = await server.start("127.0.0.1", 0)
             web = f"http://{host}:{port}"
             try:
