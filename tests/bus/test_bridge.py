@@ -47,6 +47,8 @@ async def test_publish_subscribe_across_sessions_with_json_encoding(daemon_bus: 
     sample = SensorSample(seq=7, time_ms=700.0, ticks_left=-12, ticks_right=13)
     daemon_bus.publish(K.sensors, sample)
     got = await raw.get(timeout=5)
+    while got.payload == b"null":  # a late probe of wait_matched (it overtook no sample: FIFO)
+        got = await raw.get(timeout=5)
     assert got.encoding == "application/json"
     assert got.payload == b'{"seq":7,"time_ms":700.0,"ticks_left":-12,"ticks_right":13}'
     assert await typed.get(timeout=5) == sample

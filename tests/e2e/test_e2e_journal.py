@@ -76,6 +76,8 @@ async def test_a_killed_drive_model_restarts_from_its_journal(
         fresh = await rig.submit([Translate(5.0)])
         assert isinstance(fresh, Accepted) and fresh.command_id == "cmd-2"  # never cmd-1 again
         (end,) = await rig.terminals(1)
+        while end.command_id != "cmd-2":  # the restore's `failed` events may reach us first
+            (end,) = await rig.terminals(1)
         assert (end.command_id, end.kind) == ("cmd-2", "finished")
 
         second.terminate()  # a clean stop, then a third start: nothing is failed twice
