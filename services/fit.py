@@ -118,7 +118,10 @@ def simulate_table(profile: DriveParameters, rows: Sequence[Measurement], runs: 
     for members in groups.values():
         setup, controller = _software(profile, rows[members[0]])
         figures: list[Figure] = [rows[i].figure for i in members for _ in range(runs)]
-        result = simulate_batch(setup, figures, list(range(runs)) * len(members), controller=controller)
+        software = rows[members[0]].controller
+        correct = False if software in ("lejon2006", "rotation-navigator") else None  # 2006: no MoveMentor
+        seeds = list(range(runs)) * len(members)
+        result = simulate_batch(setup, figures, seeds, controller=controller, correct=correct)
         tpc = Constants.of(setup).tpc
         for k, i in enumerate(members):
             part = slice(k * runs, (k + 1) * runs)

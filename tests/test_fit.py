@@ -10,6 +10,7 @@ import pytest
 from lejon_bus.errors import InvalidInput
 from lejon_bus.profile import load_profile, parse_profile, profile_text
 from schemas.figures import Curve, Rotate, Translate
+from services.calibration import calibrate
 from services.cli.main import main
 from services.fit import Search, fit, parse_parameters, residuals, simulate_table, with_parameters
 from services.measurements import COLUMNS, Measurement, parse_table, read_table, read_tables
@@ -177,3 +178,15 @@ def test_cli_writes_the_fitted_profile(tmp_path: Path, capsys: pytest.CaptureFix
     assert main(["fit", "--profile", "nxt", "--measurements", "table_4_1", "--budget", "1"]) == 2
     assert "velocity_vector gives 0 ticks per time base at level 0" in capsys.readouterr().err
     assert main(["fit", "--measurements", "/nonexistent.csv"]) == 2
+
+
+def test_a_seed_cell_simulates_as_lejon_calibrate_runs_it() -> None:
+    # the 2006 software had no MoveMentor: the fit drives its cells as the calibration does
+    rows = [r for r in read_table("table_4_1") if r.power == 3 and r.size == 200]
+    rows += [r for r in read_table("table_4_2") if r.power == 5 and r.size == 50]
+    cal = calibrate(load_profile("didi"), seeds=2)
+    lejon = next(c for c in cal.translate if c.power == 3 and c.target == 200)
+    nav = next(c for c in cal.open_translate if c.power == 5 and c.target == 50)
+    got = simulate_table(load_profile("didi"), rows, 2)
+    assert (got[0].m[0], got[0].b[0]) == pytest.approx((lejon.sim_m, lejon.sim_b), abs=1e-9)
+    assert (got[1].m[0], got[1].b[0]) == pytest.approx((nav.sim_m, nav.sim_b), abs=1e-9)
