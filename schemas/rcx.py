@@ -64,6 +64,11 @@ class RcxFault(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 
     blocked: bool = False
     """The robot is held (a wall, a hand): its wheels do not turn, the counts do not change."""
+    stalled: Literal["left", "right"] | None = None
+    """One motor is jammed and its wheel stands still (a DDD: the left = primary, right =
+    secondary motor): the other wheel drives on, so the robot pivots about the stalled one."""
+    battery: Annotated[float, msgspec.Meta(gt=0, le=1)] = 1.0
+    """The battery sags: every motor's torque, hence its steady speed, times this."""
     delay_ms: Annotated[float, msgspec.Meta(ge=0, le=1000)] = 0.0
     """Realtime: each sample is published this much late."""
     drop: Annotated[float, msgspec.Meta(ge=0, le=1)] = 0.0

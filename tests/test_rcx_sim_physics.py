@@ -254,3 +254,36 @@ def test_a_negative_stop_after_is_refused_and_changes_nothing() -> None:
         sim.step(bad)
     assert error.value.field == "stop_after" and "0" in error.value.rule
     assert sim.seq == 0 and sim.sample().ticks_left == 0
+
+
+def test_a_stalled_motor_stops_its_wheel_and_the_robot_pivots_about_it() -> None:
+    # fault injection (issue 9): the left motor jams mid-run; the right wheel drives on, the left
+    # sensor stops counting, and the axle midpoint moves on a circle of radius l/2 about the left wheel
+    sim = RcxSimBatch(DIDI, [0], noise=False)
+    drive = np.full((1, 2), FORWARD, dtype=np.int64)
+    power = np.full((1, 2), 7, dtype=np.int64)
+    for _ in range(5):
+        sim.step(drive, power)
+    sim.stalled[0, 0] = True
+    held = sim.raw()[0, 0]
+    x0, y0, t0 = float(sim.x[0]), float(sim.y[0]), float(sim.theta[0])
+    for _ in range(10):
+        counts = sim.step(drive, power)
+    assert abs(int(counts[0, 0]) - int(held)) <= 1  # the left sensor stopped (within its last tick)
+    assert abs(int(counts[0, 1])) > 40  # the right wheel drove on (DIDI counts backward)
+    assert float(sim.theta[0]) - t0 > 0.5  # turned left, about the left wheel
+    half = DIDI.axle_cm / 2.0
+    pivot = (x0 - half * math.sin(t0), y0 + half * math.cos(t0))  # the left wheel's contact point
+    # within the few ticks the left wheel still rolled while its speed fell to zero
+    assert math.dist((float(sim.x[0]), float(sim.y[0])), pivot) == pytest.approx(half, abs=0.5)
+
+
+def test_a_sagging_battery_slows_the_steady_speed_by_its_factor() -> None:
+    fresh, tired = RcxSimBatch(DIDI, [0], noise=False), RcxSimBatch(DIDI, [0], noise=False)
+    tired.sag(np.array([0.5]))
+    drive = np.full((1, 2), FORWARD, dtype=np.int64)
+    power = np.full((1, 2), 7, dtype=np.int64)
+    for _ in range(40):  # far past the motor lag: the steady PPT1 speed times the battery
+        fresh.step(drive, power)
+        tired.step(drive, power)
+    assert tired.speed[0, 0] == pytest.approx(0.5 * fresh.speed[0, 0], rel=1e-6)

@@ -25,6 +25,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("fault", help="inject faults into the simulated RCX (none given: clear them)")
     p.add_argument("--robot", default="didi", metavar="ID")
     p.add_argument("--block", action="store_true", help="hold the robot: its wheels do not turn")
+    p.add_argument(
+        "--stall", choices=["left", "right"], default=None, help="jam one motor: its wheel stands still"
+    )
+    p.add_argument(
+        "--battery", type=float, default=1.0, metavar="F", help="sag the battery to F of its torque"
+    )
     p.add_argument("--delay-ms", type=float, default=0.0, metavar="MS", help="publish each sample late")
     p.add_argument("--drop", type=float, default=0.0, metavar="P", help="drop each sample with probability P")
     add_bus_arguments(p, "client")
@@ -34,7 +40,14 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 def _fault(args: argparse.Namespace) -> int:
     try:
         fault = msgspec.convert(
-            {"blocked": args.block, "delay_ms": args.delay_ms, "drop": args.drop}, RcxFault
+            {
+                "blocked": args.block,
+                "stalled": args.stall,
+                "battery": args.battery,
+                "delay_ms": args.delay_ms,
+                "drop": args.drop,
+            },
+            RcxFault,
         )
     except msgspec.ValidationError as error:
         raise InvalidInput.from_msgspec(error) from error

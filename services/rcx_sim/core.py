@@ -53,6 +53,10 @@ class RcxSimCore:
         mode = np.array([[MODES.index(m.mode) for m in command.motors]], dtype=np.int64)
         power = np.array([[m.power for m in command.motors]], dtype=np.int64)
         b = self._batch
+        fault = self.fault
+        b.stalled[0] = (fault.stalled == "left", fault.stalled == "right")
+        if b.gain[0, 0] != b.nominal_gain[0, 0] * fault.battery:
+            b.sag(np.array([fault.battery]))
         # blocked: the time base passes, nothing turns (the kernel updates the state in place)
         held = None
         if self.fault.blocked:

@@ -94,6 +94,10 @@ class RcxSimBatch:
         diameter = profile.wheel_diameter_cm * (sim.rolling_diameter_scale if noise else 1.0)
         diameters = np.stack([diameter * (1.0 - mismatch / 2.0), diameter * (1.0 + mismatch / 2.0)], axis=1)
         self.gain = gain
+        self.nominal_gain = gain.copy()
+        """The motors' gains at full battery; a sagging battery (`sag`) scales `gain` from these."""
+        self.stalled = np.zeros((n, 2), dtype=np.bool_)
+        """Motors that are jammed (a fault): their wheels stand still whatever the outputs."""
         self.axle = axle
         self.cm_per_tick = np.pi * diameters / k.ticks_effective
         self.play = sim.backlash_ticks if noise else 0.0
@@ -157,6 +161,10 @@ class RcxSimBatch:
         )
         return out
 
+    def sag(self, battery: FloatArray) -> None:
+        """The battery of each robot (N,) at this share of its torque (a fault; 1: as calibrated)."""
+        self.gain = self.nominal_gain * np.asarray(battery, dtype=np.float64)[:, None]
+
     def _slip_noise(self) -> tuple[FloatArray, int]:
         """The slip draws (N, blocks, substeps, 2) and which block is this time base's, or
         (N, 1, substeps, 0) without slip.
@@ -185,6 +193,10 @@ class RcxSimBatch:
         sensor listener, not the steerer's next sample."""
         self._outputs[PREVIOUS] = self._outputs[CURRENT]
         self._outputs[CURRENT] = self._drive(mode, power)
+        if self.stalled.any():  # a jammed motor: not driven, stopped within the step, every output
+            self._outputs[:, 0][:, self.stalled] = 0.0
+            self._outputs[:, 2][:, self.stalled] = math.inf
+            self._outputs[:, 3][:, self.stalled] = 0.0
         limit = np.full((self.n, 2), -1, dtype=np.int64) if stop_after is None else stop_after
         armed = limit >= 0
         if self.profile.drive == "ddd":

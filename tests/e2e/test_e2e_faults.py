@@ -40,3 +40,25 @@ async def test_a_blocked_robot_fails_stalled_within_a_second_and_brakes(in_proce
         assert await asyncio.to_thread(main, ["fault", *at]) == 0  # cleared
         await rig.submit([Translate(10.0)], "free")
         assert (await rig.until("finished", timeout=10.0)).command_id == "free"
+
+
+@pytest.mark.asyncio
+async def test_a_stalled_wheel_turns_the_robot_about_it_and_the_figure_fails_stalled(in_process: Any) -> None:
+    # `lejon fault --stall left`: the left motor jams, the right wheel drives on and turns the robot
+    # left about the jammed one until nothing moves any more; the figure fails `stalled` with the
+    # pose it reached; cleared, the next figure runs
+    async with in_process(mode="lockstep", seed=6) as rig:
+        await rig.submit([Translate(400.0, power=2)], "jammed")  # long: the fault lands mid-figure
+        while (await rig.reports.get(10.0)).time_base < 3:
+            pass
+        at = ["--connect", rig.endpoint]
+        assert await asyncio.to_thread(main, ["fault", "--stall", "left", *at]) == 0
+        try:
+            failed = await rig.until("failed", timeout=20.0)
+        except TimeoutError:
+            raise AssertionError([(e.kind, e.command_id, e.reason) for e in rig.seen]) from None
+        assert failed.command_id == "jammed" and failed.reason.startswith("stalled")
+        assert failed.pose.theta_deg > 4.5  # the right wheel turned the robot left, about the left
+        assert await asyncio.to_thread(main, ["fault", *at]) == 0
+        await rig.submit([Translate(10.0)], "free")
+        assert (await rig.until("finished", timeout=10.0)).command_id == "free"
