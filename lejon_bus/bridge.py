@@ -130,12 +130,8 @@ class Channel(Generic[T]):
                 if self._closed or self._loop.is_closed():  # nobody will ever read: do not hang zenoh
                     return False
         with self._lock:
-            if self._closed:
+            if not self._append(item):
                 return False
-            if self.delivery is Delivery.LATEST and len(self._items) >= self.capacity:
-                self._items.popleft()
-                self.dropped += 1
-            self._items.append(item)
             if self._wake_pending:
                 return True
             self._wake_pending = True
@@ -148,13 +144,19 @@ class Channel(Generic[T]):
         if self.delivery is Delivery.RELIABLE and not self._space.acquire(blocking=False):
             self._overdraft += 1
         with self._lock:
-            if self._closed:
+            if not self._append(item):
                 return False
-            if self.delivery is Delivery.LATEST and len(self._items) >= self.capacity:
-                self._items.popleft()
-                self.dropped += 1
-            self._items.append(item)
         self._ready.set()
+        return True
+
+    def _append(self, item: T) -> bool:
+        """Under the lock: queue the item (LATEST drops the oldest when full); False once closed."""
+        if self._closed:
+            return False
+        if self.delivery is Delivery.LATEST and len(self._items) >= self.capacity:
+            self._items.popleft()
+            self.dropped += 1
+        self._items.append(item)
         return True
 
     def _release(self) -> None:

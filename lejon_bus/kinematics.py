@@ -63,6 +63,19 @@ class Constants:
 
     @classmethod
     def of(cls, profile: DriveParameters) -> Constants:
+        """The profile's constants, computed once per profile object (a profile is frozen): a
+        batch plans every leg of thousands of robots with them."""
+        known = _KNOWN.get(id(profile))
+        if known is not None and known[0] is profile:
+            return known[1]
+        if len(_KNOWN) >= _KNOWN_MAX:
+            _KNOWN.clear()
+        constants = cls._of(profile)
+        _KNOWN[id(profile)] = (profile, constants)
+        return constants
+
+    @classmethod
+    def _of(cls, profile: DriveParameters) -> Constants:
         gear = profile.gear_teeth[0] / profile.gear_teeth[1]
         eff = ticks_effective(profile.ticks_nominal, gear)
         tpc = ticks_per_cm(eff, profile.wheel_diameter_cm)
@@ -85,6 +98,11 @@ class Constants:
             "q_theta_curve_deg": self.q_theta_curve_deg,
             "q_theta_rotate_deg": self.q_theta_rotate_deg,
         }
+
+
+_KNOWN: dict[int, tuple[DriveParameters, Constants]] = {}
+"""Constants by the id of their profile, which the entry keeps alive (so the id is not reused)."""
+_KNOWN_MAX = 64
 
 
 def icc_radius(v_left: float, v_right: float, axle_cm: float) -> float:

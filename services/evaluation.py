@@ -19,9 +19,10 @@ unless `correct=False`). Pure: no I/O.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
+import msgspec
 import numpy as np
 
 from lejon_bus.kinematics import FloatArray
@@ -141,8 +142,6 @@ def figure_path(figure: FigureName, size: float, power: int, course: Sequence[Fi
 
 
 def _with_power(figure: Figure, power: int) -> Figure:
-    import msgspec
-
     return msgspec.structs.replace(figure, power=power)
 
 
@@ -276,6 +275,6 @@ def summary(rows: Sequence[Row]) -> list[dict[str, object]]:
     return out
 
 
-def _mean(values: object) -> float:
-    data = list(values)  # type: ignore[call-overload]
+def _mean(values: Iterable[float]) -> float:
+    data = list(values)
     return float(np.mean(data)) if data else math.nan
