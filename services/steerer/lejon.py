@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -119,6 +119,15 @@ class LejonController:
 
     profile: DriveParameters
     name: ControllerName = "lejon"
+    levels: FloatArray = field(init=False, repr=False, compare=False)
+    model: FloatArray = field(init=False, repr=False, compare=False)
+    """v(p) of eq. 1.3.4 at each level, ticks per time base: the plant the speeds are inverted through."""
+
+    def __post_init__(self) -> None:
+        p = self.profile
+        levels = np.arange(p.power_min, p.power_max + 1, dtype=np.float64)
+        object.__setattr__(self, "levels", levels)
+        object.__setattr__(self, "model", _ppt1(p, levels))
 
     def outputs(
         self,
@@ -182,8 +191,7 @@ class LejonController:
         # other follows in proportion (both arrive together, which turns the heading to the aim
         # and keeps the wheels in step). No ramp down: the stop anticipates the coasting, and a
         # ramp before the target measured no better and slower (benchmarks/lejon_ablation.py).
-        levels = np.arange(p.power_min, p.power_max + 1, dtype=np.float64)
-        model = _ppt1(p, levels)
+        levels, model = self.levels, self.model
         cap = np.clip(power.max(axis=1), p.power_min, p.power_max)
         top = model[cap - p.power_min]
         ahead = np.maximum(remaining_ticks - coast, 0.0)
