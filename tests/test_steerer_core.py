@@ -16,7 +16,7 @@ from schemas.profile import DriveParameters
 from schemas.rcx import MotorCommand, SensorSample
 from schemas.steer import SteeringFinished
 from services.rcx_sim.core import RcxSimCore
-from services.steerer.core import SteererBusy, SteererCore, SteererStateError, SteerStep
+from services.steerer.core import Phase, SteererBusy, SteererCore, SteererStateError, SteerStep
 
 DIDI = msgspec.structs.replace(load_profile("didi"), controller="lejon2006")
 """These tests pin the seed's Steerer (3.3.2): its target-tick stop and its drift PID; the lejon
@@ -252,3 +252,13 @@ def test_idle_commands_never_step_the_lockstep_loop() -> None:
     steerer = SteererCore(DIDI)
     cmd = steerer.on_sample(sample(0)).command
     assert isinstance(cmd, MotorCommand) and cmd.idle
+
+
+def test_the_lejon_controller_refuses_a_setup_without_its_leg_reference() -> None:
+    steerer = SteererCore(load_profile("didi"))  # the shipped default: lejon
+    bare = msgspec.structs.replace(plan(Translate(50.0), DIDI), reference=None)  # an old client's
+    with pytest.raises(SteererStateError, match=r"params\.reference is missing"):
+        steerer.setup("old", 0, bare)
+    assert steerer.phase is Phase.IDLE and steerer.active is None  # nothing armed
+    steerer.setup("new", 0, plan(Translate(50.0), DIDI))  # plan() carries the reference
+    assert steerer.phase is Phase.SETUP

@@ -20,6 +20,7 @@ from schemas.steer import SteeringFinished, SteeringParameters, SteerOdometry
 from services.steerer.actuation import MODES, IntArray
 from services.steerer.controllers import make_controller
 from services.steerer.engine import FigureArrays, SteererEngine
+from services.steerer.lejon import LejonController
 
 
 class SteererStateError(RuntimeError):
@@ -92,6 +93,8 @@ class SteererCore:
         if self._phase in (Phase.MOVING, Phase.PAUSED) and self._figure is not None:
             raise SteererBusy(self._figure)
         chosen = make_controller(self.profile, controller or self.controller)
+        if isinstance(chosen, LejonController) and params.reference is None:
+            raise SteererStateError("setup: params.reference is missing: the lejon controller steers on it")
         self._engine.start(FigureArrays.of([params]), chosen)
         self._resuming = False
         self._figure = (command_id, figure_index)
