@@ -185,3 +185,17 @@ def test_goto_reaches_its_pose_without_noise(goal: Goto) -> None:
         wrapped = (end.theta_deg - goal.theta_deg + 180.0) % 360.0 - 180.0
         assert abs(wrapped) <= K.q_theta_curve_deg
     assert math.hypot(result.truth.x_cm - goal.x_cm, result.truth.y_cm - goal.y_cm) <= 4 * K.q_s_cm
+
+
+@pytest.mark.parametrize(
+    "figure", [Curve(50.0, 90.0, power=7), Curve(30.0, 180.0, power=4), Rotate(90.0, power=5)]
+)
+def test_without_noise_a_right_figure_ends_as_the_mirror_of_the_left_one(figure: Curve | Rotate) -> None:
+    # the robot without noise is symmetric, so the controller must be too: a right curve is a left
+    # one mirrored with the wheels swapped (each wheel's observed speed and carry included)
+    mirrored = msgspec.structs.replace(figure, angle_deg=-figure.angle_deg)
+    left = simulate(DIDI, [figure], noise=False, correct=False).figures[0]
+    right = simulate(DIDI, [mirrored], noise=False, correct=False).figures[0]
+    assert (right.ticks.left, right.ticks.right) == (left.ticks.right, left.ticks.left)
+    for a, b in ((left.truth, right.truth), (left.odometry, right.odometry)):
+        assert (b.x_cm, b.y_cm, b.theta_deg) == pytest.approx((a.x_cm, -a.y_cm, -a.theta_deg), abs=1e-9)

@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -122,12 +123,35 @@ class LejonController:
     levels: FloatArray = field(init=False, repr=False, compare=False)
     model: FloatArray = field(init=False, repr=False, compare=False)
     """v(p) of eq. 1.3.4 at each level, ticks per time base: the plant the speeds are inverted through."""
+    _params: FloatArray = field(init=False, repr=False, compare=False)
+    _kernel: Any = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        p = self.profile
+        from services.steerer import lejon_kernel  # numba takes 0.4 s to import: only a steerer pays it
+
+        p, c = self.profile, self.profile.control
         levels = np.arange(p.power_min, p.power_max + 1, dtype=np.float64)
         object.__setattr__(self, "levels", levels)
         object.__setattr__(self, "model", _ppt1(p, levels))
+        object.__setattr__(self, "_kernel", lejon_kernel)
+        tb = p.time_base_ms / 1000.0
+        params = [
+            p.axle_cm,
+            Constants.of(p).tpc,
+            tb,
+            c.observer_gain,
+            c.coast_floor,
+            c.coast_ms / 1000.0,
+            c.accel * tb * tb,  # ticks per time base, per time base
+            c.headroom,
+            c.lateral_gain,
+            math.radians(c.lateral_limit_deg),
+            c.lookahead_cm,
+            p.time_base_ms / c.heading_time_ms,
+            c.heading_damping,
+            1.0 - math.exp(-2.0 * p.time_base_ms / c.motor_lag_ms),  # two time bases: gentle
+        ]
+        object.__setattr__(self, "_params", np.array(params, dtype=np.float64))
 
     def outputs(
         self,
@@ -142,104 +166,28 @@ class LejonController:
         state: LejonState,
         mask: BoolArray,
     ) -> LejonOutputs:
-        """One sample: local pose and this sample's direction-normalised ticks → motor outputs."""
-        p, c = self.profile, self.profile.control
-        k = Constants.of(p)
-        tb = p.time_base_ms / 1000.0
-        axle, tpc = p.axle_cm, k.tpc
-
-        # The pose in the leg's commanded frame, mirrored into canonical form.
-        x0, y0, t0 = legs.start[:, 0], legs.start[:, 1], legs.start[:, 2]
-        x, y, theta = pose
-        gx = x0 + np.cos(t0) * x - np.sin(t0) * y
-        gy = y0 + np.sin(t0) * x + np.cos(t0) * y
-        gt = t0 + theta
-        mx, my = legs.mirror_x, legs.mirror_y
-        cx, cy, ct = mx * gx, my * gy, mx * my * gt
-        swap = (legs.kind == CURVE) & (my < 0)
-        prog = np.where(swap[:, None], progress[:, ::-1], progress).astype(np.float64)
-        moved = np.where(swap[:, None], d[:, ::-1], d).astype(np.float64)
-
-        # Progress: the remaining path s (cm), the heading at its end, the ideal heading here.
-        is_curve, is_rotate = legs.kind == CURVE, legs.kind == ROTATE
-        radius = np.where(is_curve, legs.size, 1.0)
-        # the angle swept about the centre (0, R), unwrapped near the heading (tangent to the arc)
-        polar = np.arctan2(cx, radius - cy)
-        swept = np.where(is_curve, ct + (polar - ct + np.pi) % (2.0 * np.pi) - np.pi, 0.0)
-        remaining = np.where(is_curve, radius * (legs.angle - swept), legs.size - cx)
-        goal_heading = np.where(is_curve, legs.angle, 0.0)
-        lateral = np.where(is_curve, radius - np.hypot(cx, radius - cy), cy)
-        # Each wheel's remaining ticks so the leg ends on its pose and heading (the target-tick
-        # check of table 1.2, recomputed from the pose every sample).
-        turn = (goal_heading - ct) * axle / 2.0
-        left = (remaining - turn) * tpc
-        right = (remaining + turn) * tpc
-        # ROTATE: the heading left to turn, shared so the axle midpoint stays where it is.
-        spin = (legs.size - ct) * axle / 2.0 * tpc
-        balance = (prog[:, 1] - prog[:, 0]) / 2.0
-        left = np.where(is_rotate, spin + balance, left)
-        right = np.where(is_rotate, spin - balance, right)
-        remaining_ticks = np.stack([left, right], axis=1)
-
-        # The observer: the speed each wheel will have, from the ticks it just counted.
-        observed = np.where(fresh[:, None], moved, state.speed + c.observer_gain * (moved - state.speed))
-        coast = np.maximum(observed / tb - c.coast_floor, 0.0) * c.coast_ms / 1000.0
-        stop_after = np.floor(remaining_ticks - coast + 0.5).astype(np.int64)
-        reached = stop_after <= 0
-
-        # Speed references: the wheel with the most ticks left leads, on a ramp up from rest; the
-        # other follows in proportion (both arrive together, which turns the heading to the aim
-        # and keeps the wheels in step). No ramp down: the stop anticipates the coasting, and a
-        # ramp before the target measured no better and slower (benchmarks/lejon_ablation.py).
-        levels, model = self.levels, self.model
+        """One sample: local pose and this sample's direction-normalised ticks → motor outputs
+        (the arithmetic, robot by robot, is `lejon_kernel.step`)."""
+        p = self.profile
+        n = len(fresh)
+        level = np.empty((n, 2), dtype=np.int64)
+        brake = np.empty((n, 2), dtype=np.bool_)
+        stop_after = np.empty((n, 2), dtype=np.int64)
         cap = np.clip(power.max(axis=1), p.power_min, p.power_max)
-        top = model[cap - p.power_min]
-        ahead = np.maximum(remaining_ticks - coast, 0.0)
-        lead = ahead.max(axis=1)
-        rising = observed.max(axis=1) + c.accel * tb * tb
-        cruise = np.where(is_rotate, top, top * c.headroom)
-        pace = np.minimum(cruise, rising)
-        refs = pace[:, None] * ahead / np.maximum(lead, 1e-9)[:, None]
-        # The heading loop: the path's heading here, turned back towards the path by the
-        # cross-track error, steered out over `heading_time_ms`; it fades out near the target.
-        limit = math.radians(c.lateral_limit_deg)
-        aim = swept - np.clip(np.arctan(c.lateral_gain * lateral), -limit, limit)
-        fade = np.clip(remaining / c.lookahead_cm - 1.0, 0.0, 1.0) * ~is_rotate
-        steer = (aim - ct) * axle * tpc * p.time_base_ms / c.heading_time_ms
-        drift = (observed[:, 1] - observed[:, 0]) - (refs[:, 1] - refs[:, 0])  # beyond the path's
-        steer = (steer - c.heading_damping * drift) * fade
-        refs = refs + np.stack([-steer / 2.0, steer / 2.0], axis=1)
-        # A wheel whose partner is stopped drives to its own target alone.
-        refs = np.where(stopped.any(axis=1, keepdims=True), np.where(ahead > 0, top[:, None], 0.0), refs)
-
-        # Power levels: the lag inverted (over two time bases: gentle enough for a quantised
-        # speed), the PPT1 curve inverted, the fraction carried on; never above the figure's level.
-        lag = 1.0 - math.exp(-2.0 * p.time_base_ms / c.motor_lag_ms)
-        demand = observed + (refs - observed) / lag
-        level = np.interp(demand, model, levels, left=p.power_min - 1.0, right=float(p.power_max))
-        below = demand < model[0]
-        share = np.clip(demand / max(model[0], 1e-9), 0.0, 1.0)  # of the lowest level, else float
-        level = np.where(below, p.power_min - 1.0 + share, level)
-        carry = np.where(fresh[:, None], 0.0, state.carry)
-        chosen = np.clip(np.floor(level + carry + 0.5), p.power_min - 1, cap[:, None])
-        carry = np.clip(level + carry - chosen, -1.0, 1.0)
-        chosen = chosen.astype(np.int64)
-        brake = demand < -model[0]
-
-        if swap.any():
-            chosen = np.where(swap[:, None], chosen[:, ::-1], chosen)
-            stop_after = np.where(swap[:, None], stop_after[:, ::-1], stop_after)
-            reached = np.where(swap[:, None], reached[:, ::-1], reached)
-            brake = np.where(swap[:, None], brake[:, ::-1], brake)
-            observed = np.where(swap[:, None], observed[:, ::-1], observed)
-            carry = np.where(swap[:, None], carry[:, ::-1], carry)
-        state.speed = np.where(mask[:, None], observed, state.speed)
-        state.carry = np.where(mask[:, None], carry, state.carry)
+        x, y, theta = pose
+        speed, carry = state.speed.copy(), state.carry.copy()  # updated in place where `mask`
+        self._kernel.step(
+            legs.kind, legs.size, legs.angle, legs.mirror_x, legs.mirror_y, legs.start, cap,
+            np.ascontiguousarray(x), np.ascontiguousarray(y), np.ascontiguousarray(theta),
+            np.ascontiguousarray(d), np.ascontiguousarray(progress), stopped, fresh, mask,
+            speed, carry, self.model, self._params, p.power_min, level, brake, stop_after,
+        )  # fmt: skip
+        state.speed, state.carry = speed, carry
         forward = drive_mode(direction, p.motors_reversed)
-        mode = np.where(brake, STOP, np.where(chosen < p.power_min, FLOAT, forward))
-        out_power = np.where(mode == forward, chosen, 0)
+        mode = np.where(brake, STOP, np.where(level < p.power_min, FLOAT, forward))
+        out_power = np.where(mode == forward, level, 0)
         return LejonOutputs(
-            mode.astype(np.int64), out_power.astype(np.int64), np.maximum(stop_after, 0), reached
+            mode.astype(np.int64), out_power.astype(np.int64), np.maximum(stop_after, 0), stop_after <= 0
         )
 
 

@@ -102,7 +102,7 @@ async def test_killing_the_steerer_mid_figure_fails_it_and_the_motors_stop(
     async with client_at("k1", endpoint) as rig:
         await rig.ready()
         await rig.submit([Translate(300.0)], command_id="doomed")
-        while (await rig.reports.get(5.0)).time_base < 3:
+        while (await rig.reports.get(5.0)).pose.x_cm < 2.0:  # the robot is on its way
             pass
         daemon.procs["steerer"].kill()
         failed = await rig.until("failed", timeout=5.0)
