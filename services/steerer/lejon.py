@@ -120,7 +120,6 @@ class LejonController:
 
     profile: DriveParameters
     name: ControllerName = "lejon"
-    levels: FloatArray = field(init=False, repr=False, compare=False)
     model: FloatArray = field(init=False, repr=False, compare=False)
     """v(p) of eq. 1.3.4 at each level, ticks per time base: the plant the speeds are inverted through."""
     _params: FloatArray = field(init=False, repr=False, compare=False)
@@ -131,7 +130,6 @@ class LejonController:
 
         p, c = self.profile, self.profile.control
         levels = np.arange(p.power_min, p.power_max + 1, dtype=np.float64)
-        object.__setattr__(self, "levels", levels)
         object.__setattr__(self, "model", _ppt1(p, levels))
         object.__setattr__(self, "_kernel", lejon_kernel)
         tb = p.time_base_ms / 1000.0

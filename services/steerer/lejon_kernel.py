@@ -19,7 +19,7 @@ from typing import Any
 
 import numba
 
-TRANSLATE, ROTATE, CURVE = 0, 1, 2
+from services.steerer.lejon import CURVE, ROTATE
 
 
 def _step(
