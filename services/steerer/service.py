@@ -91,7 +91,11 @@ class SteererService:
             return
         figure = (command.command_id, command.figure_index)
         if self.core.active != figure:
-            log.warning("steer %s for %s ignored: the active figure is %s", command, figure, self.core.active)
+            # none active: the figure ended here before the command came (a cancel racing its
+            # finished, at a shutdown): expected; another figure active: a real mismatch
+            level = logging.INFO if self.core.active is None else logging.WARNING
+            active = self.core.active
+            log.log(level, "steer %s for %s ignored: the active figure is %s", command, figure, active)
             return
         if isinstance(command, SteerMove):
             self.core.move()
