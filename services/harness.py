@@ -158,8 +158,7 @@ def simulate_paths(
     """Robot i drives paths[i] with seed seeds[i], all in one lockstep batch: the same as
     `simulate` robot by robot. A robot whose leg ends starts its next one on the next sample."""
     n = len(paths)
-    for path in paths:
-        path_legs(path, profile)
+    planned = [path_legs(path, profile) for path in paths]  # refuse a bad path before anything moves
     sim = RcxSimBatch(profile, seeds, noise)
     engine = SteererEngine(profile, n)
     chosen = make_controller(profile, controller)
@@ -176,8 +175,8 @@ def simulate_paths(
     )
     for i in track:
         runs.truth_track[i], runs.odometry_track[i] = [Pose()], [Pose()]
-    for i, path in enumerate(paths):
-        runs.target[i] = [legs[-1].end for legs in path_legs(path, profile)]
+    for i, legs in enumerate(planned):
+        runs.target[i] = [figure_legs[-1].end for figure_legs in legs]
     active = np.ones(n, dtype=np.bool_)
     steps = np.zeros(n, dtype=np.int64)
     ticks = np.zeros((n, 2), dtype=np.int64)
