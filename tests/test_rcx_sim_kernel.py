@@ -1,4 +1,4 @@
-"""The compiled internal steps: slip draws fetched in blocks are the draws of one per time base."""
+"""The compiled internal steps draw each robot's slip from its own generator: NumPy's numbers."""
 
 from __future__ import annotations
 
@@ -6,33 +6,61 @@ import numpy as np
 import pytest
 
 from lejon_bus.profile import load_profile
-from services.rcx_sim import physics
+from services.rcx_sim import normals, physics
 from services.rcx_sim.physics import FORWARD, RcxSimBatch
 
 
-def drive(steps: int) -> RcxSimBatch:
-    batch = RcxSimBatch(load_profile("didi"), [3, 4, 5])
+def generators(seeds: list[int]) -> list[np.random.Generator]:
+    return [np.random.default_rng(np.random.SeedSequence(seed)) for seed in seeds]
+
+
+def test_that_the_compiled_normals_are_numpys_to_the_bit() -> None:
+    seeds = [0, 1, 7, 12345, 2**32 + 5, 2**63]
+    state = normals.states(generators(seeds))
+    drawn = np.empty((len(seeds), 20_000))
+    normals.fill(state, drawn)
+    expected = np.array([rng.standard_normal(20_000) for rng in generators(seeds)])
+    assert np.array_equal(drawn, expected)
+    r = float(normals._R)
+    assert (np.abs(expected) > r).sum() > 10  # the ziggurat's tail was drawn too (P ≈ 2.6e-4 a draw)
+    # the generators left behind are where the compiled streams are
+    after = generators(seeds)
+    for rng in after:
+        rng.standard_normal(20_000)
+    assert np.array_equal(state, normals.states(after))
+
+
+def test_that_the_physics_draws_two_normals_per_internal_step_after_the_set_up() -> None:
+    profile = load_profile("didi")
+    seeds = [3, 4, 5]
+    batch = RcxSimBatch(profile, seeds)
     mode = np.full((3, 2), FORWARD, dtype=np.int64)
     power = np.array([[5, 4], [3, 7], [1, 1]], dtype=np.int64)
-    for _ in range(steps):
+    for _ in range(7):
         batch.step(mode, power)
-    return batch
+    rngs = generators(seeds)
+    for rng in rngs:  # the robot's own set-up draws (gains, diameter, axle; play and phase)
+        rng.standard_normal(4)
+        rng.uniform(size=4)
+        rng.standard_normal(7 * batch.substeps * 2)
+    assert np.array_equal(batch.rng_state, normals.states(rngs))
+    assert np.abs(batch.raw()).min() > 0
 
 
-@pytest.mark.parametrize("block", [1, 2, 7])
-def test_that_the_slip_draws_do_not_depend_on_the_block_size(
-    block: int, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    reference = drive(20)
-    monkeypatch.setattr(physics, "NOISE_BLOCK", block)
-    other = drive(20)
-    for name in ("x", "y", "theta", "wheel", "counted", "speed"):
-        assert np.array_equal(getattr(reference, name), getattr(other, name)), name
-    assert (reference.raw() == other.raw()).all() and np.abs(reference.raw()).min() > 0
-
-
-def test_that_a_memory_bound_on_the_draws_changes_nothing(monkeypatch: pytest.MonkeyPatch) -> None:
-    reference = drive(5)
-    monkeypatch.setattr(physics, "NOISE_BUFFER_FLOATS", 1)
-    other = drive(5)
-    assert np.array_equal(reference.x, other.x) and np.array_equal(reference.theta, other.theta)
+def test_that_robot_i_of_a_threaded_batch_is_the_lone_robot(monkeypatch: pytest.MonkeyPatch) -> None:
+    profile = load_profile("didi")
+    seeds = list(range(40))
+    mode = np.full((40, 2), FORWARD, dtype=np.int64)
+    power = np.tile(np.array([[5, 4], [7, 7], [2, 3], [6, 1]], dtype=np.int64), (10, 1))
+    threaded = RcxSimBatch(profile, seeds)
+    assert threaded.n < physics.PARALLEL_ROBOTS
+    monkeypatch.setattr(physics, "PARALLEL_ROBOTS", 1)  # the threaded kernel from one robot on
+    for _ in range(15):
+        threaded.step(mode, power)
+    monkeypatch.undo()
+    for i in (0, 17, 39):
+        lone = RcxSimBatch(profile, [seeds[i]])
+        for _ in range(15):
+            lone.step(mode[i : i + 1], power[i : i + 1])
+        assert (lone.x[0], lone.y[0], lone.theta[0]) == (threaded.x[i], threaded.y[i], threaded.theta[i])
+        assert (lone.raw()[0] == threaded.raw()[i]).all()

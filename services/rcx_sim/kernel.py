@@ -22,6 +22,8 @@ from typing import Any
 import numba
 import numpy as np
 
+from services.rcx_sim.normals import standard_normal
+
 EPS = float(np.finfo(np.float64).eps)
 
 
@@ -39,8 +41,8 @@ def _substeps(
     braked: Any,
     cm_per_tick: Any,
     axle: Any,
-    noise: Any,
-    block: int,
+    rng: Any,
+    steps: int,
     slip: float,
     play: float,
     max_step: float,
@@ -48,19 +50,18 @@ def _substeps(
     lag: float,
     ddd: bool,
 ) -> None:
-    """Advance every robot by `noise.shape[2]` internal steps, in place.
+    """Advance every robot by `steps` internal steps, in place.
 
     speed, wheel, sensor, counted, braked, armed, limit, start, cm_per_tick: (N, 2); pose: (3, N)
     x, y, θ; outputs: (3, 4, N, 2) for (previous, current, brake) × (driven, target, decel, keep);
-    noise: (N, blocks, steps, 2) standard normal draws, of which time base `block` is used now, or
-    (N, 1, steps, 0) for none.
+    rng: (N, 4) each robot's PCG64 state (`normals`), two slip draws per internal step (left,
+    right) when slip > 0. Robots are independent: `prange` may split them over threads.
     """
     n = speed.shape[0]
-    steps = noise.shape[2]
-    use_noise = noise.shape[3] == 2
+    use_noise = slip > 0.0
     half_dt = dt / 2.0
     half_play = play / 2.0
-    for r in range(n):
+    for r in numba.prange(n):
         s0, s1 = speed[r, 0], speed[r, 1]
         w0, w1 = wheel[r, 0], wheel[r, 1]
         e0, e1 = sensor[r, 0], sensor[r, 1]
@@ -92,8 +93,8 @@ def _substeps(
             g0 = dw0 * cm_per_tick[r, 0]
             g1 = dw1 * cm_per_tick[r, 1]
             if use_noise:
-                g0 = g0 + slip * math.sqrt(abs(g0)) * noise[r, block, i, 0]
-                g1 = g1 + slip * math.sqrt(abs(g1)) * noise[r, block, i, 1]
+                g0 = g0 + slip * math.sqrt(abs(g0)) * standard_normal(rng, r)
+                g1 = g1 + slip * math.sqrt(abs(g1)) * standard_normal(rng, r)
             ds = (g0 + g1) / 2.0
             dtheta = (g1 - g0) / axle[r]
             half = dtheta / 2.0  # the arc step (lejon_bus.kinematics.arc_step)
@@ -167,4 +168,6 @@ def _drive(
 
 
 substeps: Callable[..., None] = numba.njit(cache=True, nogil=True)(_substeps)
+substeps_parallel: Callable[..., None] = numba.njit(cache=True, nogil=True, parallel=True)(_substeps)
+"""The same steps with the robots split over numba's threads (`physics.PARALLEL_ROBOTS`)."""
 drive: Callable[..., None] = numba.njit(cache=True, nogil=True)(_drive)

@@ -1,8 +1,9 @@
 """The simulated RCX robot for a batch of N robots: motors, wheels, gear play, sensors, ground truth.
 
 Pure and deterministic: each robot draws from its own generator, seeded by
-`np.random.SeedSequence(seed)`, in the same order whatever the batch, so robot i of a batch is
-the same robot as a single run with its seed. Wheel positions and speeds are in ticks (TICKS#
+`np.random.SeedSequence(seed)`, in the same order whatever the batch (the slip inside the
+compiled internal steps, `normals`), so robot i of a batch is the same robot as a single run
+with its seed. Wheel positions and speeds are in ticks (TICKS#
 per wheel turn, eq. 1.2.5), ground travel in cm; every parameter is in the profile's `[sim]`.
 
 Motors (seed 1.3.3): a power level sets torque, not speed. A driven wheel approaches the PPT1
@@ -33,10 +34,9 @@ IntArray = npt.NDArray[np.int64]
 MODES: tuple[MotorMode, ...] = get_args(MotorMode)
 FORWARD, BACKWARD, STOP, FLOAT = (MODES.index(m) for m in ("forward", "backward", "stop", "float"))
 _CODES = np.array([FORWARD, BACKWARD, STOP], dtype=np.int64)
-NOISE_BLOCK = 64
-"""Time bases of slip draws fetched at once per robot (fewer for big batches, see below)."""
-NOISE_BUFFER_FLOATS = 4_000_000
-"""At most this many draws (32 MB) are held for a batch."""
+PARALLEL_ROBOTS = 512
+"""From this many robots the internal steps are split over numba's threads (one per core): below,
+the threads' start-up per time base costs more than they save, and one robot never pays it."""
 
 
 def ppt1_speed(profile: DriveParameters, power: float) -> float:
@@ -59,7 +59,7 @@ class RcxSimBatch:
     """N robots advancing in lockstep, one time base per `step`."""
 
     def __init__(self, profile: DriveParameters, seeds: Sequence[int], noise: bool = True) -> None:
-        from services.rcx_sim import kernel  # numba takes 0.4 s to import: only a simulation pays it
+        from services.rcx_sim import kernel, normals  # numba takes 0.4 s to import: a simulation pays it
 
         self._kernel = kernel
         self.profile = profile
@@ -75,7 +75,7 @@ class RcxSimBatch:
         """Speed kept per internal step by the braked motor's back-EMF (∝ speed)."""
         levels = range(profile.power_max + 1)
         self._speed = np.array([ppt1_speed(profile, p) for p in levels])
-        self._rngs = [np.random.default_rng(np.random.SeedSequence(seed)) for seed in seeds]
+        rngs = [np.random.default_rng(np.random.SeedSequence(seed)) for seed in seeds]
 
         gain = np.full((n, 2), sim.battery)
         mismatch = np.zeros(n)
@@ -83,8 +83,8 @@ class RcxSimBatch:
         offset = np.zeros((n, 2))
         phase = np.full((n, 2), 0.5)
         if noise:
-            draws = np.array([rng.standard_normal(4) for rng in self._rngs]).reshape(n, 4)
-            uniform = np.array([rng.uniform(size=4) for rng in self._rngs]).reshape(n, 4)
+            draws = np.array([rng.standard_normal(4) for rng in rngs]).reshape(n, 4)
+            uniform = np.array([rng.uniform(size=4) for rng in rngs]).reshape(n, 4)
             bias = np.array([1.0 - sim.motor_gain_mismatch / 2.0, 1.0 + sim.motor_gain_mismatch / 2.0])
             gain = gain * bias * (1.0 + sim.motor_gain_sd * draws[:, 0:2])
             mismatch = sim.wheel_diameter_sd * draws[:, 2]
@@ -120,10 +120,9 @@ class RcxSimBatch:
         self._outputs = np.stack([self._drive(idle, zero), self._drive(idle, zero), self._drive(stop, zero)])
         """PREVIOUS and CURRENT time base's outputs, and BRAKE: what a motor that braked by itself
         (at its `stop_after` count) does."""
-        slips = self.slip > 0
-        self._noise: FloatArray = np.zeros((n, 0, self.substeps, 2) if slips else (n, 1, self.substeps, 0))
-        """Slip draws fetched ahead (see `_slip_noise`); without slip one empty block."""
-        self._noise_next = 0
+        self.rng_state = normals.states(rngs)
+        """Each robot's generator after its set-up draws, (N, 4): the internal steps draw the slip
+        from it (`normals`), the same numbers as `rngs[i].standard_normal()` one after another."""
 
     def geometry(self) -> tuple[FloatArray, FloatArray]:
         """Each robot's true wheel diameters (N, 2: left, right) and effective axle (N,), in cm:
@@ -171,24 +170,6 @@ class RcxSimBatch:
         """The battery of each robot (N,) at this share of its torque (a fault; 1: as calibrated)."""
         self.gain = self.nominal_gain * np.asarray(battery, dtype=np.float64)[:, None]
 
-    def _slip_noise(self) -> tuple[FloatArray, int]:
-        """The slip draws (N, blocks, substeps, 2) and which block is this time base's, or
-        (N, 1, substeps, 0) without slip.
-
-        Each robot draws from its own generator for NOISE_BLOCK time bases at once: the same
-        numbers in the same order as one draw per time base (a generator's normals do not depend
-        on how they are asked for), with a Python call per robot every block, not every step."""
-        if self.slip <= 0:
-            return self._noise, 0
-        if self._noise_next >= self._noise.shape[1]:
-            block = max(1, min(NOISE_BLOCK, NOISE_BUFFER_FLOATS // max(1, self.n * self.substeps * 2)))
-            self._noise = np.empty((self.n, block, self.substeps, 2))
-            for i, rng in enumerate(self._rngs):
-                rng.standard_normal(out=self._noise[i])
-            self._noise_next = 0
-        self._noise_next += 1
-        return self._noise, self._noise_next - 1
-
     def step(self, mode: IntArray, power: IntArray, stop_after: IntArray | None = None) -> IntArray:
         """Apply (mode, power) arrays (N, 2) for one time base; returns the raw counts after it.
 
@@ -211,7 +192,8 @@ class RcxSimBatch:
         start = np.floor(self.counted)
         braked = armed & (limit <= 0)
         pose = np.stack([self.x, self.y, self.theta])
-        self._kernel.substeps(
+        substeps = self._kernel.substeps_parallel if self.n >= PARALLEL_ROBOTS else self._kernel.substeps
+        substeps(
             self.speed,
             self.wheel,
             self.sensor,
@@ -225,7 +207,8 @@ class RcxSimBatch:
             braked,
             self.cm_per_tick,
             self.axle,
-            *self._slip_noise(),
+            self.rng_state,
+            self.substeps,
             self.slip,
             self.play,
             self.max_step,
