@@ -29,7 +29,9 @@ class Pose(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     theta_deg: float = 0.0
 
     def __post_init__(self) -> None:
-        require_finite(x_cm=self.x_cm, y_cm=self.y_cm, theta_deg=self.theta_deg)
+        # the check without its keyword dict first: a batch builds a Pose per robot and leg
+        if not (math.isfinite(self.x_cm) and math.isfinite(self.y_cm) and math.isfinite(self.theta_deg)):
+            require_finite(x_cm=self.x_cm, y_cm=self.y_cm, theta_deg=self.theta_deg)
 
 
 class WheelPair(msgspec.Struct, frozen=True, forbid_unknown_fields=True):

@@ -16,11 +16,12 @@ import numpy as np
 
 from lejon_bus.figures import ORIGIN, compose, relative
 from lejon_bus.kinematics import FloatArray
-from lejon_bus.navigation import Frame, PathNavigator, path_legs
+from lejon_bus.navigation import Frame, Leg, PathNavigator, path_legs
 from lejon_bus.odometry import OdometryMethod
 from schemas.common import Pose, WheelPair
 from schemas.figures import Figure
 from schemas.profile import ControllerName, DriveParameters
+from schemas.steer import SteeringParameters
 from services.rcx_sim.core import RcxSimCore
 from services.rcx_sim.physics import IntArray, RcxSimBatch
 from services.steerer.controllers import make_controller
@@ -158,12 +159,17 @@ def simulate_paths(
     """Robot i drives paths[i] with seed seeds[i], all in one lockstep batch: the same as
     `simulate` robot by robot. A robot whose leg ends starts its next one on the next sample."""
     n = len(paths)
-    planned = [path_legs(path, profile) for path in paths]  # refuse a bad path before anything moves
+    plans: dict[tuple[Figure, ...], list[list[Leg]]] = {}  # a batch often drives one path many times
+    planned = []
+    for path in paths:  # refuse a bad path before anything moves
+        legs = plans.get(key := tuple(path))
+        planned.append(legs if legs is not None else plans.setdefault(key, path_legs(path, profile)))
     sim = RcxSimBatch(profile, seeds, noise)
     engine = SteererEngine(profile, n)
     chosen = make_controller(profile, controller)
     navigators = [PathNavigator(profile, path, correct=correct, frame=frame) for path in paths]
-    engine.start(FigureArrays.of([nav.params() for nav in navigators]), chosen)
+    steered: dict[tuple[int, Leg, Pose], SteeringParameters] = {}  # the same leg from the same pose
+    engine.start(FigureArrays.of([_params(nav, steered) for nav in navigators]), chosen)
     runs = PathRuns(
         [[] for _ in range(n)],
         [[] for _ in range(n)],
@@ -218,8 +224,18 @@ def simulate_paths(
                 restart.append(i)
         if restart:
             rows = np.array(restart, dtype=np.int64)
-            engine.start(FigureArrays.of([navigators[i].params() for i in restart]), chosen, rows)
+            engine.start(FigureArrays.of([_params(navigators[i], steered) for i in restart]), chosen, rows)
     return runs
+
+
+def _params(nav: PathNavigator, cache: dict[tuple[int, Leg, Pose], SteeringParameters]) -> SteeringParameters:
+    """`nav.params()`, computed once for every robot that is to drive the same leg from the same
+    pose (the first leg of a path driven by many robots): the steering is a function of them."""
+    key = (nav.index, nav.current, nav.pose)
+    params = cache.get(key)
+    if params is None:
+        params = cache[key] = nav.params()
+    return params
 
 
 def _pose(x: float, y: float, theta: float) -> Pose:

@@ -64,3 +64,33 @@ def test_that_robot_i_of_a_threaded_batch_is_the_lone_robot(monkeypatch: pytest.
             lone.step(mode[i : i + 1], power[i : i + 1])
         assert (lone.x[0], lone.y[0], lone.theta[0]) == (threaded.x[i], threaded.y[i], threaded.theta[i])
         assert (lone.raw()[0] == threaded.raw()[i]).all()
+
+
+def test_that_the_seeding_is_numpys_for_every_kind_of_seed() -> None:
+    seeds = [
+        0,
+        1,
+        2,
+        99,
+        2**31,
+        2**32 - 1,
+        2**32,
+        2**63,
+        2**64 - 1,
+        2**64,
+        2**96 + 7,
+        2**128 - 1,
+        2**128,
+        2**200,
+    ]
+    seeds += [np.int64(5), np.uint64(2**63 + 1)]  # type: ignore[list-item]
+    assert np.array_equal(normals.seeded(seeds), normals.states(generators(seeds)))
+    uniform = np.empty((len(seeds), 3))
+    normals.fill_uniform(normals.seeded(seeds), uniform)
+    assert np.array_equal(uniform, [rng.uniform(size=3) for rng in generators(seeds)])
+
+
+@pytest.mark.parametrize("seed", [-1, 1.5])
+def test_that_a_bad_seed_is_refused_as_numpy_refuses_it(seed: float) -> None:
+    with pytest.raises((ValueError, TypeError)):
+        normals.seeded([seed])  # type: ignore[list-item]

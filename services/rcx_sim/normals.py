@@ -48,6 +48,88 @@ def states(rngs: Sequence[np.random.Generator]) -> U64:
     return out
 
 
+def seeded(seeds: Sequence[int]) -> U64:
+    """The PCG64 states of `default_rng(SeedSequence(seed))` for every seed, (N, 4), computed
+    here rather than through N generator objects (8 µs each): SeedSequence's hash of the seed's
+    32-bit words into a pool of four, four 64-bit words drawn from the pool, and PCG64's seeding
+    from them (NumPy's algorithms, a test pins the states). Seeds of more than 128 bits, or not
+    integers ≥ 0, go through NumPy itself (which also refuses the bad ones by their rule)."""
+    words = np.zeros((len(seeds), 4), dtype=np.uint32)
+    lengths = np.ones(len(seeds), dtype=np.int64)
+    slow: list[int] = []
+    for i, seed in enumerate(seeds):
+        if isinstance(seed, int | np.integer) and not isinstance(seed, bool) and 0 <= seed < 1 << 128:
+            seed = int(seed)
+            k = 0
+            while seed >> (32 * k) and k < 4:
+                words[i, k] = (seed >> (32 * k)) & 0xFFFFFFFF
+                k += 1
+            lengths[i] = max(k, 1)
+        else:
+            slow.append(i)
+    out = np.empty((len(seeds), 4), dtype=np.uint64)
+    _seed(words, lengths, out)
+    if slow:
+        out[slow] = states([np.random.default_rng(np.random.SeedSequence(seeds[i])) for i in slow])
+    return out
+
+
+def _hashmix(value: Any, const: Any) -> tuple[Any, Any]:
+    value = (value ^ const) & _M32
+    const = (const * np.uint64(0x931E8875)) & _M32
+    value = (value * const) & _M32
+    return value ^ (value >> np.uint64(16)), const
+
+
+hashmix = numba.njit(inline="always")(_hashmix)
+
+
+def _mix(x: Any, y: Any) -> Any:
+    result = (np.uint64(0xCA01F9DD) * x - np.uint64(0x4973F715) * y) & _M32
+    return result ^ (result >> np.uint64(16))
+
+
+mix = numba.njit(inline="always")(_mix)
+
+
+def _seed_rows(words: Any, lengths: Any, out: Any) -> None:
+    """SeedSequence(entropy words).generate_state(4, uint64), then pcg64_set_seed, per row."""
+    pool = np.empty(4, dtype=np.uint64)
+    drawn = np.empty(8, dtype=np.uint64)
+    for r in range(words.shape[0]):
+        const = np.uint64(0x43B0D7E5)
+        for i in range(4):  # mix_entropy, the entropy no longer than the pool
+            value = np.uint64(words[r, i]) if i < lengths[r] else np.uint64(0)
+            pool[i], const = hashmix(value, const)
+        for i_src in range(4):
+            for i_dst in range(4):
+                if i_src != i_dst:
+                    hashed, const = hashmix(pool[i_src], const)
+                    pool[i_dst] = mix(pool[i_dst], hashed)
+        const = np.uint64(0x8B51F9DD)
+        for i in range(8):  # generate_state: 8 words of 32 bits from the pool, cycled
+            value = (pool[i % 4] ^ const) & _M32
+            const = (const * np.uint64(0x58F38DED)) & _M32
+            value = (value * const) & _M32
+            drawn[i] = value ^ (value >> np.uint64(16))
+        seed_hi = drawn[0] | (drawn[1] << np.uint64(32))  # little-endian pairs → uint64
+        seed_lo = drawn[2] | (drawn[3] << np.uint64(32))
+        inc_hi = drawn[4] | (drawn[5] << np.uint64(32))
+        inc_lo = drawn[6] | (drawn[7] << np.uint64(32))
+        # pcg_setseq_128_srandom_r: state 0, inc = (initseq << 1) | 1, step, state += seed, step
+        out[r, 2] = (inc_hi << np.uint64(1)) | (inc_lo >> np.uint64(63))
+        out[r, 3] = (inc_lo << np.uint64(1)) | np.uint64(1)
+        out[r, 0], out[r, 1] = np.uint64(0), np.uint64(0)
+        next_uint64(out, r)
+        lo = out[r, 1] + seed_lo
+        out[r, 0] = out[r, 0] + seed_hi + (np.uint64(1) if lo < seed_lo else np.uint64(0))
+        out[r, 1] = lo
+        next_uint64(out, r)
+
+
+_seed: Callable[[Any, Any, Any], None] = numba.njit(cache=True, nogil=True)(_seed_rows)
+
+
 def _mulhi(a: Any, b: Any) -> Any:
     """The high 64 bits of the 128-bit product of two uint64."""
     a_lo, a_hi, b_lo, b_hi = a & _M32, a >> np.uint64(32), b & _M32, b >> np.uint64(32)
@@ -115,3 +197,13 @@ def _fill(state: Any, out: Any) -> None:
 
 
 fill: Callable[[Any, Any], None] = numba.njit(cache=True, nogil=True)(_fill)
+
+
+def _fill_uniform(state: Any, out: Any) -> None:
+    """out[r, :] ← robot r's next `Generator.uniform()` draws (0 + 1 · next_double)."""
+    for r in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            out[r, j] = next_double(state, r)
+
+
+fill_uniform: Callable[[Any, Any], None] = numba.njit(cache=True, nogil=True)(_fill_uniform)

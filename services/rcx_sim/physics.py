@@ -75,7 +75,8 @@ class RcxSimBatch:
         """Speed kept per internal step by the braked motor's back-EMF (∝ speed)."""
         levels = range(profile.power_max + 1)
         self._speed = np.array([ppt1_speed(profile, p) for p in levels])
-        rngs = [np.random.default_rng(np.random.SeedSequence(seed)) for seed in seeds]
+        state = normals.seeded(seeds)
+        """Each robot's generator `default_rng(SeedSequence(seed))` as its PCG64 state (`normals`)."""
 
         gain = np.full((n, 2), sim.battery)
         mismatch = np.zeros(n)
@@ -83,8 +84,9 @@ class RcxSimBatch:
         offset = np.zeros((n, 2))
         phase = np.full((n, 2), 0.5)
         if noise:
-            draws = np.array([rng.standard_normal(4) for rng in rngs]).reshape(n, 4)
-            uniform = np.array([rng.uniform(size=4) for rng in rngs]).reshape(n, 4)
+            draws, uniform = np.empty((n, 4)), np.empty((n, 4))
+            normals.fill(state, draws)  # robot by robot: standard_normal(4), then uniform(size=4)
+            normals.fill_uniform(state, uniform)
             bias = np.array([1.0 - sim.motor_gain_mismatch / 2.0, 1.0 + sim.motor_gain_mismatch / 2.0])
             gain = gain * bias * (1.0 + sim.motor_gain_sd * draws[:, 0:2])
             mismatch = sim.wheel_diameter_sd * draws[:, 2]
@@ -120,9 +122,9 @@ class RcxSimBatch:
         self._outputs = np.stack([self._drive(idle, zero), self._drive(idle, zero), self._drive(stop, zero)])
         """PREVIOUS and CURRENT time base's outputs, and BRAKE: what a motor that braked by itself
         (at its `stop_after` count) does."""
-        self.rng_state = normals.states(rngs)
+        self.rng_state = state
         """Each robot's generator after its set-up draws, (N, 4): the internal steps draw the slip
-        from it (`normals`), the same numbers as `rngs[i].standard_normal()` one after another."""
+        from it, the same numbers as the generator's `standard_normal()` one after another."""
 
     def geometry(self) -> tuple[FloatArray, FloatArray]:
         """Each robot's true wheel diameters (N, 2: left, right) and effective axle (N,), in cm:

@@ -55,6 +55,25 @@ class FigureArrays:
 
     @classmethod
     def of(cls, params: Sequence[SteeringParameters]) -> FigureArrays:
+        """The arrays of `params`; a parameter object given for many robots is converted once."""
+        rows: dict[int, int] = {}
+        index = np.array([rows.setdefault(id(p), len(rows)) for p in params], dtype=np.int64)
+        if len(rows) < len(params):
+            unique = cls._of(list({id(p): p for p in params}.values()))
+            legs = unique.legs
+            return cls(
+                unique.target[index],
+                unique.direction[index],
+                unique.power[index],
+                unique.setpoint[index],
+                None
+                if legs is None
+                else LegArrays(*(getattr(legs, f)[index] for f in LegArrays.__dataclass_fields__)),
+            )
+        return cls._of(params)
+
+    @classmethod
+    def _of(cls, params: Sequence[SteeringParameters]) -> FigureArrays:
         n = len(params)
         return cls(
             np.array([[p.target_ticks.left, p.target_ticks.right] for p in params], dtype=np.int64).reshape(
