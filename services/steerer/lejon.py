@@ -44,6 +44,9 @@ from services.steerer.actuation import FLOAT, STOP, IntArray, drive_mode
 BoolArray = npt.NDArray[np.bool_]
 
 TRANSLATE, ROTATE, CURVE = 0, 1, 2
+PARALLEL_ROBOTS = 512
+"""From this many robots a sample's step is split over numba's threads (one per core): below, the
+threads' start-up costs more than they save, and one robot never pays it."""
 _KINDS = {"translate": TRANSLATE, "rotate": ROTATE, "curve": CURVE}
 
 
@@ -174,7 +177,8 @@ class LejonController:
         cap = np.clip(power.max(axis=1), p.power_min, p.power_max)
         x, y, theta = pose
         speed, carry = state.speed.copy(), state.carry.copy()  # updated in place where `mask`
-        self._kernel.step(
+        step = self._kernel.step_parallel if n >= PARALLEL_ROBOTS else self._kernel.step
+        step(
             legs.kind, legs.size, legs.angle, legs.mirror_x, legs.mirror_y, legs.start, cap,
             np.ascontiguousarray(x), np.ascontiguousarray(y), np.ascontiguousarray(theta),
             np.ascontiguousarray(d), np.ascontiguousarray(progress), stopped, fresh, mask,

@@ -59,7 +59,7 @@ def _step(
     lookahead, heading_gain, damping, lag = params[10], params[11], params[12], params[13]
     levels = model.shape[0]
     lowest = max(model[0], 1e-9)
-    for i in range(kind.shape[0]):
+    for i in numba.prange(kind.shape[0]):  # robots are independent: threads may split them
         # the pose in the leg's commanded frame, mirrored into canonical form
         x0, y0, t0 = start[i, 0], start[i, 1], start[i, 2]
         gx = x0 + math.cos(t0) * x[i] - math.sin(t0) * y[i]
@@ -143,3 +143,5 @@ def _step(
 
 
 step: Callable[..., None] = numba.njit(cache=True, nogil=True)(_step)
+step_parallel: Callable[..., None] = numba.njit(cache=True, nogil=True, parallel=True)(_step)
+"""The same step with the robots split over numba's threads (`lejon.PARALLEL_ROBOTS`)."""
