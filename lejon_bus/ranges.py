@@ -41,6 +41,19 @@ class Ranges:
 
     @classmethod
     def of(cls, profile: DriveParameters) -> Ranges:
+        """The profile's ranges, computed once per profile object (a profile is frozen, and a
+        batch checks the legs of thousands of robots against them)."""
+        known = _KNOWN.get(id(profile))
+        if known is not None and known[0] is profile:
+            return known[1]
+        if len(_KNOWN) >= _KNOWN_MAX:
+            _KNOWN.clear()
+        ranges = cls._of(profile)
+        _KNOWN[id(profile)] = (profile, ranges)
+        return ranges
+
+    @classmethod
+    def _of(cls, profile: DriveParameters) -> Ranges:
         k = Constants.of(profile)
         top = float(profile.counter_max)
         turns = 360.0 * MAX_TURNS
@@ -62,6 +75,10 @@ class Ranges:
             "curve.angle_deg": f"up to {self.curve_deg:g} degrees either way, the outer wheel 1 to "
             f"{self.counter_max} ticks",
         }
+
+
+_KNOWN: dict[int, tuple[DriveParameters, Ranges]] = {}
+_KNOWN_MAX = 64
 
 
 def check_figure(figure: Figure, profile: DriveParameters, field: str = "figure") -> None:

@@ -9,6 +9,7 @@ one-figure-per-robot view. Both choose every leg and MoveMentor's moves with the
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -206,15 +207,19 @@ def simulate_paths(
             continue
         ticks[ended] += engine.travel[ended]
         restart: list[int] = []
-        for i in ended.tolist():
+        odo = zip(
+            *(a[ended].tolist() for a in (engine.pose.x, engine.pose.y, engine.pose.theta)), strict=True
+        )
+        true = zip(*(a[ended].tolist() for a in (sim.x, sim.y, sim.theta)), strict=True)
+        counts = zip(ticks[ended].tolist(), steps[ended].tolist(), strict=True)  # as Python numbers, at once
+        for i, local_xyt, truth_xyt, (wheels, taken) in zip(ended.tolist(), odo, true, counts, strict=True):
             nav = navigators[i]
-            local = _pose(engine.pose.x[i], engine.pose.y[i], engine.pose.theta[i])
-            end = nav.finished(local)
+            end = nav.finished(_pose(*local_xyt))
             if end is not None:
-                runs.truth[i].append(_pose(sim.x[i], sim.y[i], sim.theta[i]))
+                runs.truth[i].append(_pose(*truth_xyt))
                 runs.odometry[i].append(end.pose)
-                runs.ticks[i].append(WheelPair(int(ticks[i, 0]), int(ticks[i, 1])))
-                runs.steps[i].append(int(steps[i]))
+                runs.ticks[i].append(WheelPair(*wheels))
+                runs.steps[i].append(taken)
                 runs.corrections[i].append(end.corrections)
                 runs.within[i].append(end.within)
                 steps[i], ticks[i] = 0, 0
@@ -239,7 +244,7 @@ def _params(nav: PathNavigator, cache: dict[tuple[int, Leg, Pose], SteeringParam
 
 
 def _pose(x: float, y: float, theta: float) -> Pose:
-    return Pose(float(x), float(y), float(np.degrees(theta)))
+    return Pose(float(x), float(y), math.degrees(theta))
 
 
 @dataclass(frozen=True)
