@@ -3,7 +3,8 @@
 Robot i drives a TRANSLATE of 400 cm at P5 (about 80 time bases, the longest cell of the
 calibration) with seed i through `simulate_batch`, as the calibration and the evaluation run it,
 set-up included; small batches are repeated until MIN_SECONDS have passed so that a figure is not
-one timer tick. A one-robot run first loads the compiled kernel, outside the timing.
+one timer tick. A run of one robot and one of the smallest threaded batch first load the compiled
+kernels (numba's cache), outside the timing.
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ import msgspec
 from lejon_bus.profile import load_profile
 from schemas.figures import Translate
 from services.harness import simulate_batch
+from services.rcx_sim import physics
+from services.steerer import lejon
 
 DEFAULT_ROBOTS = (1, 100, 10_000, 100_000)
 MIN_SECONDS = 0.5
@@ -40,5 +43,8 @@ def measure(robots: int) -> BatchFigure:
 
 def run(sizes: Sequence[int] = ()) -> list[BatchFigure]:
     """`sizes` = the batch sizes (robots)."""
-    simulate_batch(load_profile("didi"), [Translate(1.0)], [0])  # load the compiled kernel
+    profile = load_profile("didi")
+    simulate_batch(profile, [Translate(1.0)], [0])  # load the compiled kernels, outside the timing
+    threaded = max(physics.PARALLEL_ROBOTS, lejon.PARALLEL_ROBOTS)  # and their threaded versions
+    simulate_batch(profile, [Translate(1.0)] * threaded, list(range(threaded)))
     return [measure(n) for n in (sizes or DEFAULT_ROBOTS)]

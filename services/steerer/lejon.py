@@ -174,7 +174,9 @@ class LejonController:
         level = np.empty((n, 2), dtype=np.int64)
         brake = np.empty((n, 2), dtype=np.bool_)
         stop_after = np.empty((n, 2), dtype=np.int64)
-        cap = np.clip(power.max(axis=1), p.power_min, p.power_max)
+        cap = np.clip(
+            np.maximum(power[:, 0], power[:, 1]), p.power_min, p.power_max
+        )  # not max(axis=1): slow on pairs
         x, y, theta = pose
         speed, carry = state.speed.copy(), state.carry.copy()  # updated in place where `mask`
         step = self._kernel.step_parallel if n >= PARALLEL_ROBOTS else self._kernel.step
