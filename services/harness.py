@@ -192,7 +192,7 @@ def simulate_paths(
     while active.any():
         out = engine.step(raw, active)
         before = raw
-        raw = sim.step(out.mode, out.power, out.stop_after)
+        raw = sim.step(out.mode, out.power, out.stop_after, active)  # a robot whose path ended stands
         steps = steps + active
         idle = np.where(active & (raw == before).all(axis=1), idle + 1, 0)
         for i in (i for i in track if active[i]):  # a robot whose path has ended is done

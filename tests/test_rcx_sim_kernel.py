@@ -94,3 +94,20 @@ def test_that_the_seeding_is_numpys_for_every_kind_of_seed() -> None:
 def test_that_a_bad_seed_is_refused_as_numpy_refuses_it(seed: float) -> None:
     with pytest.raises((ValueError, TypeError)):
         normals.seeded([seed])  # type: ignore[list-item]
+
+
+def test_that_a_robot_not_moving_stands_and_the_others_do_not_notice() -> None:
+    profile = load_profile("didi")
+    mode = np.full((3, 2), FORWARD, dtype=np.int64)
+    power = np.array([[5, 4], [3, 7], [1, 1]], dtype=np.int64)
+    every, some = RcxSimBatch(profile, [3, 4, 5]), RcxSimBatch(profile, [3, 4, 5])
+    before = (some.x.copy(), some.raw(), some.rng_state.copy())
+    moving = np.array([True, False, True])
+    for _ in range(6):
+        every.step(mode, power)
+        some.step(mode, power, None, moving)
+    assert some.x[1] == before[0][1] and (some.raw()[1] == before[1][1]).all()
+    assert (some.rng_state[1] == before[2][1]).all()
+    for i in (0, 2):
+        assert (some.x[i], some.theta[i]) == (every.x[i], every.theta[i])
+        assert (some.raw()[i] == every.raw()[i]).all() and (some.rng_state[i] == every.rng_state[i]).all()

@@ -42,6 +42,7 @@ def _substeps(
     cm_per_tick: Any,
     axle: Any,
     rng: Any,
+    moving: Any,
     steps: int,
     slip: float,
     play: float,
@@ -55,13 +56,16 @@ def _substeps(
     speed, wheel, sensor, counted, braked, armed, limit, start, cm_per_tick: (N, 2); pose: (3, N)
     x, y, θ; outputs: (3, 4, N, 2) for (previous, current, brake) × (driven, target, decel, keep);
     rng: (N, 4) each robot's PCG64 state (`normals`), two slip draws per internal step (left,
-    right) when slip > 0. Robots are independent: `prange` may split them over threads.
+    right) when slip > 0. moving: (N,) the robots to advance; the others are left untouched.
+    Robots are independent: `prange` may split them over threads.
     """
     n = speed.shape[0]
     use_noise = slip > 0.0
     half_dt = dt / 2.0
     half_play = play / 2.0
     for r in numba.prange(n):
+        if not moving[r]:
+            continue
         s0, s1 = speed[r, 0], speed[r, 1]
         w0, w1 = wheel[r, 0], wheel[r, 1]
         e0, e1 = sensor[r, 0], sensor[r, 1]

@@ -172,14 +172,22 @@ class RcxSimBatch:
         """The battery of each robot (N,) at this share of its torque (a fault; 1: as calibrated)."""
         self.gain = self.nominal_gain * np.asarray(battery, dtype=np.float64)[:, None]
 
-    def step(self, mode: IntArray, power: IntArray, stop_after: IntArray | None = None) -> IntArray:
+    def step(
+        self,
+        mode: IntArray,
+        power: IntArray,
+        stop_after: IntArray | None = None,
+        moving: npt.NDArray[np.bool_] | None = None,
+    ) -> IntArray:
         """Apply (mode, power) arrays (N, 2) for one time base; returns the raw counts after it.
 
         The outputs take effect `command_latency_ms` into the time base; until then the previous
         time base's outputs still drive the motors. `stop_after` (N, 2, −1 for none): the brick
         brakes a motor by itself on the internal step its wheel's sensor has counted that many
         ticks since the sample (DDD: both motors, when the two counts add up to the sum) — a
-        sensor listener, not the steerer's next sample."""
+        sensor listener, not the steerer's next sample. `moving` (N,): only these robots advance,
+        the others stand as they are, their time and their draws too (a batch's robots whose
+        runs have ended: nothing reads them any more); None: every robot."""
         self._outputs[PREVIOUS] = self._outputs[CURRENT]
         self._outputs[CURRENT] = self._drive(mode, power)
         if self.stalled.any():  # a jammed motor: not driven, stopped within the step, every output
@@ -210,6 +218,9 @@ class RcxSimBatch:
             self.cm_per_tick,
             self.axle,
             self.rng_state,
+            np.ones(self.n, dtype=np.bool_)
+            if moving is None
+            else np.ascontiguousarray(moving, dtype=np.bool_),
             self.substeps,
             self.slip,
             self.play,

@@ -60,6 +60,10 @@ def _step(
     levels = model.shape[0]
     lowest = max(model[0], 1e-9)
     for i in numba.prange(kind.shape[0]):  # robots are independent: threads may split them
+        if not mask[i]:  # not stepped: the engine brakes it whatever comes out here
+            for w in range(2):
+                level_out[i, w], brake_out[i, w], stop_after_out[i, w] = power_min - 1, False, 0
+            continue
         # the pose in the leg's commanded frame, mirrored into canonical form
         x0, y0, t0 = start[i, 0], start[i, 1], start[i, 2]
         gx = x0 + math.cos(t0) * x[i] - math.sin(t0) * y[i]
