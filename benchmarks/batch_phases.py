@@ -2,12 +2,15 @@
 
     .venv/bin/python benchmarks/batch_phases.py 10000             # robots (default 10,000)
     NUMBA_NUM_THREADS=1 .venv/bin/python benchmarks/batch_phases.py  # the kernels on one thread
+    git archive main | tar -x -C /tmp/main && PYTHONPATH=/tmp/main .venv/bin/python benchmarks/batch_phases.py
+                                                                  # another version of the code, beside
 
 The run of `lejon bench batch` (robot i drives a TRANSLATE of 400 cm at P5 with seed i through
 `simulate_batch`, set-up included), with a wall-clock and a CPU timer wrapped around each part of
 the harness, the engine and the physics. Phases nest: "physics: step (all)" holds the physics'
 kernels and its numpy glue, "engine: step (all)" the lejon kernel and the engine's numpy glue;
-the rest of the total is the harness's own loop. CPU time counts every thread of the process, so
+the rest of the total is the harness's own loop, its results and the timers' own cost (~1 µs a
+call). CPU time counts every thread of the process, so
 on a machine shared with others the CPU column is the steadier one (the wall one is the share of
 the cores this process got).
 """
@@ -51,7 +54,6 @@ def instrument() -> None:
     h: Any = harness
     h.path_legs = timed("set-up: plan the paths", harness.path_legs)
     h.PathNavigator = timed("set-up: PathNavigator", harness.PathNavigator)
-    h._params = timed("steering parameters (first legs, MoveMentor)", harness._params)
     rcx: Any = physics.RcxSimBatch
     rcx.__init__ = timed("set-up: RcxSimBatch (seeds, set-up draws)", physics.RcxSimBatch.__init__)
     rcx.step = timed("physics: step (all)", physics.RcxSimBatch.step)
@@ -62,19 +64,26 @@ def instrument() -> None:
     figures.of = timed("engine: FigureArrays.of", engine.FigureArrays.of)
     nav: Any = navigation.PathNavigator
     nav.finished = timed("leg ends: PathNavigator.finished (MoveMentor)", navigation.PathNavigator.finished)
+    nav.params = timed(
+        "steering parameters (first legs, MoveMentor's moves)", navigation.PathNavigator.params
+    )
+    if hasattr(physics.RcxSimBatch, "_slip_noise"):  # an older physics, measured beside (PYTHONPATH)
+        rcx._slip_noise = timed("physics: slip draws (Python)", rcx._slip_noise)
     for module, names, label in (
         (kernel, ("substeps", "substeps_parallel"), "physics: kernel, internal steps (+ slip draws)"),
         (kernel, ("drive",), "physics: kernel, motor outputs"),
         (lejon_kernel, ("step", "step_parallel"), "engine: lejon kernel"),
     ):
         for name in names:
-            setattr(module, name, timed(label, getattr(module, name)))
+            if hasattr(module, name):
+                setattr(module, name, timed(label, getattr(module, name)))
 
 
 def main(robots: int) -> None:
     profile = load_profile("didi")
     harness.simulate_batch(profile, [Translate(1.0)], [0])  # load the compiled kernels
     harness.simulate_batch(profile, [Translate(1.0)] * 1000, list(range(1000)))  # and the threaded ones
+    print(f"code: {harness.__file__}")
     instrument()
     wall, cpu = time.perf_counter(), time.process_time()
     result = harness.simulate_batch(profile, [Translate(400.0, power=5)] * robots, list(range(robots)))
