@@ -111,3 +111,16 @@ def test_that_a_robot_not_moving_stands_and_the_others_do_not_notice() -> None:
     for i in (0, 2):
         assert (some.x[i], some.theta[i]) == (every.x[i], every.theta[i])
         assert (some.raw()[i] == every.raw()[i]).all() and (some.rng_state[i] == every.rng_state[i]).all()
+
+
+def test_that_the_threaded_kernels_are_cached_apart_from_the_plain_ones() -> None:
+    from services.rcx_sim import kernel
+    from services.steerer import lejon_kernel
+
+    for plain, threaded in (
+        (kernel.substeps, kernel.substeps_parallel),
+        (lejon_kernel.step, lejon_kernel.step_parallel),
+    ):
+        plain_func, threaded_func = plain.py_func, threaded.py_func  # type: ignore[attr-defined]
+        assert threaded_func.__qualname__ == plain_func.__qualname__ + "_parallel"
+        assert threaded.targetoptions["parallel"] and not plain.targetoptions.get("parallel")  # type: ignore[attr-defined]

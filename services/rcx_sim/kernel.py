@@ -22,6 +22,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from services.compiled import threaded
 from services.rcx_sim.normals import standard_normal
 
 EPS = float(np.finfo(np.float64).eps)
@@ -172,6 +173,6 @@ def _drive(
 
 
 substeps: Callable[..., None] = numba.njit(cache=True, nogil=True)(_substeps)
-substeps_parallel: Callable[..., None] = numba.njit(cache=True, nogil=True, parallel=True)(_substeps)
+substeps_parallel: Callable[..., None] = threaded(_substeps)
 """The same steps with the robots split over numba's threads (`physics.PARALLEL_ROBOTS`)."""
 drive: Callable[..., None] = numba.njit(cache=True, nogil=True)(_drive)

@@ -19,6 +19,7 @@ from typing import Any
 
 import numba
 
+from services.compiled import threaded
 from services.steerer.lejon import CURVE, ROTATE
 
 
@@ -147,5 +148,5 @@ def _step(
 
 
 step: Callable[..., None] = numba.njit(cache=True, nogil=True)(_step)
-step_parallel: Callable[..., None] = numba.njit(cache=True, nogil=True, parallel=True)(_step)
+step_parallel: Callable[..., None] = threaded(_step)
 """The same step with the robots split over numba's threads (`lejon.PARALLEL_ROBOTS`)."""
