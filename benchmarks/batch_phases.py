@@ -2,8 +2,8 @@
 
     .venv/bin/python benchmarks/batch_phases.py 10000             # robots (default 10,000)
     NUMBA_NUM_THREADS=1 .venv/bin/python benchmarks/batch_phases.py  # the kernels on one thread
-    git archive main | tar -x -C /tmp/main && PYTHONPATH=/tmp/main .venv/bin/python benchmarks/batch_phases.py
-                                                                  # another version of the code, beside
+    mkdir -p /tmp/main && git archive main | tar -x -C /tmp/main       # another version of the code,
+    PYTHONPATH=/tmp/main .venv/bin/python benchmarks/batch_phases.py    # measured beside
 
 The run of `lejon bench batch` (robot i drives a TRANSLATE of 400 cm at P5 with seed i through
 `simulate_batch`, set-up included), with a wall-clock and a CPU timer wrapped around each part of

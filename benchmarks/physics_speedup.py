@@ -11,10 +11,12 @@ that both see the same load.
 from __future__ import annotations
 
 import importlib.util
+import inspect
 import sys
 import time
 from collections.abc import Callable
 from types import ModuleType
+from typing import Any
 
 import services.harness as harness
 import services.rcx_sim.core as core
@@ -35,8 +37,16 @@ def load(path: str) -> ModuleType:
 
 
 def use(module: ModuleType) -> None:
-    harness.RcxSimBatch = module.RcxSimBatch  # type: ignore[misc]
-    core.RcxSimBatch = module.RcxSimBatch  # type: ignore[misc]
+    batch: Any = module.RcxSimBatch
+    if "moving" not in inspect.signature(batch.step).parameters:  # an older physics steps every robot
+
+        class Adapted(batch):  # type: ignore[misc, valid-type]
+            def step(self, mode: Any, power: Any, stop_after: Any = None, moving: Any = None) -> Any:
+                return super().step(mode, power, stop_after)
+
+        batch = Adapted
+    harness.RcxSimBatch = batch  # type: ignore[misc]
+    core.RcxSimBatch = batch  # type: ignore[misc]
 
 
 def batch(robots: int, runs: int) -> float:
