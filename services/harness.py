@@ -9,8 +9,10 @@ one-figure-per-robot view. Both choose every leg and MoveMentor's moves with the
 
 from __future__ import annotations
 
+import gc
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -146,6 +148,20 @@ class PathRuns:
     odometry_track: dict[int, list[Pose]] = field(default_factory=dict)
 
 
+@contextmanager
+def _no_cycle_collection() -> Iterator[None]:
+    """Python's cyclic garbage collector paused (and restored as it was): a batch allocates a few
+    objects per robot and leg (poses, legs, steering parameters, none of them in a cycle), and
+    every full collection walks all of them again, 7 % of a batch of 10,000 here."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
 def simulate_paths(
     profile: DriveParameters,
     paths: Sequence[Sequence[Figure]],
@@ -159,6 +175,20 @@ def simulate_paths(
 ) -> PathRuns:
     """Robot i drives paths[i] with seed seeds[i], all in one lockstep batch: the same as
     `simulate` robot by robot. A robot whose leg ends starts its next one on the next sample."""
+    with _no_cycle_collection():
+        return _simulate_paths(profile, paths, seeds, controller, noise, correct, frame, track)
+
+
+def _simulate_paths(
+    profile: DriveParameters,
+    paths: Sequence[Sequence[Figure]],
+    seeds: Sequence[int],
+    controller: ControllerName | None,
+    noise: bool,
+    correct: bool | None,
+    frame: Frame,
+    track: Sequence[int],
+) -> PathRuns:
     n = len(paths)
     plans: dict[tuple[Figure, ...], list[list[Leg]]] = {}  # a batch often drives one path many times
     planned = []

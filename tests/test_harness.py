@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 from pathlib import Path
@@ -18,7 +19,7 @@ from schemas.common import Pose
 from schemas.figures import Curve, Figure, Rotate, Translate
 from schemas.profile import ControllerName, DriveParameters
 from services.cli.main import main
-from services.harness import SimulationStuck, simulate, simulate_batch
+from services.harness import SimulationStuck, simulate, simulate_batch, simulate_paths
 
 DIDI = load_profile("didi")
 
@@ -204,3 +205,15 @@ def test_a_level_that_cannot_move_the_robot_fails_fast_instead_of_hanging(
         simulate(nxt, [Translate(10, power=0)], noise=False)
     code, _, err = run_cli(["simulate", "translate", "10", "--power", "0", "--profile", "nxt"], capsys)
     assert code == 1 and "stopped moving" in err
+
+
+def test_that_a_batch_leaves_the_garbage_collector_as_it_found_it() -> None:
+    assert gc.isenabled()
+    simulate_paths(load_profile("didi"), [[Translate(5.0)]], [0])
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        simulate_paths(load_profile("didi"), [[Translate(5.0)]], [0])
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
