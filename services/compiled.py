@@ -9,11 +9,28 @@ two would overwrite each other's cache entry and a process would load either for
 
 from __future__ import annotations
 
+import contextlib
+import os
 import types
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before numba loads its OpenMP layer: see below
 import numba
+
+CHUNK = 128
+"""Robots a thread takes at a time. On a machine whose cores are busy with other work a thread
+may get its core late: with the robots split in halves up front the other thread would wait for
+it (and spin, with OpenMP's default wait policy, which is therefore passive here); in chunks the
+thread that runs takes the work of the one that does not. Measured at load 4–7 on 2 cores:
+threads with halves and spinning ran a batch at 0.7× one thread, in chunks and passive at 1.0×."""
+
+
+@contextlib.contextmanager
+def chunked() -> Iterator[None]:
+    """Around a call of a threaded kernel: the robots in chunks of CHUNK (`CHUNK` says why)."""
+    with numba.parallel_chunksize(CHUNK):
+        yield
 
 
 def threaded(func: Callable[..., Any]) -> Callable[..., Any]:

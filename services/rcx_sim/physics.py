@@ -18,6 +18,7 @@ v_r = a + b, chapter 2.2).
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Sequence
 from typing import get_args
@@ -28,6 +29,7 @@ import numpy.typing as npt
 from lejon_bus.kinematics import Constants, FloatArray
 from schemas.profile import DriveParameters
 from schemas.rcx import MotorMode
+from services.compiled import chunked
 
 IntArray = npt.NDArray[np.int64]
 
@@ -202,33 +204,34 @@ class RcxSimBatch:
         start = np.floor(self.counted)
         braked = armed & (limit <= 0)
         pose = np.stack([self.x, self.y, self.theta])
-        substeps = self._kernel.substeps_parallel if self.n >= PARALLEL_ROBOTS else self._kernel.substeps
-        substeps(
-            self.speed,
-            self.wheel,
-            self.sensor,
-            self.counted,
-            pose,
-            self._outputs,
-            self.latency_steps,
-            armed,
-            limit,
-            start,
-            braked,
-            self.cm_per_tick,
-            self.axle,
-            self.rng_state,
-            np.ones(self.n, dtype=np.bool_)
-            if moving is None
-            else np.ascontiguousarray(moving, dtype=np.bool_),
-            self.substeps,
-            self.slip,
-            self.play,
-            self.max_step,
-            self.dt,
-            self._lag,
-            self.profile.drive == "ddd",
-        )
+        threads = self.n >= PARALLEL_ROBOTS
+        with chunked() if threads else contextlib.nullcontext():
+            (self._kernel.substeps_parallel if threads else self._kernel.substeps)(
+                self.speed,
+                self.wheel,
+                self.sensor,
+                self.counted,
+                pose,
+                self._outputs,
+                self.latency_steps,
+                armed,
+                limit,
+                start,
+                braked,
+                self.cm_per_tick,
+                self.axle,
+                self.rng_state,
+                np.ones(self.n, dtype=np.bool_)
+                if moving is None
+                else np.ascontiguousarray(moving, dtype=np.bool_),
+                self.substeps,
+                self.slip,
+                self.play,
+                self.max_step,
+                self.dt,
+                self._lag,
+                self.profile.drive == "ddd",
+            )
         self.x, self.y, self.theta = pose[0], pose[1], pose[2]
         self.seq += 1
         return self.raw()

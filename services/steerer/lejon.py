@@ -28,6 +28,7 @@ TRANSLATE a forward one mirrored (x, θ), a right ROTATE a left one (θ). All ar
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -39,6 +40,7 @@ import numpy.typing as npt
 from lejon_bus.kinematics import Constants, FloatArray
 from schemas.profile import ControllerName, DriveParameters
 from schemas.steer import SteeringParameters
+from services.compiled import chunked
 from services.steerer.actuation import FLOAT, STOP, IntArray, drive_mode
 
 BoolArray = npt.NDArray[np.bool_]
@@ -179,13 +181,14 @@ class LejonController:
         )  # not max(axis=1): slow on pairs
         x, y, theta = pose
         speed, carry = state.speed.copy(), state.carry.copy()  # updated in place where `mask`
-        step = self._kernel.step_parallel if n >= PARALLEL_ROBOTS else self._kernel.step
-        step(
-            legs.kind, legs.size, legs.angle, legs.mirror_x, legs.mirror_y, legs.start, cap,
-            np.ascontiguousarray(x), np.ascontiguousarray(y), np.ascontiguousarray(theta),
-            np.ascontiguousarray(d), np.ascontiguousarray(progress), stopped, fresh, mask,
-            speed, carry, self.model, self._params, p.power_min, level, brake, stop_after,
-        )  # fmt: skip
+        threads = n >= PARALLEL_ROBOTS
+        with chunked() if threads else contextlib.nullcontext():
+            (self._kernel.step_parallel if threads else self._kernel.step)(
+                legs.kind, legs.size, legs.angle, legs.mirror_x, legs.mirror_y, legs.start, cap,
+                np.ascontiguousarray(x), np.ascontiguousarray(y), np.ascontiguousarray(theta),
+                np.ascontiguousarray(d), np.ascontiguousarray(progress), stopped, fresh, mask,
+                speed, carry, self.model, self._params, p.power_min, level, brake, stop_after,
+            )  # fmt: skip
         state.speed, state.carry = speed, carry
         forward = drive_mode(direction, p.motors_reversed)
         mode = np.where(brake, STOP, np.where(level < p.power_min, FLOAT, forward))
