@@ -154,6 +154,41 @@ class SimParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     4.1: lost ticks above a 1:2 gear). Measure: spin the wheel free at known speed."""
 
 
+FigureEnd = Literal["each", "first"]
+BelowPowerMin = Literal["float", "clamp"]
+LevelTie = Literal["lowest", "highest"]
+Odometry2006 = Literal["arc", "seed"]
+
+
+class Steerer2006(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """How the 2006 Steerer set up, steered and ended a figure where the report leaves it open:
+    read by the `lejon2006` controller only (issue 10, docs/calibration.md). The defaults are this
+    project's first reading; the reading that drives curves like table 4.5 is
+    `lejon_bus/profiles/didi2006.toml`."""
+
+    figure_end: FigureEnd = "each"
+    """`each`: a wheel is braked at its own target ticks, the figure ends when both are; `first`:
+    both motors are braked on the first sample that shows a wheel at its target ("bei
+    Übereinstimmung der gemessenen Ticks mit den Zielticks ist die Figur beendet ... Die Bewegung
+    wird gestoppt", seed 3.1, 3.3.4)."""
+    below_power_min: BelowPowerMin = "float"
+    """What Algorithm 1 does with a level below power_min: `float` the motor for the time base, or
+    `clamp` it to power_min (table 1.2 knows the levels 0..7 only, and LeJOS still turns the motor
+    at power 0: footnote 8 of 1.3.4; so at P0 the inner wheel of a curve cannot be slowed, 4.2.3)."""
+    level_tie: LevelTie = "lowest"
+    """The inner wheel's set-up level of a CURVE, argmin_P |v(P) − v_l| (1.3.3), when several levels
+    share the nearest speed (DIDI's vector 1, 3, 5, 5, 6, 6, 6, 6): the lowest or the highest one
+    (at most P_max)."""
+    odometry: Odometry2006 = "arc"
+    """The pose the steerer computes (B): exact arcs, or 1.3.2 as printed (x += ds·cos θ(n), with
+    the heading after the step)."""
+    timer_overhead_ms: NonNegativeInt = 0
+    """The time the Steerer's `timedOut` took on the RCX. The LeJOS Timer sleeps its delay after
+    each call, so the 2006 Steerer sampled every time_base_ms + this: the simulated robot runs
+    that long between samples under `lejon2006` (in process: simulate, calibrate, eval, fit), while
+    the drift setpoint stays in the velocity vector's ticks per time base."""
+
+
 class DriveParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """Everything lejON needs to know about one robot."""
 
@@ -199,6 +234,7 @@ class DriveParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     control: Control = Control()
     movementor: MoveMentorSettings = MoveMentorSettings()
     sim: SimParameters = SimParameters()
+    steerer2006: Steerer2006 = Steerer2006()
 
     def __post_init__(self) -> None:
         if not self.name:

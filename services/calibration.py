@@ -1,7 +1,8 @@
 """Calibration of the simulated robot against the 2006 measurements (seed chapter 4).
 
-Runs every cell of tables 4.1 (TRANSLATE, lejon2006) and 4.3 (ROTATE, lejon2006) and the
-RotationNavigator baseline of tables 4.2/4.4 (open-loop) on a batch of robots, many seeds per
+Runs every cell of tables 4.1 (TRANSLATE, lejon2006) and 4.3 (ROTATE, lejon2006), the published
+columns of table 4.5 (CURVE R = 50 cm, 45° and 180°, lejon2006) and the RotationNavigator
+baseline of tables 4.2/4.4 (open-loop) on a batch of robots, many seeds per
 cell, and sets the simulator's means beside the seed's: M is the measured (here: ground truth)
 value, B the value the drive computed (here: the steerer's odometry, or the navigator's own
 estimate). Each table runs the stop rule of its 2006 software: lejON's Steerer checked the
@@ -19,7 +20,7 @@ import msgspec
 import numpy as np
 
 from lejon_bus.kinematics import Constants, FloatArray
-from schemas.figures import Figure, Rotate, Translate
+from schemas.figures import Curve, Figure, Rotate, Translate
 from schemas.profile import ControllerName, DriveParameters
 from services.harness import BatchResult, simulate_batch
 from services.measurements import Measurement, read_table
@@ -47,6 +48,31 @@ is the same one that drives tables 4.1/4.3."""
 
 TRANSLATE_TOLERANCE_CM = 3.0
 ROTATE_TOLERANCE_DEG = 10.0
+CURVE_TOLERANCE_CM = 6.0
+CURVE_TOLERANCE_DEG = 12.0
+CURVE_COUNTED = range(2, 8)
+"""Table 4.5's cells counted against the tolerance (issue 10); P0–P1 are shown for their character."""
+
+Pose3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class CurveCell:
+    """One CURVE of table 4.5: the seed's M and B poses (x cm, y cm, θ °) against the simulator's
+    means over the seeds."""
+
+    power: int
+    angle: float
+    seed_m: Pose3
+    seed_b: Pose3
+    sim_m: Pose3
+    sim_b: Pose3
+
+    def within(self) -> bool:
+        """Every x, y, θ of M and B within ±6 cm / ±12° of the seed's."""
+        limits = (CURVE_TOLERANCE_CM, CURVE_TOLERANCE_CM, CURVE_TOLERANCE_DEG)
+        pairs = zip((*self.sim_m, *self.sim_b), (*self.seed_m, *self.seed_b), limits * 2, strict=True)
+        return all(abs(sim - seed) <= limit for sim, seed, limit in pairs)
 
 
 @dataclass(frozen=True)
@@ -70,6 +96,7 @@ class Calibration:
     rotate: list[Cell]
     open_translate: list[Cell]
     open_rotate: list[Cell]
+    curve: list[CurveCell]
 
     def translate_deviation(self) -> float:
         """Largest |sim − seed| over the M and B of every TRANSLATE cell of table 4.1."""
@@ -82,6 +109,11 @@ class Calibration:
             and abs(c.sim_b - _f(c.seed_b)) <= TRANSLATE_TOLERANCE_CM
             for c in self.translate
         )
+
+    def curve_within(self) -> tuple[int, int]:
+        """(cells within, cells counted) of table 4.5 at P2–P7."""
+        counted = [c for c in self.curve if c.power in CURVE_COUNTED]
+        return sum(c.within() for c in counted), len(counted)
 
     def rotate_overshoot(self) -> dict[float, tuple[float, float, float, float]]:
         """Per angle: mean overshoot over the power levels, (seed M, sim M, seed B, sim B)."""
@@ -154,6 +186,29 @@ def _run(
     return _cells(result, cells, seeds, result.truth_theta_deg, b)
 
 
+def _run_curves(profile: DriveParameters, seeds: int) -> list[CurveCell]:
+    """Table 4.5's published cells, lejon2006 without MoveMentor (2006: none)."""
+    rows = [r for r in seed_table("table_4_5") if isinstance(r.figure, Curve)]
+    figures: list[Figure] = [r.figure for r in rows for _ in range(seeds)]
+    result = simulate_batch(profile, figures, list(range(seeds)) * len(rows), controller="lejon2006", correct=False)
+    cells = []
+    for i, r in enumerate(rows):
+        part = slice(i * seeds, (i + 1) * seeds)
+        m = (result.truth_x[part], result.truth_y[part], result.truth_theta_deg[part])
+        b = (result.odo_x[part], result.odo_y[part], result.odo_theta_deg[part])
+        cells.append(
+            CurveCell(
+                r.power,
+                r.size,
+                (_f(r.m[0]), _f(r.m[1]), _f(r.m[2])),
+                (_f(r.b[0]), _f(r.b[1]), _f(r.b[2])),
+                (float(np.mean(m[0])), float(np.mean(m[1])), float(np.mean(m[2]))),
+                (float(np.mean(b[0])), float(np.mean(b[1])), float(np.mean(b[2]))),
+            )
+        )
+    return cells
+
+
 def navigator_setup(profile: DriveParameters, wheel_diameter_cm: float) -> DriveParameters:
     """The same robot under a navigator that computes with another wheel diameter: its target
     ticks and its estimate scale by D/D_nav, the physical wheel stays what it is."""
@@ -174,7 +229,8 @@ def navigator_estimate(
 
 
 def calibrate(profile: DriveParameters, seeds: int = 10) -> Calibration:
-    """Every cell of tables 4.1–4.4 (services/data) on `seeds` robots (seeds 0..seeds−1) each."""
+    """Every cell of tables 4.1–4.4 and the published ones of 4.5 (services/data) on `seeds`
+    robots (seeds 0..seeds−1) each."""
     translate = [(r.power, r.size, r.m[0], r.b[0]) for r in seed_table("table_4_1")]
     rotate = [(r.power, r.size, r.m[2], r.b[2]) for r in seed_table("table_4_3")]
     open_translate = [(r.power, r.size, r.m[0], r.b[0]) for r in seed_table("table_4_2")]
@@ -188,6 +244,7 @@ def calibrate(profile: DriveParameters, seeds: int = 10) -> Calibration:
         _run(lejon, rotate, Rotate, seeds, "lejon2006"),
         _run(nav, open_translate, Translate, seeds, "open-loop", navigator=True),
         _run(nav, open_rotate, Rotate, seeds, "open-loop", navigator=True),
+        _run_curves(lejon, seeds),
     )
 
 
@@ -220,6 +277,7 @@ def markdown(cal: Calibration, command: str = "lejon calibrate") -> str:
         f"(overshoot averaged over the power levels; target ±{ROTATE_TOLERANCE_DEG:g}° of the seed's M)"
     )
     lines.append("")
+    lines += _curve_table(cal)
     lines.append(
         "Open loop — the RotationNavigator of tables 4.2/4.4: the `open-loop` steerer (no drift "
         "control, each wheel braked on its target tick) computing with the navigator's wheel "
@@ -231,6 +289,37 @@ def markdown(cal: Calibration, command: str = "lejon calibrate") -> str:
     lines += _character(cal.open_translate)
     lines += _table(cal.open_rotate, ANGLES, "ROTATE θ (°), open-loop — table 4.4", "°")
     return "\n".join(lines) + "\n"
+
+
+def _pose(p: Pose3) -> str:
+    return f"{p[0]:.1f}, {p[1]:.1f}, {p[2]:.1f}"
+
+
+def _curve_table(cal: Calibration) -> list[str]:
+    """Table 4.5's published columns: seed M/B beside sim M/B (x cm, y cm, θ °), ✓/✗ per cell."""
+    angles = sorted({c.angle for c in cal.curve})
+    head = "| P | " + " | ".join(f"{a:g}° seed M | sim M | seed B | sim B | within" for a in angles)
+    lines = [
+        "**CURVE R = 50 cm, lejon2006 — table 4.5 (x cm, y cm, θ °)**",
+        "",
+        head + " |",
+        "|" + " --- |" * head.count("|"),
+    ]
+    for power in POWERS:
+        parts = []
+        for c in sorted((c for c in cal.curve if c.power == power), key=lambda c: c.angle):
+            mark = ("✓" if c.within() else "✗") if power in CURVE_COUNTED else "–"
+            parts.append(f"{_pose(c.seed_m)} | {_pose(c.sim_m)} | {_pose(c.seed_b)} | {_pose(c.sim_b)} | {mark}")
+        lines.append(f"| {power} | " + " | ".join(parts) + " |")
+    ok, total = cal.curve_within()
+    lines += [
+        "",
+        f"{ok} of {total} CURVE cells at P{CURVE_COUNTED.start}–P{CURVE_COUNTED.stop - 1} within "
+        f"±{CURVE_TOLERANCE_CM:g} cm and ±{CURVE_TOLERANCE_DEG:g}° of the seed's M and B (x, y and θ "
+        "each; P0–P1 are shown, not counted).",
+        "",
+    ]
+    return lines
 
 
 def _character(cells: list[Cell]) -> list[str]:

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+import msgspec
 import numpy as np
 
 from lejon_bus.figures import ORIGIN, compose, relative
@@ -32,6 +33,16 @@ MAX_TIME_BASES = 100_000
 STALL_TIME_BASES = 100
 """A figure whose wheels have not moved for this many time bases is stuck (a level that cannot
 move the robot, e.g. NXT power 0)."""
+
+
+def sample_profile(profile: DriveParameters, controller: ControllerName | None) -> DriveParameters:
+    """The profile the simulated robot runs with: under `lejon2006` a sample lasts time_base_ms +
+    `[steerer2006] timer_overhead_ms` (the LeJOS Timer sleeps its delay after each `timedOut`);
+    the steerer keeps the profile as it is (its velocity vector, ticks per time base)."""
+    overhead = profile.steerer2006.timer_overhead_ms
+    if (controller or profile.controller) != "lejon2006" or overhead == 0:
+        return profile
+    return msgspec.structs.replace(profile, time_base_ms=profile.time_base_ms + overhead)
 
 
 class SimulationStuck(RuntimeError):
@@ -76,10 +87,11 @@ def simulate(
 ) -> SimulationResult:
     """Drive a path of figures on one simulated robot, in lockstep (the loop protocol)."""
     path_legs(figures, profile)  # refuse a bad path before anything moves
-    sim = RcxSimCore(profile, seed, noise)
+    robot = sample_profile(profile, controller)
+    sim = RcxSimCore(robot, seed, noise)
     steerer = SteererCore(profile, controller, odometry)
     navigator = PathNavigator(profile, figures, correct=correct, frame=frame)
-    seconds = profile.time_base_ms / 1000.0
+    seconds = robot.time_base_ms / 1000.0
     sample = sim.sample()
     results: list[FigureResult] = []
     figure_local, truth_start = ORIGIN, sim.truth().pose
@@ -159,7 +171,7 @@ def simulate_paths(
     `simulate` robot by robot. A robot whose leg ends starts its next one on the next sample."""
     n = len(paths)
     planned = [path_legs(path, profile) for path in paths]  # refuse a bad path before anything moves
-    sim = RcxSimBatch(profile, seeds, noise)
+    sim = RcxSimBatch(sample_profile(profile, controller), seeds, noise)
     engine = SteererEngine(profile, n)
     chosen = make_controller(profile, controller)
     navigators = [PathNavigator(profile, path, correct=correct, frame=frame) for path in paths]

@@ -11,7 +11,7 @@ DIDI_TOML = (Path(__file__).parents[1] / "lejon_bus" / "profiles" / "didi.toml")
 
 
 def test_shipped_profiles() -> None:
-    assert shipped_profiles() == ["didi", "hilde", "nxt"]
+    assert shipped_profiles() == ["didi", "didi2006", "hilde", "nxt"]
 
 
 def test_didi_has_the_appendix_a_values() -> None:

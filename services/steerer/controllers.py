@@ -14,7 +14,7 @@ from typing import Protocol
 import numpy as np
 
 from lejon_bus.kinematics import FloatArray
-from schemas.profile import ControllerName, DriveParameters, Pid
+from schemas.profile import ControllerName, DriveParameters, Pid, Steerer2006
 from services.steerer.lejon import BoolArray, LejonController
 
 CONCEPT_PID = Pid(kp=1.0, ki=0.57, kd=0.15)
@@ -74,15 +74,18 @@ def linear_gain(profile: DriveParameters) -> float:
 @dataclass(frozen=True)
 class Lejon2006:
     """The seed's implemented controller (remark 1.3.2): one PID with the profile's constants
-    (DIDI {1.56, 0.48, 0.8}, appendix A) and a linear plant model, K_r = Δp/Δv."""
+    (DIDI {1.56, 0.48, 0.8}, appendix A) and a linear plant model, K_r = Δp/Δv. `reading` is how
+    the 2006 Steerer set up and ended a figure where the report leaves it open (the profile's
+    `[steerer2006]`); the engine applies it."""
 
     pid: Pid
     k_r: float
+    reading: Steerer2006 = Steerer2006()
     name: ControllerName = "lejon2006"
 
     @classmethod
     def of(cls, profile: DriveParameters) -> Lejon2006:
-        return cls(profile.pid, linear_gain(profile))
+        return cls(profile.pid, linear_gain(profile), profile.steerer2006)
 
     def offset(
         self, error: FloatArray, state: PidState, operating_power: FloatArray, mask: BoolArray

@@ -14,6 +14,14 @@ set-up power until it reaches its own target (drift control is meaningless with 
 stopped). A DDD cannot stop one wheel alone: both motors brake when the wheels' summed progress
 reaches the summed targets. The figure is finished on the first sample after both wheels are
 braked that shows no tick change: the coasting belongs to the figure's odometry.
+
+The `lejon2006` controller carries the profile's reading of the 2006 Steerer (`[steerer2006]`,
+docs/calibration.md), which the engine applies: `figure_end = "first"` brakes both motors on the
+first sample that shows a wheel at its target (under the `tick` rule the brick brakes that wheel
+on its tick and the other one follows on that sample); `below_power_min = "clamp"` keeps
+Algorithm 1's levels within power_min..power_max instead of floating a motor; `level_tie =
+"highest"` raises a curve's inner set-up level to the highest level below P_max with the same
+nominal speed; `odometry = "seed"` computes the pose as 1.3.2 prints it.
 """
 
 from __future__ import annotations
@@ -26,7 +34,7 @@ import numpy as np
 from lejon_bus.kinematics import Constants, FloatArray
 from lejon_bus.odometry import OdometryMethod, PoseArrays, odometry_step
 from schemas.common import WheelPair
-from schemas.profile import DriveParameters
+from schemas.profile import DriveParameters, Steerer2006
 from schemas.steer import SteeringParameters
 from services.steerer.actuation import (
     FLOAT,
@@ -38,7 +46,7 @@ from services.steerer.actuation import (
     drive_mode,
     signed_to_outputs,
 )
-from services.steerer.controllers import Controller, PidState
+from services.steerer.controllers import Controller, Lejon2006, PidState
 from services.steerer.lejon import BoolArray, LegArrays, LejonController, LejonState
 
 
@@ -90,6 +98,8 @@ class SteererEngine:
         self.odometry = odometry
         self.constants = Constants.of(profile)
         self._sign = -1 if profile.sensors_count_backward else 1
+        self.reading = Steerer2006()
+        """The 2006 Steerer's reading of the running controller (the defaults for any but lejon2006)."""
         self.start(FigureArrays.of([]) if n == 0 else _still(n), None)
 
     def start(
@@ -101,9 +111,12 @@ class SteererEngine:
         """Arm a new figure for every robot, or for the robots `rows` only (`figure` then holds
         theirs, in that order; the others go on); it starts on the next sample given to `step`."""
         n = self.n if rows is None else len(rows)
+        self.reading = controller.reading if isinstance(controller, Lejon2006) else Steerer2006()
         if self.profile.drive == "ddd":
             params = [_params_row(figure, i) for i in range(n)]
             base = np.array([ddd_levels(p, self.profile) for p in params], dtype=np.int64).reshape(n, 2)
+        elif self.reading.level_tie == "highest":
+            base = highest_tie_levels(figure.power, self.profile)
         else:
             base = figure.power.copy()
         self.controller = controller
@@ -162,7 +175,8 @@ class SteererEngine:
         d = np.where(mask[:, None], self._sign * (raw - last), 0)
         self.last = np.where(mask[:, None], raw, self.last)
         self.travel = self.travel + d
-        pose = odometry_step(self.pose, d[:, 0], d[:, 1], self.constants, self.odometry)
+        method = OdometryMethod.SEED if self.reading.odometry == "seed" else self.odometry
+        pose = odometry_step(self.pose, d[:, 0], d[:, 1], self.constants, method)
         self.pose = PoseArrays(
             *(np.where(mask, new, old) for new, old in zip(_xyt(pose), _xyt(self.pose), strict=True))
         )
@@ -177,6 +191,8 @@ class SteererEngine:
             reached = (progress.sum(axis=1) >= fig.target.sum(axis=1))[:, None] & np.ones((1, 2), np.bool_)
         else:
             reached = progress >= fig.target
+            if self.reading.figure_end == "first":  # the 2006 Steerer: one wheel there stops both
+                reached = reached.any(axis=1, keepdims=True) & np.ones((1, 2), np.bool_)
         self.stopped = np.where(mask[:, None], was_stopped | reached, was_stopped)
 
         # eq. 1.3.2 on direction-normalised ticks: e = v_d* − (D_r dT_r − D_l dT_l)
@@ -266,9 +282,29 @@ class SteererEngine:
             levels = ddd_secondary(self.base, dp, self.profile)
             return signed_to_outputs(levels, self.profile)
         power = algorithm1(self.base, self.figure.setpoint, dp, self.profile)
+        if self.reading.below_power_min == "clamp":
+            power = np.maximum(power, self.profile.power_min)
         mode = drive_mode(self.figure.direction, self.profile.motors_reversed)
         below = power < self.profile.power_min
         return np.where(below, FLOAT, mode), np.where(below, 0, power)
+
+
+def highest_tie_levels(power: IntArray, profile: DriveParameters) -> IntArray:
+    """Set-up levels (N, 2) with a curve's inner level raised to the highest level below P_max
+    that has the same nominal speed (`level_tie = "highest"`); equal levels stay as they are.
+
+    DIDI at P7, R = 50: v_l = 6 · 0.81 = 4.86, nearest speed 5 at P2 and P3 → P3.
+    """
+    vector = profile.velocity_vector
+    out = power.copy()
+    for i, (left, right) in enumerate(power.tolist()):
+        if left == right:
+            continue
+        inner, top = (0, right) if left < right else (1, left)
+        speed = vector[power[i, inner] - profile.power_min]
+        same = [p for p in range(power[i, inner], top) if vector[p - profile.power_min] == speed]
+        out[i, inner] = max(same)
+    return out
 
 
 def _xyt(pose: PoseArrays) -> tuple[FloatArray, FloatArray, FloatArray]:
