@@ -190,7 +190,8 @@ def _run_curves(profile: DriveParameters, seeds: int) -> list[CurveCell]:
     """Table 4.5's published cells, lejon2006 without MoveMentor (2006: none)."""
     rows = [r for r in seed_table("table_4_5") if isinstance(r.figure, Curve)]
     figures: list[Figure] = [r.figure for r in rows for _ in range(seeds)]
-    result = simulate_batch(profile, figures, list(range(seeds)) * len(rows), controller="lejon2006", correct=False)
+    seed_list = list(range(seeds)) * len(rows)
+    result = simulate_batch(profile, figures, seed_list, controller="lejon2006", correct=False)
     cells = []
     for i, r in enumerate(rows):
         part = slice(i * seeds, (i + 1) * seeds)
@@ -309,7 +310,8 @@ def _curve_table(cal: Calibration) -> list[str]:
         parts = []
         for c in sorted((c for c in cal.curve if c.power == power), key=lambda c: c.angle):
             mark = ("✓" if c.within() else "✗") if power in CURVE_COUNTED else "–"
-            parts.append(f"{_pose(c.seed_m)} | {_pose(c.sim_m)} | {_pose(c.seed_b)} | {_pose(c.sim_b)} | {mark}")
+            poses = (_pose(c.seed_m), _pose(c.sim_m), _pose(c.seed_b), _pose(c.sim_b))
+            parts.append(" | ".join(poses) + f" | {mark}")
         lines.append(f"| {power} | " + " | ".join(parts) + " |")
     ok, total = cal.curve_within()
     lines += [

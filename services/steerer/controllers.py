@@ -8,7 +8,7 @@ Every array has shape (N,): one implementation steps one robot or a batch.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
@@ -80,7 +80,7 @@ class Lejon2006:
 
     pid: Pid
     k_r: float
-    reading: Steerer2006 = Steerer2006()
+    reading: Steerer2006 = field(default_factory=Steerer2006)
     name: ControllerName = "lejon2006"
 
     @classmethod

@@ -1,0 +1,118 @@
+"""The 2006 Steerer's reading (`[steerer2006]`, issue 10): hand-computed cases of each rule."""
+
+from __future__ import annotations
+
+import math
+
+import msgspec
+import numpy as np
+import pytest
+
+from lejon_bus.figures import plan
+from lejon_bus.kinematics import Constants
+from lejon_bus.profile import load_profile
+from schemas.common import WheelPair
+from schemas.figures import Curve, Figure, Translate
+from schemas.profile import Steerer2006
+from schemas.steer import SteeringParameters
+from services.calibration import CurveCell
+from services.harness import sample_profile, simulate
+from services.steerer.actuation import FLOAT, FORWARD, STOP
+from services.steerer.controllers import Lejon2006, linear_gain, make_controller
+from services.steerer.engine import FigureArrays, SteererEngine, highest_tie_levels
+
+DIDI = msgspec.structs.replace(load_profile("didi"), stop="sample")
+READING = load_profile("didi2006").steerer2006
+
+
+def _engine(reading: Steerer2006, params: SteeringParameters) -> SteererEngine:
+    engine = SteererEngine(DIDI, 1)
+    engine.start(FigureArrays.of([params]), Lejon2006(DIDI.pid, linear_gain(DIDI), reading))
+    return engine
+
+
+def _step(engine: SteererEngine, left: int, right: int) -> tuple[list[int], list[int], bool]:
+    raw = -np.array([[left, right]], dtype=np.int64)  # DIDI's sensors count backward
+    out = engine.step(raw, np.ones(1, dtype=np.bool_))
+    return out.mode[0].tolist(), out.power[0].tolist(), bool(out.finished[0])
+
+
+def test_didi2006_is_didi_with_the_reading() -> None:
+    didi, reading = load_profile("didi"), load_profile("didi2006")
+    assert msgspec.structs.replace(reading, name="didi", steerer2006=Steerer2006()) == didi
+    assert Steerer2006("first", "clamp", "highest", "seed", 40) == READING
+    assert make_controller(reading, "lejon2006").reading == READING  # type: ignore[union-attr]
+
+
+def test_a_p0_curve_sets_both_wheels_to_the_lowest_level() -> None:
+    # R = 50, l = 10.5: α = 0.105, v_l = 1 · 0.895/1.105 = 0.81 tick/time base; the nearest level
+    # is P0 (speed 1), the outer's own: both wheels P0, v_d* = 0.19. Targets: π/4 · 44.75 · TPC =
+    # 42.6 → 43 (inner), π/4 · 55.25 · TPC = 52.6 → 53 (outer).
+    params = plan(Curve(50, 45, power=0), DIDI)
+    assert (params.power.left, params.power.right) == (0, 0)
+    assert params.drift_setpoint == pytest.approx(1 - 0.895 / 1.105)
+    assert (params.target_ticks.left, params.target_ticks.right) == (43, 53)
+
+
+def test_the_highest_level_of_the_nearest_speed_below_p_max() -> None:
+    # P7: v_l = 6 · 0.81 = 4.86, nearest speed 5 at P2 and P3 → P3 (left curve; mirrored right)
+    levels = np.array([[2, 7], [7, 2], [2, 3], [1, 1], [5, 5]], dtype=np.int64)
+    assert highest_tie_levels(levels, DIDI).tolist() == [[3, 7], [7, 3], [2, 3], [1, 1], [5, 5]]
+
+
+def test_first_wheel_at_its_target_stops_both_motors() -> None:
+    params = SteeringParameters(WheelPair(10, 20), WheelPair(1, 1), WheelPair(3, 7), 1.0)
+    first, each = _engine(READING, params), _engine(Steerer2006(), params)
+    for engine in (first, each):
+        _step(engine, 0, 0)
+        _step(engine, 5, 8)
+    assert _step(first, 10, 16) == ([STOP, STOP], [0, 0], False)
+    mode, _, _ = _step(each, 10, 16)
+    assert mode == [STOP, FORWARD]  # `each`: the right goes on to its own 20
+    assert _step(first, 11, 17) == ([STOP, STOP], [0, 0], False)  # coasting belongs to the figure
+    assert _step(first, 11, 17)[2]  # finished: both braked, no tick change
+
+
+def test_a_level_below_p0_is_clamped_not_floated() -> None:
+    # P0 curve, second sample with no drift: e = 0.19, u = (1.56 + 0.48 + 0.8) · 0.19 = 0.54,
+    # dP = K_r u = 1.4 · 0.54 = 0.75 → 1: brake the left (inner) from P0 to −1.
+    params = plan(Curve(50, 45, power=0), DIDI)
+    clamp, floated = _engine(READING, params), _engine(Steerer2006(), params)
+    for engine in (clamp, floated):
+        _step(engine, 0, 0)
+    assert _step(clamp, 1, 1)[:2] == ([FORWARD, FORWARD], [0, 0])  # LeJOS still turns at 0
+    assert _step(floated, 1, 1)[:2] == ([FLOAT, FORWARD], [0, 0])
+
+
+def test_the_seed_odometry_takes_the_heading_after_the_step() -> None:
+    params = SteeringParameters(WheelPair(100, 100), WheelPair(1, 1), WheelPair(7, 7), 0.0)
+    engine = _engine(READING, params)
+    _step(engine, 0, 0)
+    _step(engine, 0, 2)
+    k = Constants.of(DIDI)
+    ds, dtheta = 1.0 / k.tpc, 2.0 / (k.axle_cm * k.tpc)
+    assert (float(engine.pose.x[0]), float(engine.pose.y[0])) == pytest.approx(
+        (ds * math.cos(dtheta), ds * math.sin(dtheta))
+    )
+
+
+def test_the_lejos_timer_lengthens_the_simulated_sample_under_lejon2006_only() -> None:
+    didi2006 = load_profile("didi2006")
+    assert sample_profile(didi2006, "lejon2006").time_base_ms == 140
+    assert sample_profile(didi2006, "lejon").time_base_ms == 100
+    assert sample_profile(DIDI, "lejon2006").time_base_ms == 100
+
+
+def test_the_lejon_controller_ignores_the_reading() -> None:
+    figures: list[Figure] = [Curve(50, 90, power=5), Translate(50, power=3)]
+    ours = simulate(load_profile("didi"), figures, controller="lejon", seed=3)
+    same = simulate(load_profile("didi2006"), figures, controller="lejon", seed=3)
+    assert same.truth == ours.truth and same.ticks == ours.ticks
+
+
+def test_a_curve_cell_is_within_when_all_six_values_are() -> None:
+    seed = (41.0, 18.4, 51.0)
+    inside = CurveCell(7, 45, seed, seed, (47.0, 12.4, 63.0), (35.0, 24.4, 39.0))
+    assert inside.within()
+    assert not CurveCell(7, 45, seed, seed, (47.1, 18.4, 51.0), seed).within()
+    assert not CurveCell(7, 45, seed, seed, seed, (41.0, 18.4, 63.1)).within()
