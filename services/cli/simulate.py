@@ -41,9 +41,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_simulate)
 
-    p = sub.add_parser(
-        "calibrate", help="the simulator against the seed's tables 4.1-4.4 and 4.5's published columns (markdown)"
-    )
+    p = sub.add_parser("calibrate", help="the simulator against the seed's tables 4.1-4.5 (markdown)")
     p.add_argument("--profile", default="didi", metavar="NAME|PATH")
     p.add_argument("--seeds", type=int, default=30, help="robots (seeds 0..N-1) per table cell")
     p.set_defaults(func=_calibrate)
