@@ -164,7 +164,8 @@ class Steerer2006(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """How the 2006 Steerer set up, steered and ended a figure where the report leaves it open:
     read by the `lejon2006` controller only (issue 10, docs/calibration.md). The defaults are this
     project's first reading; the reading that drives curves like table 4.5 is
-    `lejon_bus/profiles/didi2006.toml`."""
+    `lejon_bus/profiles/didi2006.toml`. The figure end, the levels and the tie apply to a DD (a
+    DDD steers its secondary motor and brakes both at the summed targets)."""
 
     figure_end: FigureEnd = "each"
     """`each`: a wheel is braked at its own target ticks, the figure ends when both are; `first`:
