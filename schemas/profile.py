@@ -154,10 +154,11 @@ class SimParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     4.1: lost ticks above a 1:2 gear). Measure: spin the wheel free at known speed."""
 
 
-FigureEnd = Literal["each", "first"]
+FigureEnd = Literal["each", "first", "reference"]
 BelowPowerMin = Literal["float", "clamp"]
 LevelTie = Literal["lowest", "highest"]
 Odometry2006 = Literal["arc", "seed"]
+Setpoint2006 = Literal["ideal", "levels"]
 
 
 class Steerer2006(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -171,7 +172,9 @@ class Steerer2006(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """`each`: a wheel is braked at its own target ticks, the figure ends when both are; `first`:
     both motors are braked on the first sample that shows a wheel at its target ("bei
     Übereinstimmung der gemessenen Ticks mit den Zielticks ist die Figur beendet ... Die Bewegung
-    wird gestoppt", seed 3.1, 3.3.4)."""
+    wird gestoppt", seed 3.1, 3.3.4); `reference`: both motors are braked on the first sample
+    that shows the reference wheel, the one Algorithm 1 does not regulate (the right for v_d* >= 0,
+    the left for v_d* < 0), at its target: the outer wheel of a curve, the right of a TRANSLATE."""
     below_power_min: BelowPowerMin = "float"
     """What Algorithm 1 does with a level below power_min: `float` the motor for the time base, or
     `clamp` it to power_min (table 1.2 knows the levels 0..7 only, and LeJOS still turns the motor
@@ -188,6 +191,12 @@ class Steerer2006(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     each call, so the 2006 Steerer sampled every time_base_ms + this: the simulated robot runs
     that long between samples under `lejon2006` (in process: simulate, calibrate, eval, fit), while
     the drift setpoint stays in the velocity vector's ticks per time base."""
+    setpoint: Setpoint2006 = "ideal"
+    """A CURVE's drift setpoint v_d* (eq. 1.3.2): `ideal`, v_outer · (1 − ratio of eq. 1.3.1);
+    `levels`, v(P_outer) − v(P_inner) from the velocity vector at the set-up levels (after
+    `level_tie`), what a Steerer that only knew the levels' speeds could compute (Algorithm 1).
+    At P0 both wheels are set up at P0 and v_d* = 0; DIDI at P4..P7 with the tie to P3: 6 − 5 = 1.
+    A TRANSLATE or ROTATE is set up at equal levels: v_d* = 0 (no per-wheel TPC correction)."""
 
 
 class DriveParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):

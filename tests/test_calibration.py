@@ -40,6 +40,17 @@ def test_calibration_compares_every_cell_with_means_over_the_seeds() -> None:
     assert seed_m == pytest.approx((133.4 + 135.6 + 120 + 132.4 + 143 + 114 + 110 + 115.4) / 8 - 90)
 
 
+def test_first_seed_shifts_the_robots_of_every_cell() -> None:
+    # a held-out check: seeds 1..2 (first_seed = 1) and seed 0 make up the mean over seeds 0..2
+    didi = load_profile("didi")
+    zero, rest, all3 = calibrate(didi, 1), calibrate(didi, 2, first_seed=1), calibrate(didi, 3)
+    for a, b, c in zip(zero.translate, rest.translate, all3.translate, strict=True):
+        assert c.sim_m == pytest.approx((a.sim_m + 2 * b.sim_m) / 3)
+    for a2, b2, c2 in zip(zero.curve, rest.curve, all3.curve, strict=True):
+        assert c2.sim_b[2] == pytest.approx((a2.sim_b[2] + 2 * b2.sim_b[2]) / 3)
+    assert [c.sim_m for c in rest.translate] != [c.sim_m for c in calibrate(didi, 2).translate]
+
+
 def test_the_documented_tables_are_what_the_command_prints(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["calibrate"]) == 0
     printed = capsys.readouterr().out

@@ -19,7 +19,7 @@ from services.calibration import CurveCell
 from services.harness import sample_profile, simulate
 from services.steerer.actuation import FLOAT, FORWARD, STOP
 from services.steerer.controllers import Lejon2006, linear_gain, make_controller
-from services.steerer.engine import FigureArrays, SteererEngine, highest_tie_levels
+from services.steerer.engine import FigureArrays, SteererEngine, highest_tie_levels, levels_setpoint
 
 DIDI = msgspec.structs.replace(load_profile("didi"), stop="sample")
 READING = load_profile("didi2006").steerer2006
@@ -116,3 +116,60 @@ def test_a_curve_cell_is_within_when_all_six_values_are() -> None:
     assert inside.within()
     assert not CurveCell(7, 45, seed, seed, (47.1, 18.4, 51.0), seed).within()
     assert not CurveCell(7, 45, seed, seed, seed, (41.0, 18.4, 63.1)).within()
+
+
+def test_the_levels_setpoint_is_the_difference_of_the_set_up_speeds() -> None:
+    # DIDI's vector (1, 3, 5, 5, 6, 6, 6, 6): P3/P7 left curve 6 − 5 = 1, P0/P0 0, P7/P3 −1,
+    # P5/P5 (TRANSLATE) 0, P1/P4 6 − 3 = 3
+    base = np.array([[3, 7], [0, 0], [7, 3], [5, 5], [1, 4]], dtype=np.int64)
+    assert levels_setpoint(base, DIDI).tolist() == [1.0, 0.0, -1.0, 0.0, 3.0]
+
+
+def test_the_engine_steers_a_curve_to_the_levels_setpoint() -> None:
+    # P7, R = 50: inner P2 (lowest of speed 5) raised to P3 by the tie, v_d* = 6 − 5 = 1 instead
+    # of the ideal 6 · (1 − 0.895/1.105) = 1.14; at P0 both wheels P0: v_d* = 0 instead of 0.19
+    levels = msgspec.structs.replace(READING, setpoint="levels")
+    p7, p0 = plan(Curve(50, 45, power=7), DIDI), plan(Curve(50, 45, power=0), DIDI)
+    assert p7.drift_setpoint == pytest.approx(1.14027, abs=1e-5)
+    assert float(_engine(levels, p7).figure.setpoint[0]) == 1.0
+    assert float(_engine(levels, p0).figure.setpoint[0]) == 0.0
+    assert float(_engine(READING, p7).figure.setpoint[0]) == pytest.approx(1.14027, abs=1e-5)
+    # the second sample with no drift: e = 0 at P0, no offset, both wheels stay at P0
+    engine = _engine(levels, p0)
+    _step(engine, 0, 0)
+    assert _step(engine, 1, 1)[:2] == ([FORWARD, FORWARD], [0, 0])
+    assert float(engine.error[0]) == 0.0
+
+
+def test_the_reference_wheel_ends_the_figure() -> None:
+    # v_d* = 1 > 0: the left is regulated, the right (outer) is the reference: the left passes its
+    # 10 and runs on, both brake when the right shows its 20
+    reading = msgspec.structs.replace(READING, figure_end="reference")
+    params = SteeringParameters(WheelPair(10, 20), WheelPair(1, 1), WheelPair(3, 7), 1.0)
+    engine = _engine(reading, params)
+    _step(engine, 0, 0)
+    _step(engine, 5, 8)
+    assert _step(engine, 10, 16)[0] == [FORWARD, FORWARD]
+    assert _step(engine, 14, 19)[0] == [FORWARD, FORWARD]
+    assert _step(engine, 17, 21) == ([STOP, STOP], [0, 0], False)
+    assert _step(engine, 17, 21)[2]
+    # v_d* = −1: a right curve, the left (outer) is the reference
+    right = _engine(reading, SteeringParameters(WheelPair(20, 10), WheelPair(1, 1), WheelPair(7, 3), -1.0))
+    _step(right, 0, 0)
+    assert _step(right, 16, 10)[0] == [FORWARD, FORWARD]
+    assert _step(right, 20, 13)[0] == [STOP, STOP]
+
+
+def test_a_translate_ends_on_the_right_wheel_under_the_reference_rule() -> None:
+    # v_d* = 0: Algorithm 1 regulates the left; the right's 100 ends the figure. Under the tick
+    # rule the brick brakes the right on its tick, the left gets no limit
+    reading = msgspec.structs.replace(READING, figure_end="reference")
+    params = SteeringParameters(WheelPair(100, 100), WheelPair(1, 1), WheelPair(5, 5), 0.0)
+    engine = _engine(reading, params)
+    _step(engine, 0, 0)
+    assert _step(engine, 100, 98)[0] == [FORWARD, FORWARD]
+    assert _step(engine, 102, 100)[0] == [STOP, STOP]
+    tick = SteererEngine(msgspec.structs.replace(DIDI, stop="tick"), 1)
+    tick.start(FigureArrays.of([params]), Lejon2006(DIDI.pid, linear_gain(DIDI), reading))
+    out = tick.step(np.zeros((1, 2), dtype=np.int64), np.ones(1, dtype=np.bool_))
+    assert out.stop_after[0].tolist() == [-1, 100]

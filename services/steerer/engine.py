@@ -21,13 +21,15 @@ first sample that shows a wheel at its target (under the `tick` rule the brick b
 on its tick and the other one follows on that sample); `below_power_min = "clamp"` keeps
 Algorithm 1's levels within power_min..power_max instead of floating a motor; `level_tie =
 "highest"` raises a curve's inner set-up level to the highest level below P_max with the same
-nominal speed; `odometry = "seed"` computes the pose as 1.3.2 prints it.
+nominal speed; `odometry = "seed"` computes the pose as 1.3.2 prints it; `setpoint = "levels"`
+takes v_d* from the velocity vector at the set-up levels; `figure_end = "reference"` brakes both
+motors when the unregulated wheel (Algorithm 1's reference) reaches its target.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -119,6 +121,8 @@ class SteererEngine:
             base = highest_tie_levels(figure.power, self.profile)
         else:
             base = figure.power.copy()
+        if self.profile.drive == "dd" and self.reading.setpoint == "levels":
+            figure = replace(figure, setpoint=levels_setpoint(base, self.profile))
         self.controller = controller
         if rows is None:
             n = self.n
@@ -193,6 +197,9 @@ class SteererEngine:
             reached = progress >= fig.target
             if self.reading.figure_end == "first":  # the 2006 Steerer: one wheel there stops both
                 reached = reached.any(axis=1, keepdims=True) & np.ones((1, 2), np.bool_)
+            elif self.reading.figure_end == "reference":  # the unregulated wheel there stops both
+                ref = self._reference_wheel()
+                reached = np.take_along_axis(reached, ref[:, None], axis=1) & np.ones((1, 2), np.bool_)
         self.stopped = np.where(mask[:, None], was_stopped | reached, was_stopped)
 
         # eq. 1.3.2 on direction-normalised ticks: e = v_d* − (D_r dT_r − D_l dT_l)
@@ -255,7 +262,11 @@ class SteererEngine:
         target while the motors float is braked there too. Changes nothing."""
         d = np.where(self.started[:, None], self._sign * (raw - self.last), 0)
         progress = self.figure.direction * (self.travel + d)
-        return self._stop_after(progress, self.stopped | (progress >= self.figure.target))
+        reached = progress >= self.figure.target
+        if self.profile.drive == "dd" and self.reading.figure_end == "reference":
+            ref = self._reference_wheel()
+            reached = np.take_along_axis(reached, ref[:, None], axis=1) & np.ones((1, 2), np.bool_)
+        return self._stop_after(progress, self.stopped | reached)
 
     def _stop_after(self, progress: IntArray, braked: BoolArray) -> IntArray:
         """Per wheel, the ticks left to its target, for the brick to brake on the tick (−1: none,
@@ -267,7 +278,14 @@ class SteererEngine:
             total = np.maximum(self.figure.target.sum(axis=1) - progress.sum(axis=1), 0)
             remaining = np.stack([total, np.zeros_like(total)], axis=1)
             braked = braked.any(axis=1, keepdims=True) | np.zeros((1, 2), dtype=np.bool_)
+        elif self.reading.figure_end == "reference":  # the regulated wheel runs on to the end
+            regulated = np.arange(2)[None, :] != self._reference_wheel()[:, None]
+            remaining = np.where(regulated, -1, remaining)
         return np.where(braked, 0, remaining)
+
+    def _reference_wheel(self) -> IntArray:
+        """The wheel Algorithm 1 does not regulate: the right (1) for v_d* >= 0, else the left (0)."""
+        return np.where(self.figure.setpoint < 0, 0, 1).astype(np.int64)
 
     def _operating_power(self) -> FloatArray:
         """The regulated motor's set-up level: the operating point of eq. 1.3.5."""
@@ -287,6 +305,18 @@ class SteererEngine:
         mode = drive_mode(self.figure.direction, self.profile.motors_reversed)
         below = power < self.profile.power_min
         return np.where(below, FLOAT, mode), np.where(below, 0, power)
+
+
+def levels_setpoint(base: IntArray, profile: DriveParameters) -> FloatArray:
+    """v_d* = v(P_r) − v(P_l) from the velocity vector at the set-up levels (N, 2) of a DD
+    (`setpoint = "levels"`): what the 2006 Steerer knew of the wheels' speeds.
+
+    DIDI at P7, R = 50, inner at P3: 6 − 5 = 1 tick per time base (the ideal: 6 · 0.19 = 1.14);
+    at P0 both wheels are at P0: 0; a TRANSLATE or ROTATE (equal levels): 0.
+    """
+    vector = np.asarray(profile.velocity_vector, dtype=np.float64)
+    index = np.clip(base - profile.power_min, 0, len(vector) - 1)
+    return np.asarray(vector[index[:, 1]] - vector[index[:, 0]], dtype=np.float64)
 
 
 def highest_tie_levels(power: IntArray, profile: DriveParameters) -> IntArray:
