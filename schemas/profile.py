@@ -154,7 +154,7 @@ class SimParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     4.1: lost ticks above a 1:2 gear). Measure: spin the wheel free at known speed."""
 
 
-FigureEnd = Literal["each", "first", "reference"]
+FigureEnd = Literal["each", "first", "reference", "sum"]
 BelowPowerMin = Literal["float", "clamp"]
 LevelTie = Literal["lowest", "highest"]
 Odometry2006 = Literal["arc", "seed"]
@@ -174,7 +174,9 @@ class Steerer2006(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     Übereinstimmung der gemessenen Ticks mit den Zielticks ist die Figur beendet ... Die Bewegung
     wird gestoppt", seed 3.1, 3.3.4); `reference`: both motors are braked on the first sample
     that shows the reference wheel, the one Algorithm 1 does not regulate (the right for v_d* >= 0,
-    the left for v_d* < 0), at its target: the outer wheel of a curve, the right of a TRANSLATE."""
+    the left for v_d* < 0), at its target: the outer wheel of a curve, the right of a TRANSLATE;
+    `sum`: both motors are braked on the first sample that shows the summed ticks at the summed
+    targets (what a DDD does; under the `tick` stop rule the sample brakes them, not the brick)."""
     below_power_min: BelowPowerMin = "float"
     """What Algorithm 1 does with a level below power_min: `float` the motor for the time base, or
     `clamp` it to power_min (table 1.2 knows the levels 0..7 only, and LeJOS still turns the motor

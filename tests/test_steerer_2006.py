@@ -173,3 +173,18 @@ def test_a_translate_ends_on_the_right_wheel_under_the_reference_rule() -> None:
     tick.start(FigureArrays.of([params]), Lejon2006(DIDI.pid, linear_gain(DIDI), reading))
     out = tick.step(np.zeros((1, 2), dtype=np.int64), np.ones(1, dtype=np.bool_))
     assert out.stop_after[0].tolist() == [-1, 100]
+
+
+def test_the_summed_ticks_end_the_figure_under_the_sum_rule() -> None:
+    # targets 10 + 20 = 30: at (11, 17) the left is past its 10 but the sum is 28, both run on;
+    # at (13, 19) the sum is 32: both brake. Under the tick rule no wheel gets a brick limit
+    reading = msgspec.structs.replace(READING, figure_end="sum")
+    params = SteeringParameters(WheelPair(10, 20), WheelPair(1, 1), WheelPair(3, 7), 1.0)
+    engine = _engine(reading, params)
+    _step(engine, 0, 0)
+    assert _step(engine, 11, 17)[0] == [FORWARD, FORWARD]
+    assert _step(engine, 13, 19) == ([STOP, STOP], [0, 0], False)
+    tick = SteererEngine(msgspec.structs.replace(DIDI, stop="tick"), 1)
+    tick.start(FigureArrays.of([params]), Lejon2006(DIDI.pid, linear_gain(DIDI), reading))
+    out = tick.step(np.zeros((1, 2), dtype=np.int64), np.ones(1, dtype=np.bool_))
+    assert out.stop_after[0].tolist() == [-1, -1]

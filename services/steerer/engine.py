@@ -23,7 +23,8 @@ Algorithm 1's levels within power_min..power_max instead of floating a motor; `l
 "highest"` raises a curve's inner set-up level to the highest level below P_max with the same
 nominal speed; `odometry = "seed"` computes the pose as 1.3.2 prints it; `setpoint = "levels"`
 takes v_d* from the velocity vector at the set-up levels; `figure_end = "reference"` brakes both
-motors when the unregulated wheel (Algorithm 1's reference) reaches its target.
+motors when the unregulated wheel (Algorithm 1's reference) reaches its target, `figure_end =
+"sum"` when the wheels' summed progress reaches the summed targets (the rule a DDD has anyway).
 """
 
 from __future__ import annotations
@@ -200,6 +201,10 @@ class SteererEngine:
             elif self.reading.figure_end == "reference":  # the unregulated wheel there stops both
                 ref = self._reference_wheel()
                 reached = np.take_along_axis(reached, ref[:, None], axis=1) & np.ones((1, 2), np.bool_)
+            elif self.reading.figure_end == "sum":  # the summed ticks at the summed targets stop both
+                reached = (progress.sum(axis=1) >= fig.target.sum(axis=1))[:, None] & np.ones(
+                    (1, 2), np.bool_
+                )
         self.stopped = np.where(mask[:, None], was_stopped | reached, was_stopped)
 
         # eq. 1.3.2 on direction-normalised ticks: e = v_d* − (D_r dT_r − D_l dT_l)
@@ -266,6 +271,9 @@ class SteererEngine:
         if self.profile.drive == "dd" and self.reading.figure_end == "reference":
             ref = self._reference_wheel()
             reached = np.take_along_axis(reached, ref[:, None], axis=1) & np.ones((1, 2), np.bool_)
+        elif self.profile.drive == "dd" and self.reading.figure_end == "sum":
+            total = progress.sum(axis=1) >= self.figure.target.sum(axis=1)
+            reached = total[:, None] & np.ones((1, 2), np.bool_)
         return self._stop_after(progress, self.stopped | reached)
 
     def _stop_after(self, progress: IntArray, braked: BoolArray) -> IntArray:
@@ -281,6 +289,8 @@ class SteererEngine:
         elif self.reading.figure_end == "reference":  # the regulated wheel runs on to the end
             regulated = np.arange(2)[None, :] != self._reference_wheel()[:, None]
             remaining = np.where(regulated, -1, remaining)
+        elif self.reading.figure_end == "sum":  # no wheel's own count ends it: the sample does
+            remaining = np.full_like(remaining, -1)
         return np.where(braked, 0, remaining)
 
     def _reference_wheel(self) -> IntArray:
