@@ -139,12 +139,13 @@ def _run(
     seeds: int,
     controller: ControllerName,
     navigator: bool = False,
+    first_seed: int = 0,
 ) -> list[Cell]:
     """B is the steerer's odometry, or with `navigator` the RotationNavigator's own estimate."""
     figures: list[Figure] = []
     for power, target, _, _ in cells:
         figures.extend([make(target, power=power)] * seeds)
-    seed_list = [s for _ in cells for s in range(seeds)]
+    seed_list = [s for _ in cells for s in range(first_seed, first_seed + seeds)]
     result = simulate_batch(profile, figures, seed_list, controller=controller, correct=False)  # 2006: none
     targets = np.repeat([t for _, t, _, _ in cells], seeds).astype(np.float64)
     if make is Translate:
@@ -173,8 +174,9 @@ def navigator_estimate(
     return np.asarray(result.ticks.mean(axis=1) / Constants.of(profile).tpc, dtype=np.float64)
 
 
-def calibrate(profile: DriveParameters, seeds: int = 10) -> Calibration:
-    """Every cell of tables 4.1–4.4 (services/data) on `seeds` robots (seeds 0..seeds−1) each."""
+def calibrate(profile: DriveParameters, seeds: int = 10, first_seed: int = 0) -> Calibration:
+    """Every cell of tables 4.1–4.4 (services/data) on `seeds` robots each, seeds
+    first_seed..first_seed+seeds−1 (another first seed: a check held out from a fit's robots)."""
     translate = [(r.power, r.size, r.m[0], r.b[0]) for r in seed_table("table_4_1")]
     rotate = [(r.power, r.size, r.m[2], r.b[2]) for r in seed_table("table_4_3")]
     open_translate = [(r.power, r.size, r.m[0], r.b[0]) for r in seed_table("table_4_2")]
@@ -184,10 +186,10 @@ def calibrate(profile: DriveParameters, seeds: int = 10) -> Calibration:
     nav = navigator_setup(profile, NAVIGATOR_WHEEL_DIAMETER_CM)  # a polling loop: the tick
     return Calibration(
         seeds,
-        _run(lejon, translate, Translate, seeds, "lejon2006"),
-        _run(lejon, rotate, Rotate, seeds, "lejon2006"),
-        _run(nav, open_translate, Translate, seeds, "open-loop", navigator=True),
-        _run(nav, open_rotate, Rotate, seeds, "open-loop", navigator=True),
+        _run(lejon, translate, Translate, seeds, "lejon2006", first_seed=first_seed),
+        _run(lejon, rotate, Rotate, seeds, "lejon2006", first_seed=first_seed),
+        _run(nav, open_translate, Translate, seeds, "open-loop", navigator=True, first_seed=first_seed),
+        _run(nav, open_rotate, Rotate, seeds, "open-loop", navigator=True, first_seed=first_seed),
     )
 
 

@@ -12,7 +12,7 @@ the result is never worse than the start. Pure: the clock comes in as `out_of_ti
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
@@ -51,25 +51,50 @@ plausible for LEGO robots; `--parameters NAME=LO:HI` sets others). The spreads (
 the scatter more than the means, so they are not fitted by default."""
 
 TOLERANCE = {"x_cm": 3.0, "y_cm": 3.0, "theta_deg": 10.0}
-"""The scale of a residual in the loss: the calibration targets (±3 cm, ±10°)."""
+"""A cell's value is met within ±this: the calibration targets (±3 cm, ±10°)."""
 
-POPSIZE = 3
-"""Differential evolution's population per parameter: small, because one evaluation drives
-the whole table; the profile's own values are one member."""
+SMOOTH_WIDTH = 0.25
+"""The count's edge is blurred over about ±this share of the tolerance (`p_within`)."""
 
-LOCAL_SPREAD = 0.1
+SMOOTH_WEIGHT = 0.1
+"""Weight of the bounded smooth term z²/(1+z²) beside the count: small, so a cell brought
+within its tolerance outweighs any shrinking of the misses."""
+
+NOISE_SHARE = 1.0 / 3.0
+"""The seeds' standard error of a simulated mean may be at most this share of its tolerance
+(`runs_for_noise`): the noise of the fit's robots stays well below what it is judged on."""
+
+MAX_RUNS = 60
+"""At most this many runs per cell: a 400 cm TRANSLATE at P7 would need ~180 for NOISE_SHARE."""
+
+POPSIZE = 1
+"""Differential evolution's population per parameter (12 for the 12 default parameters): one
+evaluation drives the whole table (~1.5 s for tables 4.1-4.4), so five minutes on this machine
+are 70-190 evaluations; a small population gets 6-15 generations out of them, a population of
+3 per parameter 2-5. The profile's own values are one member."""
+
+LOCAL_SPREAD = 0.03
 """A local search starts its population within ±this share of each parameter's range around
-the profile's values: a refit of a calibrated profile spends its budget near it."""
+the profile's values: a refit of a calibrated profile spends its budget near it (±0.6 % of the
+rolling diameter, 2.4 cm over 400 cm: about the tolerance)."""
+
+RECOMBINATION = 0.3
+"""Differential evolution's crossover: a trial takes ~30 % of its parameters from the mutant,
+the rest from its parent, a step near the start rather than a jump in all twelve."""
 
 Search = Literal["local", "global"]
 
 
 @dataclass(frozen=True)
 class Simulated:
-    """Simulated means of one cell: M (ground truth) and B (what the drive computed), x/y/θ."""
+    """Simulated means of one cell over its runs: M (ground truth) and B (what the drive
+    computed), x/y/θ, and the standard error of each mean (sd over the runs / √runs)."""
 
     m: tuple[float, float, float]
     b: tuple[float, float, float]
+    m_se: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    b_se: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    runs: int = 1
 
 
 @dataclass(frozen=True)
@@ -79,14 +104,20 @@ class Residual:
     """`M x_cm`, `B theta_deg`, ..."""
     measured: float
     simulated: float
+    se: float = 0.0
+    """Standard error of the simulated mean: the seeds' noise."""
 
     @property
     def residual(self) -> float:
         return self.simulated - self.measured
 
     @property
+    def tolerance(self) -> float:
+        return TOLERANCE[self.quantity.split()[1]]
+
+    @property
     def within(self) -> bool:
-        return abs(self.residual) <= TOLERANCE[self.quantity.split()[1]]
+        return abs(self.residual) <= self.tolerance
 
 
 def _software(profile: DriveParameters, row: Measurement) -> tuple[DriveParameters, ControllerName]:
@@ -109,32 +140,44 @@ def check_rows(profile: DriveParameters, rows: Sequence[Measurement]) -> None:
             )
 
 
-def simulate_table(profile: DriveParameters, rows: Sequence[Measurement], runs: int) -> list[Simulated]:
-    """Each row driven `runs` times (seeds 0..runs−1); one batch per software and stop rule."""
+def _stats(values: Sequence[npt.NDArray[np.float64]]) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    n = len(values[0])
+    means = tuple(float(np.mean(a)) for a in values)
+    se = tuple(float(np.std(a, ddof=1)) / math.sqrt(n) if n > 1 else 0.0 for a in values)
+    return means, se
+
+
+def simulate_table(
+    profile: DriveParameters, rows: Sequence[Measurement], runs: int | Sequence[int]
+) -> list[Simulated]:
+    """Row i driven runs[i] times (robots of seeds 0..runs[i]−1: common random numbers, the
+    same robots for every candidate); one batch per software and stop rule."""
+    counts = [runs] * len(rows) if isinstance(runs, int) else list(runs)
     groups: dict[tuple[str, str], list[int]] = {}
     for i, row in enumerate(rows):
         groups.setdefault((row.controller, row.stop), []).append(i)
     out: dict[int, Simulated] = {}
     for members in groups.values():
         setup, controller = _software(profile, rows[members[0]])
-        figures: list[Figure] = [rows[i].figure for i in members for _ in range(runs)]
+        figures: list[Figure] = [rows[i].figure for i in members for _ in range(counts[i])]
         software = rows[members[0]].controller
         correct = False if software in ("lejon2006", "rotation-navigator") else None  # 2006: no MoveMentor
-        seeds = list(range(runs)) * len(members)
+        seeds = [s for i in members for s in range(counts[i])]
         result = simulate_batch(setup, figures, seeds, controller=controller, correct=correct)
         tpc = Constants.of(setup).tpc
-        for k, i in enumerate(members):
-            part = slice(k * runs, (k + 1) * runs)
-            m = (result.truth_x[part], result.truth_y[part], result.truth_theta_deg[part])
-            means = tuple(float(np.mean(a)) for a in m)
+        first = 0
+        for i in members:
+            part = slice(first, first + counts[i])
+            first += counts[i]
+            m, m_se = _stats((result.truth_x[part], result.truth_y[part], result.truth_theta_deg[part]))
             if rows[i].controller != "rotation-navigator":
-                b = (result.odo_x[part], result.odo_y[part], result.odo_theta_deg[part])
-                b_means = tuple(float(np.mean(a)) for a in b)
+                b, b_se = _stats((result.odo_x[part], result.odo_y[part], result.odo_theta_deg[part]))
             elif isinstance(rows[i].figure, Translate):  # it sees neither y nor θ (table 4.2)
-                b_means = (float(np.mean(result.ticks[part].mean(axis=1))) / tpc, 0.0, 0.0)
+                (bx,), (bx_se,) = _stats((result.ticks[part].mean(axis=1) / tpc,))
+                b, b_se = (bx, 0.0, 0.0), (bx_se, 0.0, 0.0)
             else:  # it reports the commanded angle (table 4.4)
-                b_means = (0.0, 0.0, rows[i].size)
-            out[i] = Simulated(means, b_means)  # type: ignore[arg-type]
+                b, b_se = (0.0, 0.0, rows[i].size), (0.0, 0.0, 0.0)
+            out[i] = Simulated(m, b, m_se, b_se, counts[i])  # type: ignore[arg-type]
     return [out[i] for i in range(len(rows))]
 
 
@@ -142,17 +185,125 @@ def residuals(rows: Sequence[Measurement], simulated: Sequence[Simulated]) -> li
     """Every measured value of every row against its simulated mean."""
     out = []
     for i, (row, sim) in enumerate(zip(rows, simulated, strict=True)):
-        for which, measured, values in (("M", row.m, sim.m), ("B", row.b, sim.b)):
-            for q, value, s in zip(POSE, measured, values, strict=True):
+        for which, measured, values, errors in (("M", row.m, sim.m, sim.m_se), ("B", row.b, sim.b, sim.b_se)):
+            for q, value, s, se in zip(POSE, measured, values, errors, strict=True):
                 if value is not None:
-                    out.append(Residual(i, f"{which} {q}", value, s))
+                    out.append(Residual(i, f"{which} {q}", value, s, se))
     return out
 
 
-def loss(res: Sequence[Residual]) -> float:
-    """Mean soft-L1 of the residuals over their tolerance: quadratic within, linear beyond."""
-    z = np.array([r.residual / TOLERANCE[r.quantity.split()[1]] for r in res])
-    return float(np.mean(2.0 * (np.sqrt(1.0 + z * z) - 1.0)))
+def runs_for_noise(
+    simulated: Sequence[Simulated], rows: Sequence[Measurement], runs: int, max_runs: int
+) -> list[int]:
+    """Runs per row so that the seeds' standard error of each of its means is at most
+    NOISE_SHARE of the tolerance (sd from a pilot `simulated`), within runs..max_runs: a
+    TRANSLATE of 400 cm scatters ±5-13 cm from robot to robot and needs ~60 robots for ±1 cm,
+    a ROTATE of 45° a few."""
+    out = []
+    for res in _by_row(residuals(rows, simulated), len(rows)):
+        worst = max((r.se * math.sqrt(simulated[r.row].runs) / r.tolerance for r in res), default=0.0)
+        out.append(min(max_runs, max(runs, math.ceil((worst / NOISE_SHARE) ** 2))))
+    return out
+
+
+def _by_row(res: Sequence[Residual], n: int) -> list[list[Residual]]:
+    out: list[list[Residual]] = [[] for _ in range(n)]
+    for r in res:
+        out[r.row].append(r)
+    return out
+
+
+def p_within(residual: float, tolerance: float, se: float) -> float:
+    """Probability that the mean lies within ±tolerance of the measurement: the residual blurred
+    by a normal of σ = √(se² + (SMOOTH_WIDTH·tolerance)²), the seeds' noise plus a smoothing that
+    gives the count a slope near its edge (0.5 at the edge, 0.98 at half the tolerance)."""
+    sigma = math.hypot(se, SMOOTH_WIDTH * tolerance)
+    return _phi((tolerance - residual) / sigma) - _phi((-tolerance - residual) / sigma)
+
+
+def _phi(z: float) -> float:
+    return 0.5 * (1.0 + math.erf(z / math.sqrt(2.0)))
+
+
+def figure_groups(rows: Sequence[Measurement]) -> list[list[int]]:
+    """Rows that differ only in the power level (same figure and size, software, stop rule),
+    two or more: the calibration judges table 4.3 by the mean over the power levels."""
+    keys: dict[tuple[object, ...], list[int]] = {}
+    for i, row in enumerate(rows):
+        f = row.figure
+        keys.setdefault((type(f).__name__, row.label().split(" P")[0], row.controller, row.stop), []).append(
+            i
+        )
+    return [members for members in keys.values() if len(members) > 1]
+
+
+def group_residuals(rows: Sequence[Measurement], res: Sequence[Residual]) -> list[Residual]:
+    """Per group of `figure_groups` and quantity, the mean residual over the power levels (a
+    Residual of the means; its row is the group's first): table 4.3's M overshoot is judged so."""
+    by_row = _by_row(res, len(rows))
+    out = []
+    for members in figure_groups(rows):
+        quantities: dict[str, list[Residual]] = {}
+        for i in members:
+            for r in by_row[i]:
+                quantities.setdefault(r.quantity, []).append(r)
+        for q, rs in quantities.items():
+            if len(rs) < 2:
+                continue
+            se = math.sqrt(sum(r.se**2 for r in rs)) / len(rs)
+            mean = Residual(
+                members[0],
+                q,
+                float(np.mean([r.measured for r in rs])),
+                float(np.mean([r.simulated for r in rs])),
+                se,
+            )
+            out.append(mean)
+    return out
+
+
+@dataclass(frozen=True)
+class Score:
+    loss: float
+    cells_within: int
+    """Cells whose every measured value is within its tolerance (what `lejon calibrate` counts)."""
+    cells: int
+    groups_within: int
+    """Means over the power levels (per figure and quantity, `group_residuals`) within."""
+    groups: int
+    expected_misses: float
+    """Cells and groups expected outside their tolerance, Σ 1 − Π p_within."""
+
+
+def score(rows: Sequence[Measurement], res: Sequence[Residual], means_only: Collection[int] = ()) -> Score:
+    """The loss the fit minimises, in [0, 1 + SMOOTH_WEIGHT]: the share of the cells expected
+    outside their tolerance — a cell counts once however far out, so a cell no parameter can meet
+    (table 4.1 at P0, 4.4's 148° at P0) cannot dominate — plus SMOOTH_WEIGHT times the mean of
+    z²/(1+z²), z = residual / tolerance, over their values: a small, bounded term that still has
+    a slope inside the tolerance and far outside it. The rows in `means_only` count by the means
+    of their measured (M) values over the power levels instead (`group_residuals`, one term per
+    figure and quantity): a table whose cells scatter from power to power more than any model,
+    judged as `lejon calibrate` judges table 4.3 (its B, the 2006 odometry, is ~6° off the
+    model's in every angle whatever the parameters: it would pull M to its edge)."""
+    cells = [c for i, c in enumerate(_by_row(res, len(rows))) if c and i not in means_only]
+    groups = [g for g in group_residuals(rows, res) if g.row in means_only and g.quantity[0] == "M"]
+    terms = cells + [[g] for g in groups]
+    if not terms:
+        raise InvalidInput("measurements", "no measured value to fit")
+    misses = sum(1.0 - math.prod(p_within(r.residual, r.tolerance, r.se) for r in t) for t in terms)
+    z2 = np.array([(r.residual / r.tolerance) ** 2 for t in terms for r in t])
+    return Score(
+        misses / len(terms) + SMOOTH_WEIGHT * float(np.mean(z2 / (1.0 + z2))),
+        sum(all(r.within for r in c) for c in cells),
+        len(cells),
+        sum(g.within for g in groups),
+        len(groups),
+        misses,
+    )
+
+
+def loss(rows: Sequence[Measurement], res: Sequence[Residual], means_only: Collection[int] = ()) -> float:
+    return score(rows, res, means_only).loss
 
 
 def with_parameters(profile: DriveParameters, values: dict[str, float]) -> DriveParameters:
@@ -202,6 +353,8 @@ class FitResult:
     generations: int
     converged: bool
     """The optimiser met its tolerance (else it ran out of time or generations)."""
+    runs: list[int]
+    """The runs of every row (`runs_for_noise`), the same at every evaluation."""
 
 
 def fit(
@@ -211,15 +364,24 @@ def fit(
     *,
     runs: int,
     seed: int,
+    max_runs: int | None = None,
+    means_only: Collection[int] = (),
     out_of_time: Callable[[], bool] = lambda: False,
     progress: Callable[[Progress], None] | None = None,
     max_generations: int = 1000,
     search: Search = "local",
+    popsize: int = POPSIZE,
+    spread: float = LOCAL_SPREAD,
+    mutation: float | tuple[float, float] = (0.5, 1.0),
+    recombination: float = RECOMBINATION,
 ) -> FitResult:
     """The parameters in `bounds` that minimise `loss` on `rows`; the others stay the profile's.
 
-    `global` spreads the first population over the whole bounds (latin hypercube), `local`
-    within LOCAL_SPREAD of the profile's values; either way the profile's values are a member."""
+    Each row runs `runs` times, or with `max_runs` as many as `runs_for_noise` asks of the
+    profile's own scatter (a pilot evaluation), up to max_runs; the rows in `means_only` count in
+    the loss by their means over the power levels only (`score`). `global` spreads the first
+    population over the whole bounds (latin hypercube), `local` within LOCAL_SPREAD of the
+    profile's values; either way the profile's values are a member."""
     from scipy.optimize import (
         Bounds,
         differential_evolution,
@@ -230,11 +392,15 @@ def fit(
     start = {n: float(min(max(getattr(profile.sim, n), bounds[n][0]), bounds[n][1])) for n in names}
     x0 = np.array([start[n] for n in names])
     lo, hi = np.array([bounds[n][0] for n in names]), np.array([bounds[n][1] for n in names])
+    counts = [runs] * len(rows)
+    if max_runs is not None and max_runs > runs:
+        pilot = simulate_table(with_parameters(profile, start), rows, runs)
+        counts = runs_for_noise(pilot, rows, runs, max_runs)
     init: Literal["latinhypercube"] | npt.NDArray[np.float64] = "latinhypercube"
     if search == "local":
-        size = max(5, POPSIZE * len(names))
+        size = max(5, popsize * len(names))
         unit = np.random.default_rng(seed).uniform(-1.0, 1.0, (size, len(names)))
-        near = np.clip(x0 + unit * LOCAL_SPREAD * (hi - lo), lo, hi)
+        near = np.clip(x0 + unit * spread * (hi - lo), lo, hi)
         near[0] = x0
         init = near
     best: list[tuple[float, dict[str, float]]] = []
@@ -250,7 +416,8 @@ def fit(
             return math.inf  # the generation runs out at once; the best so far stands
         values = dict(zip(names, key, strict=True))
         try:
-            value = loss(residuals(rows, simulate_table(with_parameters(profile, values), rows, runs)))
+            simulated = simulate_table(with_parameters(profile, values), rows, counts)
+            value = loss(rows, residuals(rows, simulated), means_only)
         except SimulationStuck:
             value = math.inf
         count += 1
@@ -273,7 +440,9 @@ def fit(
         objective,
         Bounds(lo, hi),
         x0=x0,
-        popsize=POPSIZE,
+        popsize=popsize,
+        mutation=mutation,
+        recombination=recombination,
         init=init,
         maxiter=max_generations,
         seed=seed,
@@ -290,4 +459,5 @@ def fit(
         count,
         generation,
         bool(result.success) and not out_of_time(),
+        counts,
     )

@@ -12,7 +12,20 @@ from lejon_bus.profile import load_profile, parse_profile, profile_text
 from schemas.figures import Curve, Rotate, Translate
 from services.calibration import calibrate
 from services.cli.main import main
-from services.fit import Search, fit, parse_parameters, residuals, simulate_table, with_parameters
+from services.fit import (
+    Residual,
+    Search,
+    Simulated,
+    figure_groups,
+    fit,
+    p_within,
+    parse_parameters,
+    residuals,
+    runs_for_noise,
+    score,
+    simulate_table,
+    with_parameters,
+)
 from services.measurements import COLUMNS, Measurement, parse_table, read_table, read_tables
 from services.profile_patch import patch_profile
 
@@ -108,6 +121,65 @@ def test_parameters_take_default_or_given_bounds() -> None:
             parse_parameters([spec])
 
 
+def test_p_within_blurs_the_tolerance_by_the_seeds_noise() -> None:
+    # σ = √(se² + (0.25 t)²); t = 3 cm, se = 0: σ = 0.75, so Φ(±4), Φ(0) − Φ(−8), Φ(−2) − Φ(−10)
+    assert p_within(0.0, 3.0, 0.0) == pytest.approx(0.9999367, abs=1e-7)
+    assert p_within(3.0, 3.0, 0.0) == pytest.approx(0.5, abs=1e-9)  # on the edge
+    assert p_within(-4.5, 3.0, 0.0) == pytest.approx(0.0227501, abs=1e-7)
+    assert p_within(0.0, 3.0, 1.0) == pytest.approx(0.9836049, abs=1e-7)  # σ = 1.25: Φ(±2.4)
+    assert p_within(3.0, 3.0, 1.0) == pytest.approx(0.5 - 7.9e-7, abs=1e-8)  # Φ(0) − Φ(−4.8)
+
+
+def _two_cells(residual: float, second: float = 100) -> tuple[list[Measurement], list[Residual]]:
+    """TRANSLATE 100 cm at P1 met exactly, and `second` cm at P2 missed by `residual`."""
+    rows = [
+        Measurement(Translate(d, power=p), "lejon2006", "sample", (d, None, None), (None,) * 3, 5)
+        for p, d in ((1, 100), (2, second))
+    ]
+    return rows, [Residual(0, "M x_cm", 100, 100), Residual(1, "M x_cm", second, second + residual)]
+
+
+def test_the_loss_counts_cells_or_means_over_the_power_levels_by_hand() -> None:
+    rows, res = _two_cells(4.5)
+    assert figure_groups(rows) == [[0, 1]]
+    got = score(rows, res)
+    # cells P1 (r = 0: 1 − 0.9999367) and P2 (r = 4.5: 1 − 0.0227501), 2 terms, plus
+    # 0.1 · mean(0, 1.5²/(1 + 1.5²)) for z = 0, 1.5
+    assert got.expected_misses == pytest.approx(0.977313, abs=1e-6)
+    assert got.loss == pytest.approx(0.977313 / 2 + 0.1 * (2.25 / 3.25) / 2, abs=1e-6)
+    assert (got.cells_within, got.cells, got.groups) == (1, 2, 0)
+    # judged by the mean over the power levels (table 4.3): one term, r = 2.25: Φ(1) − Φ(−7)
+    means = score(rows, res, means_only={0, 1})
+    assert means.expected_misses == pytest.approx(1 - 0.8413447, abs=1e-6)
+    assert means.loss == pytest.approx(1 - 0.8413447 + 0.1 * 0.75**2 / (1 + 0.75**2), abs=1e-6)
+    assert (means.cells, means.groups_within, means.groups) == (0, 1, 1)
+    # two sizes, no group: a cell far out costs hardly more than one just out (the cap), the
+    # difference is the smooth term's alone, 0.1 · (60²/(1+60²) − 2²/(1+2²)) / 2 for t = 3 cm
+    far, near = score(*_two_cells(180.0, 50)).loss, score(*_two_cells(6.0, 50)).loss
+    assert far - near == pytest.approx(0.1 * (3600 / 3601 - 4 / 5) / 2, abs=1e-4)
+    inside = [score(*_two_cells(r, 50)).loss for r in (0.5, 1.0, 2.0, 3.0)]
+    assert inside == sorted(inside) and inside[0] < inside[1]  # a slope inside the tolerance
+
+
+def test_runs_for_noise_asks_a_third_of_the_tolerance_of_the_seeds() -> None:
+    rows, _ = _two_cells(0.0)
+    rows = [*rows, rows[0]]
+    # sd over the 10 runs 3, 6, 30 cm: (sd / 3 cm / (1/3))² = 9 (→ 10, the least), 36, 900 (→ 60)
+    sims = [
+        Simulated((100.0, 0.0, 0.0), (0.0,) * 3, (sd / 10**0.5, 0.0, 0.0), (0.0,) * 3, 10)
+        for sd in (3, 6, 30)
+    ]
+    assert runs_for_noise(sims, rows, 10, 60) == [10, 36, 60]
+
+
+def test_a_row_runs_its_own_number_of_robots() -> None:
+    rows = [r for r in read_table("table_4_1") if r.power == 3 and r.size in (50, 200)]
+    both = simulate_table(load_profile("didi"), rows, [2, 3])
+    alone = [simulate_table(load_profile("didi"), [row], n)[0] for row, n in zip(rows, (2, 3), strict=True)]
+    assert both == alone and [s.runs for s in both] == [2, 3]
+    assert both[1].m_se[0] > 0
+
+
 def _table_of(profile_values: dict[str, float], runs: int) -> list[Measurement]:
     """A table the simulator itself produced, with known parameters."""
     cells = [Translate(200, power=5), Rotate(180, power=5)]
@@ -178,6 +250,9 @@ def test_cli_writes_the_fitted_profile(tmp_path: Path, capsys: pytest.CaptureFix
     assert main(["fit", "--profile", "nxt", "--measurements", "table_4_1", "--budget", "1"]) == 2
     assert "velocity_vector gives 0 ticks per time base at level 0" in capsys.readouterr().err
     assert main(["fit", "--measurements", "/nonexistent.csv"]) == 2
+    assert main(["fit", "--measurements", "table_4_1", "--means-only", "table_4_3"]) == 2
+    assert "means_only: 'table_4_3' is not one of the --measurements tables" in capsys.readouterr().err
+    assert main(["fit", "--measurements", "table_4_1", "--runs", "10", "--max-runs", "5"]) == 2
 
 
 def test_a_seed_cell_simulates_as_lejon_calibrate_runs_it() -> None:

@@ -13,12 +13,14 @@ from lejon_bus.errors import InvalidInput
 from lejon_bus.profile import parse_profile, profile_text
 from services.fit import (
     BOUNDS,
+    MAX_RUNS,
     Progress,
     Residual,
     Search,
     fit,
     parse_parameters,
     residuals,
+    score,
     simulate_table,
     with_parameters,
 )
@@ -43,7 +45,21 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         metavar="NAME[=LO:HI]",
         help="the [sim] parameters to fit (default: all of the physical ones with default bounds)",
     )
-    p.add_argument("--runs", type=int, default=10, help="simulated runs (seeds 0..N-1) per cell")
+    p.add_argument(
+        "--means-only",
+        nargs="+",
+        default=[],
+        metavar="TABLE",
+        help="tables (as given to --measurements) judged by their means over the power levels only",
+    )
+    p.add_argument("--runs", type=int, default=10, help="simulated runs (seeds 0..N-1) per cell, at least")
+    p.add_argument(
+        "--max-runs",
+        type=int,
+        default=MAX_RUNS,
+        metavar="N",
+        help="more runs for a cell whose robots scatter, up to N (= --runs: every cell --runs)",
+    )
     p.add_argument("--budget", type=float, default=240.0, metavar="S", help="time budget in seconds")
     p.add_argument("--seed", type=int, default=0, help="the optimiser's random seed")
     p.add_argument(
@@ -99,13 +115,24 @@ def residual_table(rows: Sequence[Measurement], before: list[Residual], after: l
 def _fit(args: argparse.Namespace) -> int:
     if args.runs < 1:
         raise InvalidInput("runs", f"must be at least 1, got {args.runs}")
+    if args.max_runs < args.runs:
+        raise InvalidInput("max_runs", f"must be at least --runs ({args.runs}), got {args.max_runs}")
     if not args.budget > 0:
         raise InvalidInput("budget", f"must be a positive number of seconds, got {args.budget}")
     if args.seed < 0:
         raise InvalidInput("seed", f"must be a non-negative integer, got {args.seed}")
     text, source = profile_text(args.profile)
     profile = parse_profile(text, source)
-    rows = read_tables(args.measurements)
+    unknown = [t for t in args.means_only if t not in args.measurements]
+    if unknown:
+        raise InvalidInput("means_only", f"{unknown[0]!r} is not one of the --measurements tables")
+    rows: list[Measurement] = []
+    means_only: set[int] = set()
+    for name in args.measurements:
+        table = read_tables([name])
+        if name in args.means_only:
+            means_only.update(range(len(rows), len(rows) + len(table)))
+        rows += table
     bounds = parse_parameters(args.parameters)
     deadline = time.monotonic() + args.budget
     bar = Bar(args.budget)
@@ -115,6 +142,8 @@ def _fit(args: argparse.Namespace) -> int:
         rows,
         bounds,
         runs=args.runs,
+        max_runs=args.max_runs,
+        means_only=means_only,
         seed=args.seed,
         out_of_time=lambda: time.monotonic() > deadline,
         progress=bar,
@@ -123,12 +152,17 @@ def _fit(args: argparse.Namespace) -> int:
     bar.close()
     elapsed = time.monotonic() - t0
     fitted = with_parameters(profile, result.best)
-    before = residuals(rows, simulate_table(profile, rows, args.runs))  # the profile as it is
-    after = residuals(rows, simulate_table(fitted, rows, args.runs))
+    before = residuals(rows, simulate_table(profile, rows, result.runs))  # the profile as it is
+    after = residuals(rows, simulate_table(fitted, rows, result.runs))
+    s0, s1 = score(rows, before, means_only), score(rows, after, means_only)
+    runs = f"{min(result.runs)}"
+    if min(result.runs) != max(result.runs):
+        runs += f"-{max(result.runs)}"
+    means = f" --means-only {' '.join(args.means_only)}" if args.means_only else ""
     print(
-        f"`lejon fit --profile {args.profile} --measurements {' '.join(args.measurements)}` — "
-        f"{len(rows)} cells, {args.runs} runs each, {args.search} search, seed {args.seed}: "
-        f"{result.evaluations} evaluations, "
+        f"`lejon fit --profile {args.profile} --measurements {' '.join(args.measurements)}{means}` — "
+        f"{len(rows)} cells, {runs} runs per cell ({sum(result.runs)} robots), {args.search} search, "
+        f"seed {args.seed}: {result.evaluations} evaluations, "
         f"{result.generations} generations in {elapsed:.0f} s "
         f"({'converged' if result.converged else 'stopped by the budget or the generations'})"
     )
@@ -141,7 +175,9 @@ def _fit(args: argparse.Namespace) -> int:
         print(f"| {name} | {lo:g}..{hi:g} | {own:.5g}{clipped} | {result.best[name]:.5g} |")
     print()
     print(
-        f"Loss {result.start_loss:.4f} → {result.best_loss:.4f}; values within ±3 cm / ±10°: "
+        f"Loss {result.start_loss:.4f} → {result.best_loss:.4f}; cells with every value within ±3 cm / "
+        f"±10°: {s0.cells_within} → {s1.cells_within} of {s1.cells}; means over the power levels "
+        f"within: {s0.groups_within} → {s1.groups_within} of {s1.groups}; values within: "
         f"{sum(r.within for r in before)} → {sum(r.within for r in after)} of {len(after)}."
     )
     print()

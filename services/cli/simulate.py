@@ -43,7 +43,14 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
     p = sub.add_parser("calibrate", help="the simulator against the seed's tables 4.1-4.4 (markdown)")
     p.add_argument("--profile", default="didi", metavar="NAME|PATH")
-    p.add_argument("--seeds", type=int, default=30, help="robots (seeds 0..N-1) per table cell")
+    p.add_argument("--seeds", type=int, default=30, help="robots (seeds K..K+N-1) per table cell")
+    p.add_argument(
+        "--first-seed",
+        type=int,
+        default=0,
+        metavar="K",
+        help="the first robot's seed (default 0; another K: robots held out from a fit's)",
+    )
     p.set_defaults(func=_calibrate)
 
 
@@ -159,7 +166,11 @@ def _calibrate(args: argparse.Namespace) -> int:
         raise InvalidInput("seeds", f"must be at least 1, got {args.seeds}")
     profile = load_profile(args.profile)
     command = "lejon calibrate" if args.profile == "didi" else f"lejon calibrate --profile {args.profile}"
+    if args.first_seed < 0:
+        raise InvalidInput("first_seed", f"must be a non-negative integer, got {args.first_seed}")
     if args.seeds != 30:
         command += f" --seeds {args.seeds}"
-    print(markdown(calibrate(profile, args.seeds), command), end="")
+    if args.first_seed:
+        command += f" --first-seed {args.first_seed}"
+    print(markdown(calibrate(profile, args.seeds, args.first_seed), command), end="")
     return 0
