@@ -265,3 +265,11 @@ def test_a_seed_cell_simulates_as_lejon_calibrate_runs_it() -> None:
     got = simulate_table(load_profile("didi"), rows, 2)
     assert (got[0].m[0], got[0].b[0]) == pytest.approx((lejon.sim_m, lejon.sim_b), abs=1e-9)
     assert (got[1].m[0], got[1].b[0]) == pytest.approx((nav.sim_m, nav.sim_b), abs=1e-9)
+
+
+def test_calibrate_from_another_first_seed_holds_out_the_fit_s_robots() -> None:
+    didi = load_profile("didi")
+    both, first, second = calibrate(didi, 2), calibrate(didi, 1), calibrate(didi, 1, first_seed=1)
+    for b, one, two in zip(both.translate, first.translate, second.translate, strict=True):
+        assert b.sim_m == pytest.approx((one.sim_m + two.sim_m) / 2, abs=1e-9)
+    assert main(["calibrate", "--seeds", "1", "--first-seed", "-1"]) == 2
