@@ -1,13 +1,13 @@
 """`lejon fit`: the simulator's physical `[sim]` parameters fitted to a measurement table.
 
-Every cell of the table is driven `runs` times on the batch simulation (robots of seeds
-0..runs−1, the same robots at every evaluation, so the objective is deterministic), and the
-simulated means of M and B are set against the measured ones. The objective is the mean of a
-soft-L1 loss of each residual over its tolerance (3 cm, 10°: the calibration targets), so one
-wild cell (table 4.4 at power 0) cannot dominate it. The optimiser is scipy's differential
+Every cell of the table is driven on the batch simulation, each on as many robots as its
+scatter asks (`runs_for_noise`; seeds 0..n−1, the same robots at every evaluation: common
+random numbers, so the objective is deterministic), and the simulated means of M and B are set
+against the measured ones. The loss is what the calibration is judged by: the cells expected
+outside their tolerance (±3 cm, ±10°), each a smoothed hinge capped at one cell, so a cell no
+model meets (table 4.1 at P0) cannot dominate (`score`). The optimiser is scipy's differential
 evolution within physical bounds, started with the profile's own values in its population, so
-the result is never worse than the start. Pure: the clock comes in as `out_of_time`.
-"""
+the result is never worse than the start. Pure: the clock comes in as `out_of_time`."""
 
 from __future__ import annotations
 
@@ -69,9 +69,10 @@ MAX_RUNS = 60
 
 POPSIZE = 1
 """Differential evolution's population per parameter (12 for the 12 default parameters): one
-evaluation drives the whole table (~1.5 s for tables 4.1-4.4), so five minutes on this machine
-are 70-190 evaluations; a small population gets 6-15 generations out of them, a population of
-3 per parameter 2-5. The profile's own values are one member."""
+evaluation drives the whole table (1.5 s for tables 4.1-4.4 at load 1, 3-5 s for 4.1 + 4.3 on
+the shared machine), so 280 s are 60-190 evaluations; a population of 12 gets 4-7 generations
+out of 60-90 of them, one of 3 per parameter 2-5 out of 100-170. The profile's own values are
+one member."""
 
 LOCAL_SPREAD = 0.03
 """A local search starts its population within ±this share of each parameter's range around
