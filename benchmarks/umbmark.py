@@ -1,17 +1,21 @@
 """UMBmark on simulated robots of seeds 0..N-1 (each its own E_d, E_b), truth as measurement, in
 process (services.umbmark.simulate_umbmark: the loop `lejon umbmark` drives through the daemon).
 
-    .venv/bin/python benchmarks/umbmark.py [--profile nxt] [--seeds 20] [--side 100] [--runs 5]
-        [--iterations 1]
+    .venv/bin/python benchmarks/umbmark.py [--profile nxt] [--seeds 20] [--side 100] [--runs 40]
+        [--method exact|formulas] [--iterations 1] [--check-runs N] [--plot FILE.png]
 
 Per seed: the simulator's true E_d = d_r/d_l and E_b (effective axle / nominal, over the mean
-rolling diameter / nominal: what a heading from ticks sees), UMBmark's estimates (the corrected
-profile's D_R/D_L and axle / nominal), E_max,syst
-before and after the correction (UMBmark again with the corrected profile, same robot), its
-floor (the standard error of a centre of gravity after the correction: the run-to-run scatter
-that no correction of E_d and E_b takes out), and the odometry error |true − odometric end
-position| of a TRANSLATE 400 cm before and after. Asserts nothing; the figures are deterministic,
-only the run time is noisy on a shared machine.
+rolling diameter / nominal: what a heading from ticks sees), UMBmark's estimate (the corrected
+profile's D_R/D_L and axle / nominal) with its standard error (the exact fit's, from the runs'
+scatter), E_max,syst before and after the correction (UMBmark again with the corrected profile,
+same robot, on new slip noise: the simulator's `stream`, as the same robot drives new runs on
+another day; on the same noise the after-runs would repeat the before-runs' scatter, which the
+correction has absorbed, and flatter it), and the odometry error |true − odometric end position|
+of a TRANSLATE 400 cm before and after (both on one more stream of their own: a paired
+comparison). `--iterations k`: k corrections, each from a UMBmark on the last corrected profile
+(each on a stream of its own). Only what a user could measure enters the estimate (the return
+errors and the odometry's own figures); the simulator's draws are read here, to check it.
+Asserts nothing; the figures are deterministic, only the run time is noisy on a shared machine.
 """
 
 from __future__ import annotations
@@ -19,14 +23,26 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from pathlib import Path
 
 import numpy as np
 
 from lejon_bus.profile import load_profile
 from schemas.figures import Translate
+from schemas.profile import DriveParameters
 from services.harness import simulate
 from services.rcx_sim.physics import RcxSimBatch
-from services.umbmark import corrected_geometry, simulate_umbmark, with_geometry
+from services.umbmark import (
+    METHODS,
+    Umbmark,
+    corrected_geometry,
+    exact_geometry,
+    simulate_umbmark,
+    with_geometry,
+)
+
+T400_STREAM = 1000
+"""The slip noise of the TRANSLATE 400 cm check, apart from every UMBmark's."""
 
 
 def standard_error(points: tuple[tuple[float, float], ...]) -> float:
@@ -37,26 +53,54 @@ def standard_error(points: tuple[tuple[float, float], ...]) -> float:
     return float(math.sqrt(p.var(axis=0, ddof=1).sum() / len(p)))
 
 
+def t400_error(profile: DriveParameters, seed: int, runs: int) -> float:
+    """The mean odometry error of `runs` TRANSLATE 400 cm of this robot, each on its own noise."""
+    errors = []
+    for k in range(runs):
+        end = simulate(profile, [Translate(400.0)], seed=seed, stream=T400_STREAM + k)
+        errors.append(math.hypot(end.truth.x_cm - end.odometry.x_cm, end.truth.y_cm - end.odometry.y_cm))
+    return float(np.mean(errors))
+
+
+def true_geometry(profile: DriveParameters, seed: int) -> DriveParameters:
+    """The profile computing with the robot's own wheels and axle (the simulator's draws): the
+    floor under any correction, for the benchmark only."""
+    diameters, axle = RcxSimBatch(profile, [seed]).geometry()
+    return with_geometry(
+        profile,
+        {
+            "wheel_diameter_left_cm": float(diameters[0, 0]),
+            "wheel_diameter_right_cm": float(diameters[0, 1]),
+            "axle_effective_cm": float(axle[0]),
+        },
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--profile", default="nxt")
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--side", type=float, default=100.0)
-    parser.add_argument("--runs", type=int, default=5)
+    parser.add_argument("--runs", type=int, default=40, help="runs per direction of each UMBmark")
+    parser.add_argument("--method", choices=METHODS, default="exact")
     parser.add_argument("--iterations", type=int, default=1, help="corrections, each from the last UMBmark")
+    parser.add_argument("--check-runs", type=int, default=None, help="runs of the after-UMBmark (--runs)")
+    parser.add_argument("--t400-runs", type=int, default=5, help="TRANSLATE 400 cm runs per robot")
+    parser.add_argument("--plot", type=Path, default=None, help="seed 0's return positions, before/after")
     args = parser.parse_args()
     profile = load_profile(args.profile)
+    check_runs = args.check_runs or args.runs
     t0 = time.perf_counter()
     print(
-        f"UMBmark {args.profile}, square {args.side:g} cm, {args.runs} runs per direction, "
-        f"seeds 0..{args.seeds - 1}, {args.iterations} correction(s)"
+        f"UMBmark {args.profile}, square {args.side:g} cm, {args.runs} runs per direction "
+        f"({check_runs} after), seeds 0..{args.seeds - 1}, {args.iterations} correction(s), {args.method}"
     )
     print()
     print(
-        "| seed | E_d−1 true | est | E_b−1 true | est | E_max,syst before | after | ratio | floor "
-        "| T400 odo err before | after |"
+        "| seed | E_d−1 true | est (± sd) | E_b−1 true | est (± sd) | E_max,syst before | after | ratio "
+        "| floor | T400 odo err before | after | floor |"
     )
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     rows = []
     for seed in range(args.seeds):
         diameters, axle = RcxSimBatch(profile, [seed]).geometry()
@@ -64,14 +108,19 @@ def main() -> None:
         true_b = (axle[0] / profile.axle_cm) / (diameters[0].mean() / profile.wheel_diameter_cm) - 1.0
         before = after = simulate_umbmark(profile, args.side, args.runs, seed=seed)
         fixed = profile
-        for _ in range(args.iterations):  # UMBmark again on the corrected profile, corrected again
-            fixed = with_geometry(fixed, corrected_geometry(fixed, after))
-            after = simulate_umbmark(fixed, args.side, args.runs, seed=seed)
-        t400 = []
-        for p in (profile, fixed):
-            end = simulate(p, [Translate(400.0)], seed=seed)
-            t400.append(math.hypot(end.truth.x_cm - end.odometry.x_cm, end.truth.y_cm - end.odometry.y_cm))
-        floor = max(standard_error(after.cw), standard_error(after.ccw))
+        sd_d = sd_b = math.nan
+        for k in range(args.iterations):  # UMBmark again on the corrected profile, corrected again
+            if args.method == "exact":
+                fit = exact_geometry(after)
+                sd_d, sd_b = fit.e_d_sd, fit.e_b_sd
+            fixed = with_geometry(fixed, corrected_geometry(fixed, after, args.method))
+            runs = check_runs if k == args.iterations - 1 else args.runs
+            after = simulate_umbmark(fixed, args.side, runs, seed=seed, stream=k + 1)
+        if seed == 0 and args.plot is not None:
+            plot_pair(before, after, args.plot, f"{args.profile} seed 0")
+        oracle = true_geometry(profile, seed)
+        floor = simulate_umbmark(oracle, args.side, check_runs, seed=seed, stream=args.iterations)
+        t400 = [t400_error(p, seed, args.t400_runs) for p in (profile, fixed, oracle)]
         row = (
             true_d,
             (fixed.wheel_diameter_right_cm or 0.0) / (fixed.wheel_diameter_left_cm or 1.0) - 1.0,
@@ -79,43 +128,60 @@ def main() -> None:
             (fixed.axle_effective_cm or 0.0) / profile.axle_cm - 1.0,
             before.e_max_syst_cm,
             after.e_max_syst_cm,
-            *t400,
-            floor,
+            *t400[:2],
+            standard_error(after.cw),
+            sd_d,
+            sd_b,
+            floor.e_max_syst_cm,
+            t400[2],
         )
         rows.append(row)
         print(
-            f"| {seed} | {row[0] * 1e3:+.2f}‰ | {row[1] * 1e3:+.2f}‰ "
-            f"| {row[2] * 1e3:+.2f}‰ | {row[3] * 1e3:+.2f}‰ "
-            f"| {row[4]:.2f} | {row[5]:.2f} | {row[4] / row[5]:.1f}× | {row[8]:.2f} "
-            f"| {row[6]:.1f} | {row[7]:.1f} |",
+            f"| {seed} | {row[0] * 1e3:+.2f}‰ | {row[1] * 1e3:+.2f}‰ ± {row[9] * 1e3:.2f} "
+            f"| {row[2] * 1e3:+.2f}‰ | {row[3] * 1e3:+.2f}‰ ± {row[10] * 1e3:.2f} "
+            f"| {row[4]:.2f} | {row[5]:.2f} | {row[4] / row[5]:.1f}× | {row[11]:.2f} "
+            f"| {row[6]:.1f} | {row[7]:.1f} | {row[12]:.1f} |",
             flush=True,
         )
     a = np.array(rows)
-    within_d = np.abs(a[:, 1] - a[:, 0]) <= 0.2 * np.abs(a[:, 0])
-    within_b = np.abs(a[:, 3] - a[:, 2]) <= 0.2 * np.abs(a[:, 2])
+    miss_d, miss_b = np.abs(a[:, 1] - a[:, 0]), np.abs(a[:, 3] - a[:, 2])
+    within_d, within_b = miss_d <= 0.2 * np.abs(a[:, 0]), miss_b <= 0.2 * np.abs(a[:, 2])
     print()
     print(
         f"E_max,syst mean {a[:, 4].mean():.2f} → {a[:, 5].mean():.2f} cm "
         f"({a[:, 4].mean() / a[:, 5].mean():.1f}×), "
         f"median per-seed ratio {np.median(a[:, 4] / a[:, 5]):.1f}×"
     )
+    for name, within, miss, true, sd in (
+        ("E_d", within_d, miss_d, a[:, 0], a[:, 9]),
+        ("E_b", within_b, miss_b, a[:, 2], a[:, 10]),
+    ):
+        print(
+            f"{name} within 20 % of the true {name}−1: {within.sum()} of {len(a)}; median |est − true| "
+            f"{np.median(miss) * 1e3:.2f}‰ (true |{name}−1| median {np.median(np.abs(true)) * 1e3:.2f}‰; "
+            f"the fit's own standard error median {np.nanmedian(sd) * 1e3:.2f}‰; "
+            f"|est − true| ≤ 2 sd: {(miss <= 2 * sd).sum()} of {len(a)})"
+        )
     print(
-        f"E_d within 20 % of the true E_d−1: {within_d.sum()} of {len(a)}; median |est − true| "
-        f"{np.median(np.abs(a[:, 1] - a[:, 0])) * 1e3:.2f}‰ "
-        f"(true |E_d−1| median {np.median(np.abs(a[:, 0])) * 1e3:.2f}‰)"
+        f"floor: E_max,syst of UMBmark on the robot's own geometry (the simulator's draws: what no "
+        f"correction can go below with {check_runs} runs) mean {a[:, 11].mean():.2f} cm, the best ratio "
+        f"{a[:, 4].mean() / a[:, 11].mean():.1f}×; standard error of a centre of gravity after "
+        f"{a[:, 8].mean():.2f} cm"
     )
     print(
-        f"E_b within 20 % of the true E_b−1: {within_b.sum()} of {len(a)}; median |est − true| "
-        f"{np.median(np.abs(a[:, 3] - a[:, 2])) * 1e3:.2f}‰ "
-        f"(true |E_b−1| median {np.median(np.abs(a[:, 2])) * 1e3:.2f}‰)"
+        f"TRANSLATE 400 cm odometry error (mean of {args.t400_runs} runs per robot) mean "
+        f"{a[:, 6].mean():.1f} → {a[:, 7].mean():.1f} cm ({a[:, 6].mean() / a[:, 7].mean():.1f}×; median "
+        f"per robot {np.median(a[:, 6]):.1f} → {np.median(a[:, 7]):.1f}); on the robot's own geometry "
+        f"{a[:, 12].mean():.1f} cm (the best ratio {a[:, 6].mean() / a[:, 12].mean():.1f}×)"
     )
-    print(
-        f"floor (standard error of a centre of gravity after the correction, the non-systematic part "
-        f"UMBmark cannot take out with {args.runs} runs): mean {a[:, 8].mean():.2f} cm; "
-        f"E_max,syst after / floor: median {np.median(a[:, 5] / a[:, 8]):.1f}"
-    )
-    print(f"TRANSLATE 400 cm odometry error mean {a[:, 6].mean():.1f} → {a[:, 7].mean():.1f} cm")
     print(f"({time.perf_counter() - t0:.0f} s)")
+
+
+def plot_pair(before: Umbmark, after: Umbmark, out: Path, label: str) -> None:
+    from services.cli.umbmark import plot
+
+    plot(after, out, compare=before)
+    print(f"plot ({label}): {out}")
 
 
 if __name__ == "__main__":

@@ -73,10 +73,12 @@ def simulate(
     odometry: OdometryMethod = OdometryMethod.ARC,
     correct: bool | None = None,
     frame: Frame = "path",
+    stream: int = 0,
 ) -> SimulationResult:
-    """Drive a path of figures on one simulated robot, in lockstep (the loop protocol)."""
+    """Drive a path of figures on one simulated robot, in lockstep (the loop protocol); `stream`
+    > 0: the same robot on other slip noise (RcxSimBatch)."""
     path_legs(figures, profile)  # refuse a bad path before anything moves
-    sim = RcxSimCore(profile, seed, noise)
+    sim = RcxSimCore(profile, seed, noise, stream=stream)
     steerer = SteererCore(profile, controller, odometry)
     navigator = PathNavigator(profile, figures, correct=correct, frame=frame)
     seconds = profile.time_base_ms / 1000.0

@@ -9,17 +9,21 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from lejon_bus.figures import plan
+from lejon_bus.figures import compose, plan
 from lejon_bus.kinematics import Constants
 from lejon_bus.odometry import increments
 from lejon_bus.profile import load_profile
 from schemas.common import Pose
 from schemas.figures import Rotate, Translate
+from schemas.profile import DriveParameters
 from services.harness import simulate
 from services.rcx_sim.physics import RcxSimBatch
 from services.umbmark import (
+    Run,
     Umbmark,
     corrected_geometry,
+    exact_geometry,
+    predicted_errors,
     return_error,
     simulate_umbmark,
     square,
@@ -41,7 +45,7 @@ def test_the_formulas_against_a_hand_computed_example() -> None:
     assert u.e_d == pytest.approx(1.0015011, abs=1e-7)
     # c_L = 2/(E_d + 1) = 0.99925, c_R = 2/(1/E_d + 1) = 1.00075: the mean diameter stays
     profile = load_profile("didi")  # D = 7.0 cm, b = 10.5 cm
-    geometry = corrected_geometry(profile, u)
+    geometry = corrected_geometry(profile, u, "formulas")
     assert geometry["wheel_diameter_left_cm"] == pytest.approx(7.0 * 0.99925, abs=1e-6)
     assert geometry["wheel_diameter_right_cm"] == pytest.approx(7.0 * 1.00075, abs=1e-6)
     assert geometry["axle_effective_cm"] == pytest.approx(10.5 * 1.0031933, abs=1e-6)
@@ -64,8 +68,6 @@ def test_the_return_error_is_frame_free(dx: float, x: float, y: float, heading: 
     # the same run started anywhere, facing anywhere, has the same return error
     start = Pose(x, y, heading)
     true_end, calc_end = Pose(1.0 + dx, -2.0, 3.0), Pose(0.5, 0.25, 1.0)
-    from lejon_bus.figures import compose
-
     e = return_error(start, compose(start, true_end), start, compose(start, calc_end))
     assert e == pytest.approx((0.5 + dx, -2.25), abs=1e-9)
 
@@ -143,3 +145,97 @@ def test_umbmark_in_process_estimates_the_wheel_ratio_of_a_simulated_robot() -> 
         with_geometry(profile, corrected_geometry(profile, u)), 100.0, 2, seed=0, controller="lejon2006"
     )
     assert fixed.e_max_syst_cm < u.e_max_syst_cm / 2
+
+
+SIDE = 100.0
+
+
+def _ideal(direction: str) -> Run:
+    """A run as an odometry that drove the square exactly would measure it."""
+    turn = -90.0 if direction == "cw" else 90.0
+    return tuple(p for _ in range(4) for p in (Pose(SIDE, 0.0, 0.0), Pose(0.0, 0.0, turn)))
+
+
+def _drive(run: Run, axle: float, e_d: float, e_b: float) -> tuple[float, float]:
+    """What a robot with E_d, E_b really does on `run`, figure by figure with `compose`: the
+    wheels of a leg of s travel s each, of a point turn of θ ∓θ·b/2, as the odometry believes;
+    really s·c_L and s·c_R (the mean diameter kept, c_L + c_R = 2), an arc of their mean
+    length and of heading (s_R·c_R − s_L·c_L)/(E_b·b) (so a point turn of unequal wheels moves)."""
+    c_left, c_right = 2.0 / (e_d + 1.0), 2.0 * e_d / (e_d + 1.0)
+    true = odo = Pose()
+    for p in run:
+        turn = math.radians(p.theta_deg)
+        left, right = (p.x_cm, p.x_cm) if turn == 0.0 else (-turn * axle / 2.0, turn * axle / 2.0)
+        length = (left * c_left + right * c_right) / 2.0
+        theta = (right * c_right - left * c_left) / (e_b * axle)
+        chord = length * (math.sin(theta / 2.0) / (theta / 2.0) if theta else 1.0)
+        step = Pose(chord * math.cos(theta / 2.0), chord * math.sin(theta / 2.0), math.degrees(theta))
+        true, odo = compose(true, step), compose(odo, p)
+    return return_error(Pose(), true, Pose(), odo)
+
+
+def test_the_exact_model_by_hand_a_robot_twice_as_wide_turns_45_degrees() -> None:
+    # E_b = 2: each commanded 90° left turn is 45°; legs of 100 cm: (100, 0), + (70.71, 70.71),
+    # + (0, 100), + (−70.71, 70.71): the robot ends at (100, 241.42) where its odometry is at (0, 0)
+    e = predicted_errors([_ideal("ccw")], 10.0, 1.0, 2.0)
+    assert e[0].tolist() == pytest.approx([100.0, 100.0 + 100.0 * math.sqrt(2.0)], abs=1e-9)
+    assert predicted_errors([_ideal("cw"), _ideal("ccw")], 10.0, 1.0, 1.0) == pytest.approx(np.zeros((2, 2)))
+
+
+@given(st.floats(0.99, 1.01), st.floats(0.97, 1.03))
+def test_the_exact_model_is_the_robot_composed_figure_by_figure(e_d: float, e_b: float) -> None:
+    for direction in ("cw", "ccw"):
+        expected = _drive(_ideal(direction), 11.5, e_d, e_b)
+        assert predicted_errors([_ideal(direction)], 11.5, e_d, e_b)[0] == pytest.approx(expected, abs=1e-9)
+
+
+@pytest.mark.parametrize(("e_d", "e_b"), [(1.0, 1.0), (1.002, 0.997), (0.99, 1.03), (1.01, 0.97)])
+def test_the_exact_fit_recovers_what_the_formulas_only_approximate(e_d: float, e_b: float) -> None:
+    cw, ccw = _drive(_ideal("cw"), 11.5, e_d, e_b), _drive(_ideal("ccw"), 11.5, e_d, e_b)
+    u = Umbmark(SIDE, 11.5, (cw,), (ccw,), (_ideal("cw"),), (_ideal("ccw"),))
+    fit = exact_geometry(u)
+    assert (fit.e_d, fit.e_b) == pytest.approx((e_d, e_b), abs=1e-7)
+    assert fit.scatter_cm == pytest.approx(0.0, abs=1e-6)
+    if e_d == 1.01:  # the formulas are first order: 1 % of E_d is 10 % off, the axle more
+        assert abs(u.e_d - e_d) > 0.05 * (e_d - 1.0) and abs(u.e_b - e_b) > 0.2 * abs(e_b - 1.0)
+
+
+def test_the_exact_fit_needs_each_runs_figures() -> None:
+    with pytest.raises(ValueError, match="each run's figures"):
+        exact_geometry(Umbmark(SIDE, 10.0, ((1.0, 2.0),), ((0.0, 1.0),)))
+
+
+def test_umbmark_with_noise_off_finds_what_the_profile_believes_wrongly() -> None:
+    # the ideal robot (nominal wheels) and a profile that believes the right wheel 0.5 % bigger
+    # and the axle 2 % wider. UMBmark keeps the believed mean diameter (it cannot see a common
+    # scale: a heading from ticks is ∝ D/b), so it must find E_d = 1/1.005 and E_b = (1/1.02)
+    # over the mean diameter's 5.6/5.614; the corrected profile's D/b is the robot's again, and
+    # its TRANSLATE 400 cm is off by the mean diameter's 0.25 % alone (1 cm) instead of ~35 cm
+    nominal = load_profile("nxt")
+    wrong = with_geometry(nominal, {"wheel_diameter_right_cm": 1.005 * 5.6, "axle_effective_cm": 1.02 * 11.5})
+    u = simulate_umbmark(wrong, 100.0, 1, noise=False)
+    fit = exact_geometry(u)
+    assert fit.e_d - 1 == pytest.approx(1 / 1.005 - 1, rel=0.01)
+    assert fit.e_b - 1 == pytest.approx((1 / 1.02) / (5.6 / 5.614) - 1, rel=0.01)
+    fixed = with_geometry(wrong, corrected_geometry(wrong, u))
+    right, left, axle = fixed.wheel_diameter_right_cm, fixed.wheel_diameter_left_cm, fixed.axle_effective_cm
+    assert right is not None and left is not None and axle is not None
+    assert right / left == pytest.approx(1.0, abs=1e-4)
+    assert (left + right) / 2.0 == pytest.approx(5.614, rel=1e-5)  # the mean stays (c_L + c_R = 2)
+    assert axle / ((left + right) / 2.0) == pytest.approx(11.5 / 5.6, rel=3e-4)
+
+    def t400(p: DriveParameters) -> float:
+        end = simulate(p, [Translate(400.0)], noise=False)
+        return math.hypot(end.truth.x_cm - end.odometry.x_cm, end.truth.y_cm - end.odometry.y_cm)
+
+    # 0.5 % of one wheel over 400 cm: a curve of 0.0025·400/11.5 rad, ~35 cm off at the end
+    assert t400(wrong) > 30.0 and t400(fixed) < 1.5 and t400(nominal) < 0.5
+
+
+def test_another_noise_stream_is_the_same_robot_on_other_slip() -> None:
+    profile = load_profile("nxt")
+    same = RcxSimBatch(profile, [3]).geometry(), RcxSimBatch(profile, [3], stream=2).geometry()
+    assert same[0][0].tolist() == same[1][0].tolist() and same[0][1].tolist() == same[1][1].tolist()
+    runs = [simulate(profile, [Translate(50.0)], seed=3, stream=k).truth for k in (0, 0, 2)]
+    assert runs[0] == runs[1] != runs[2]
+    assert simulate(profile, [Translate(50.0)], seed=3).truth == runs[0]  # 0: the seed's own noise

@@ -15,28 +15,36 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import itertools
 import json
 import math
 import sys
-from collections.abc import Awaitable, Callable
+from collections.abc import Awaitable, Callable, Sequence
 from functools import partial
 from pathlib import Path
 from typing import Any
 
 from lejon_bus.client import LejonClient, NoDaemon, Refused
 from lejon_bus.errors import InvalidInput
+from lejon_bus.figures import relative
 from lejon_bus.profile import parse_profile, profile_text
 from lejon_bus.session import BusOptions, add_bus_arguments
 from schemas.common import Pose
+from schemas.drive import MotionEvent
 from schemas.profile import DriveParameters
 from services.profile_patch import patch_profile
 from services.umbmark import (
     DIRECTIONS,
     FRAME,
+    METHODS,
     Direction,
+    Method,
     Point,
+    Run,
     Umbmark,
     corrected_geometry,
+    estimate,
+    exact_geometry,
     return_error,
     square,
 )
@@ -63,6 +71,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--power", type=int, default=None, metavar="P", help="power level (default: the profile's)"
     )
     p.add_argument("--measure", choices=("truth", "ask"), default="truth", help="the true end position")
+    p.add_argument(
+        "--method",
+        choices=METHODS,
+        default="exact",
+        help="the estimate: the exact fit of every run (default) or the paper's closed-form formulas",
+    )
     p.add_argument(
         "--out", type=Path, default=None, metavar="PROFILE.toml", help="write the corrected profile"
     )
@@ -109,6 +123,7 @@ async def run_umbmark(
         follower = client.bus.spawn(follow(), "umbmark truth")
     try:
         errors: dict[Direction, list[Point]] = {"cw": [], "ccw": []}
+        figures: dict[Direction, list[Run]] = {"cw": [], "ccw": []}
         runs_of = [d for d in DIRECTIONS for _ in range(runs)]
         if ask is None:
             # one path of every run, as the harness drives it (simulate_umbmark); at rest before
@@ -128,6 +143,7 @@ async def run_umbmark(
                 if truth_start is None:
                     truth_start = truth[min(truth)]
                 error = return_error(truth_start, truth[rest], odometry_start, end.global_pose)
+                figures[direction].append(_figures(odometry_start, ends[8 * k : 8 * k + 8]))
                 truth_start, odometry_start = truth[rest], end.global_pose
                 errors[direction].append(error)
                 on_run(direction, k % runs, error)
@@ -140,12 +156,26 @@ async def run_umbmark(
                     raise UmbmarkFailed(f"{direction} run {k % runs + 1}: a figure ended {ends[-1].kind}")
                 x, y = await ask(direction, k % runs)
                 error = return_error(Pose(), Pose(x, y, 0.0), odometry_start, ends[-1].global_pose)
+                figures[direction].append(_figures(odometry_start, ends))
                 errors[direction].append(error)
                 on_run(direction, k % runs, error)
     finally:
         if follower is not None:
             follower.cancel()
-    return Umbmark(side_cm, axle_cm, tuple(errors["cw"]), tuple(errors["ccw"]))
+    return Umbmark(
+        side_cm,
+        axle_cm,
+        tuple(errors["cw"]),
+        tuple(errors["ccw"]),
+        tuple(figures["cw"]),
+        tuple(figures["ccw"]),
+    )
+
+
+def _figures(start: Pose, ends: Sequence[MotionEvent]) -> Run:
+    """One run's figures, each relative to where the last ended (the odometry's global poses)."""
+    poses = [start, *(e.global_pose for e in ends)]
+    return tuple(relative(a, b) for a, b in itertools.pairwise(poses))
 
 
 async def _until(ready: Callable[[], bool], changed: asyncio.Event, failure: str) -> None:
@@ -175,34 +205,53 @@ async def _ask_user(direction: Direction, k: int) -> Point:
             return x, y
 
 
-def report(result: Umbmark, profile: DriveParameters) -> list[str]:
-    """The return errors, the centres of gravity and what the formulas make of them."""
+def report(result: Umbmark, profile: DriveParameters, method: Method = "exact") -> list[str]:
+    """The return errors, the centres of gravity and what the formulas and the exact fit make of
+    them; the correction is the `method`'s."""
     lines = ["| direction | run | ε x (cm) | ε y (cm) |", "| --- | --- | --- | --- |"]
     for direction, points in (("cw", result.cw), ("ccw", result.ccw)):
         lines += [f"| {direction} | {k + 1} | {x:.2f} | {y:.2f} |" for k, (x, y) in enumerate(points)]
     cw, ccw = result.cg_cw, result.cg_ccw
-    geometry = corrected_geometry(profile, result)
+    geometry = corrected_geometry(profile, result, method)
+    e_d, e_b = estimate(result, method)
     lines += [
         "",
         f"centre of gravity: cw ({cw[0]:.2f}, {cw[1]:.2f}) cm, ccw ({ccw[0]:.2f}, {ccw[1]:.2f}) cm",
         f"E_max,syst = {result.e_max_syst_cm:.2f} cm",
-        f"α = {math.degrees(result.alpha_rad):.3f}° per turn, "
-        f"β = {math.degrees(result.beta_rad):.3f}° per leg",
-        f"E_d = D_R/D_L = {result.e_d:.5f}, E_b = {result.e_b:.5f}",
+        f"formulas: α = {math.degrees(result.alpha_rad):.3f}° per turn, "
+        f"β = {math.degrees(result.beta_rad):.3f}° per leg, E_d = {result.e_d:.5f}, E_b = {result.e_b:.5f}",
+    ]
+    if method == "exact":
+        fit = exact_geometry(result)
+        lines.append(
+            f"exact fit: E_d = {fit.e_d:.5f} ± {fit.e_d_sd:.5f}, E_b = {fit.e_b:.5f} ± {fit.e_b_sd:.5f} "
+            f"(standard errors from the runs' scatter about the fit, {fit.scatter_cm:.2f} cm rms)"
+        )
+    lines += [
+        f"E_d = D_R/D_L = {e_d:.5f}, E_b = {e_b:.5f} ({method})",
         "corrected: " + ", ".join(f"{k} = {v:.4f}" for k, v in geometry.items()),
     ]
     return lines
 
 
-def as_json(result: Umbmark) -> dict[str, Any]:
+def as_json(result: Umbmark, method: Method = "exact") -> dict[str, Any]:
+    """The runs (return errors; each run's odometric figures as [x, y, θ]) and the estimate."""
+    e_d, e_b = estimate(result, method)
+
+    def runs(figures: tuple[Run, ...]) -> list[list[list[float]]]:
+        return [[[p.x_cm, p.y_cm, p.theta_deg] for p in run] for run in figures]
+
     return {
         "side_cm": result.side_cm,
         "axle_cm": result.axle_cm,
         "cw": [list(p) for p in result.cw],
         "ccw": [list(p) for p in result.ccw],
+        "cw_figures": runs(result.cw_figures),
+        "ccw_figures": runs(result.ccw_figures),
         "e_max_syst_cm": result.e_max_syst_cm,
-        "e_d": result.e_d,
-        "e_b": result.e_b,
+        "method": method,
+        "e_d": e_d,
+        "e_b": e_b,
     }
 
 
@@ -214,6 +263,8 @@ def _from_json(path: Path) -> Umbmark:
             float(data["axle_cm"]),
             tuple((float(x), float(y)) for x, y in data["cw"]),
             tuple((float(x), float(y)) for x, y in data["ccw"]),
+            tuple(tuple(Pose(*map(float, p)) for p in run) for run in data.get("cw_figures", [])),
+            tuple(tuple(Pose(*map(float, p)) for p in run) for run in data.get("ccw_figures", [])),
         )
     except (OSError, ValueError, KeyError, TypeError) as error:
         raise InvalidInput("compare", f"is not a readable `lejon umbmark --json` file ({error})") from None
@@ -294,13 +345,13 @@ def _umbmark(args: argparse.Namespace) -> int:
         return 1
     print(f"`lejon umbmark --side {args.side:g} --runs {args.runs}` on robot {args.robot} ({source})")
     print()
-    print("\n".join(report(result, profile)))
+    print("\n".join(report(result, profile, args.method)))
     if args.json is not None:
-        args.json.write_text(json.dumps(as_json(result), indent=2) + "\n", encoding="utf-8")
+        args.json.write_text(json.dumps(as_json(result, args.method), indent=2) + "\n", encoding="utf-8")
     if args.plot is not None:
         print(f"plot: {plot(result, args.plot, compare)}")
     if args.out is not None:
-        patched = patch_profile(text, None, corrected_geometry(profile, result), str(args.out))
+        patched = patch_profile(text, None, corrected_geometry(profile, result, args.method), str(args.out))
         try:
             args.out.write_text(patched, encoding="utf-8")
         except OSError as error:

@@ -18,13 +18,16 @@ KEPT_SAMPLES = 16
 class RcxSimCore:
     """Deterministic for a seed; `noise=False` is the ideal robot (quantisation and inertia only)."""
 
-    def __init__(self, profile: DriveParameters, seed: int = 0, noise: bool = True, epoch: int = 0) -> None:
-        """`epoch`: the boot epoch every sample announces (the adapter draws one per start)."""
+    def __init__(
+        self, profile: DriveParameters, seed: int = 0, noise: bool = True, epoch: int = 0, stream: int = 0
+    ) -> None:
+        """`epoch`: the boot epoch every sample announces (the adapter draws one per start);
+        `stream`: the slip noise (RcxSimBatch)."""
         self.profile = profile
         self.epoch = epoch
         self.fault = RcxFault()
         """Injected faults (`rcx/fault`); `blocked` acts here, the others in the service."""
-        self._batch = RcxSimBatch(profile, [seed], noise)
+        self._batch = RcxSimBatch(profile, [seed], noise, stream)
         self._raw = self._batch.raw()[0]
         """The raw counts now (they change only in `step`)."""
         self._counts: dict[int, IntArray] = {0: self._raw}

@@ -58,7 +58,12 @@ PREVIOUS, CURRENT, BRAKE = range(3)
 class RcxSimBatch:
     """N robots advancing in lockstep, one time base per `step`."""
 
-    def __init__(self, profile: DriveParameters, seeds: Sequence[int], noise: bool = True) -> None:
+    def __init__(
+        self, profile: DriveParameters, seeds: Sequence[int], noise: bool = True, stream: int = 0
+    ) -> None:
+        """`stream` > 0: the same robots (their draws of motors, wheels, axle, play) on other
+        slip noise, as the same robot drives new runs on another day (each stream its own
+        independent generator, spawned from the seed); 0 continues the seed's own generator."""
         from services.rcx_sim import kernel  # numba takes 0.4 s to import: only a simulation pays it
 
         self._kernel = kernel
@@ -91,6 +96,9 @@ class RcxSimBatch:
             axle = axle * sim.axle_scale * (1.0 + sim.axle_sd * draws[:, 3])
             offset = (uniform[:, 0:2] - 0.5) * sim.backlash_ticks
             phase = uniform[:, 2:4]
+        if stream:
+            spawned = (np.random.SeedSequence(seed, spawn_key=(stream,)) for seed in seeds)
+            self._rngs = [np.random.default_rng(sequence) for sequence in spawned]
         diameter = profile.wheel_diameter_cm * (sim.rolling_diameter_scale if noise else 1.0)
         diameters = np.stack([diameter * (1.0 - mismatch / 2.0), diameter * (1.0 + mismatch / 2.0)], axis=1)
         self.gain = gain

@@ -28,6 +28,12 @@ async def test_umbmark_over_the_bus_gives_the_harness_numbers(daemon: BusOptions
     # first run's start is the first truth the client saw: in lockstep the simulator's sample 0
     # may go out before the client's subscription is matched)
     assert result.ccw[0] == pytest.approx(expected.ccw[0], abs=1e-9)  # composed in another order
+    # each figure as the odometry measured it, what the exact estimate fits: the harness's too
+    assert len(result.ccw_figures[0]) == 8
+    for got, want in zip(result.ccw_figures[0], expected.ccw_figures[0], strict=True):
+        assert (got.x_cm, got.y_cm, got.theta_deg) == pytest.approx(
+            (want.x_cm, want.y_cm, want.theta_deg), abs=1e-9
+        )
     assert result.cw[0] == pytest.approx(expected.cw[0], abs=1.0)
     assert 0 < result.e_max_syst_cm < 20.0
 
