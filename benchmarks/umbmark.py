@@ -1,7 +1,7 @@
 """UMBmark on simulated robots of seeds 0..N-1 (each its own E_d, E_b), truth as measurement, in
 process (services.umbmark.simulate_umbmark: the loop `lejon umbmark` drives through the daemon).
 
-    .venv/bin/python benchmarks/umbmark.py [--profile nxt] [--seeds 20] [--side 100] [--runs 40]
+    .venv/bin/python benchmarks/umbmark.py [--profile nxt] [--seeds 20] [--side 100] [--runs 80]
         [--method exact|formulas] [--iterations 1] [--check-runs N] [--plot FILE.png]
 
 Per seed: the simulator's true E_d = d_r/d_l and E_b (effective axle / nominal, over the mean
@@ -30,6 +30,7 @@ import numpy as np
 from lejon_bus.profile import load_profile
 from schemas.figures import Translate
 from schemas.profile import DriveParameters
+from services.cli.umbmark import RUNS
 from services.harness import simulate
 from services.rcx_sim.physics import RcxSimBatch
 from services.umbmark import (
@@ -81,7 +82,7 @@ def main() -> None:
     parser.add_argument("--profile", default="nxt")
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--side", type=float, default=100.0)
-    parser.add_argument("--runs", type=int, default=40, help="runs per direction of each UMBmark")
+    parser.add_argument("--runs", type=int, default=RUNS, help="runs per direction of each UMBmark")
     parser.add_argument("--method", choices=METHODS, default="exact")
     parser.add_argument("--iterations", type=int, default=1, help="corrections, each from the last UMBmark")
     parser.add_argument("--check-runs", type=int, default=None, help="runs of the after-UMBmark (--runs)")
@@ -180,7 +181,7 @@ def main() -> None:
 def plot_pair(before: Umbmark, after: Umbmark, out: Path, label: str) -> None:
     from services.cli.umbmark import plot
 
-    plot(after, out, compare=before)
+    plot(after, out, compare=before, labels=("before", "after"))
     print(f"plot ({label}): {out}")
 
 

@@ -122,6 +122,8 @@ class RobotOptions:
     queue_limit: int = QUEUE_LIMIT
     state_dir: Path | None = None
     """The drive-model's journal lives there (None: it keeps nothing across a restart)."""
+    noise_stream: int = 0
+    """The simulated robot's slip noise (RcxSimBatch `stream`): > 0 the same robots on new runs."""
 
 
 async def start_robot(
@@ -140,7 +142,15 @@ async def start_robot(
             service: Service
             if name == "rcx-sim":
                 service = RcxSimService(
-                    bus, keys, drive, options.mode, seed, options.noise, options.lockstep_timeout_s, phase_s
+                    bus,
+                    keys,
+                    drive,
+                    options.mode,
+                    seed,
+                    options.noise,
+                    options.lockstep_timeout_s,
+                    phase_s,
+                    stream=options.noise_stream,
                 )
             elif name == "steerer":
                 service = SteererService(bus, keys, drive, options.controller)

@@ -239,3 +239,10 @@ def test_another_noise_stream_is_the_same_robot_on_other_slip() -> None:
     runs = [simulate(profile, [Translate(50.0)], seed=3, stream=k).truth for k in (0, 0, 2)]
     assert runs[0] == runs[1] != runs[2]
     assert simulate(profile, [Translate(50.0)], seed=3).truth == runs[0]  # 0: the seed's own noise
+
+
+def test_the_daemon_refuses_a_negative_noise_stream(capsys: pytest.CaptureFixture[str]) -> None:
+    from services.cli.main import main
+
+    assert main(["run", "--noise-stream", "-1"]) == 2
+    assert "noise-stream" in capsys.readouterr().err

@@ -53,6 +53,14 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--seed", type=int, default=0, metavar="S")
     p.add_argument("--no-noise", action="store_true", help="an ideal simulated robot")
     p.add_argument(
+        "--noise-stream",
+        type=int,
+        default=0,
+        metavar="K",
+        help="the same simulated robot (its seed) on other slip noise, K > 0: new runs, e.g. to check a "
+        "calibration (default 0: the seed's own)",
+    )
+    p.add_argument(
         "--controller", choices=get_args(ControllerName), default=None, help="default: the profile's"
     )
     p.add_argument("--lockstep-timeout", type=float, default=LOCKSTEP_TIMEOUT_S, metavar="S")
@@ -83,6 +91,8 @@ def run(args: argparse.Namespace) -> int:
     parse_services(args.services)  # refuse a bad list before joining the bus
     if args.queue_limit < 1:
         raise InvalidInput("queue-limit", f"must be at least 1, got {args.queue_limit}")
+    if args.noise_stream < 0:
+        raise InvalidInput("noise-stream", f"must be 0 or more, got {args.noise_stream}")
     args.robots = parse_robots(args.robots) if args.robots is not None else (args.robot,)
     return asyncio.run(_serve(args))
 
@@ -103,6 +113,7 @@ async def _serve(args: argparse.Namespace) -> int:
             lockstep_timeout_s=args.lockstep_timeout,
             queue_limit=args.queue_limit,
             state_dir=args.state_dir or default_state_dir(),
+            noise_stream=args.noise_stream,
         )
         context = running_fleet(args.robots, options, args.seed, BusOptions.from_args(args, "daemon"))
         fleet = await stack.enter_async_context(context)

@@ -50,6 +50,10 @@ from services.umbmark import (
 )
 
 TRUTH_WAIT_S = 5.0
+RUNS = 80
+"""Runs per direction by default: the simulated NXT's slip scatters a 100 cm square's return
+position by ~3.3 cm per run, so 80 runs bring E_max,syst down 13× (5 runs: 2.8×), E_d within
+20 % on all of 20 robots (docs/calibration.md); ~34 min of driving for an NXT, 41 for DIDI."""
 Ask = Callable[[Direction, int], Awaitable[Point]]
 
 
@@ -66,7 +70,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--profile", default=None, metavar="NAME|PATH", help="the daemon's profile (default: the robot id)"
     )
     p.add_argument("--side", type=float, default=100.0, metavar="CM", help="side of the square (default 100)")
-    p.add_argument("--runs", type=int, default=5, metavar="N", help="runs in each direction (default 5)")
+    p.add_argument(
+        "--runs",
+        type=int,
+        default=RUNS,
+        metavar="N",
+        help=f"runs in each direction (default {RUNS}: what 10× on the simulated NXT needs)",
+    )
     p.add_argument(
         "--power", type=int, default=None, metavar="P", help="power level (default: the profile's)"
     )
@@ -270,8 +280,14 @@ def _from_json(path: Path) -> Umbmark:
         raise InvalidInput("compare", f"is not a readable `lejon umbmark --json` file ({error})") from None
 
 
-def plot(result: Umbmark, out: Path, compare: Umbmark | None = None) -> Path:
-    """The return positions of both directions and their centres of gravity (matplotlib, Agg)."""
+def plot(
+    result: Umbmark,
+    out: Path,
+    compare: Umbmark | None = None,
+    labels: tuple[str, str] = ("earlier", "this run"),
+) -> Path:
+    """The return positions of both directions and their centres of gravity (matplotlib, Agg);
+    `compare` (an earlier run, `labels[0]`) drawn faint under `result` (`labels[1]`)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -279,7 +295,7 @@ def plot(result: Umbmark, out: Path, compare: Umbmark | None = None) -> Path:
     from matplotlib.patches import Circle
 
     fig, ax = plt.subplots(figsize=(6.5, 6.0))
-    runs = [("earlier", compare, 0.35), ("this run", result, 1.0)] if compare else [("", result, 1.0)]
+    runs = [(labels[0], compare, 0.35), (labels[1], result, 1.0)] if compare else [("", result, 1.0)]
     for label, r, alpha in runs:
         if r is None:
             continue
@@ -296,7 +312,7 @@ def plot(result: Umbmark, out: Path, compare: Umbmark | None = None) -> Path:
     ax.set_ylabel("ε y (cm)")
     title = f"UMBmark {result.side_cm:g} cm: E_max,syst {result.e_max_syst_cm:.2f} cm"
     if compare is not None:
-        title += f" (earlier {compare.e_max_syst_cm:.2f} cm)"
+        title += f" ({labels[0]} {compare.e_max_syst_cm:.2f} cm)"
     ax.set_title(title + "\n× centre of gravity, dashed: E_max,syst")
     ax.legend(loc="best", fontsize="small")
     fig.tight_layout()

@@ -54,12 +54,14 @@ class RcxSimService:
         noise: bool = True,
         lockstep_timeout_s: float = LOCKSTEP_TIMEOUT_S,
         phase_s: float = 0.0,
+        stream: int = 0,
     ) -> None:
         self.bus = bus
         self.keys = keys
         self.profile = profile
         self.mode = mode
-        self.core = RcxSimCore(profile, seed=seed, noise=noise, epoch=secrets.randbelow(2**53 - 1) + 1)
+        epoch = secrets.randbelow(2**53 - 1) + 1
+        self.core = RcxSimCore(profile, seed=seed, noise=noise, epoch=epoch, stream=stream)
         """A fresh boot epoch per start: a steerer tells a restarted simulator from stale samples."""
         self.lockstep_timeout_s = lockstep_timeout_s
         self.time_base_s = profile.time_base_ms / 1000.0
