@@ -24,13 +24,15 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
+import msgspec
+
 from lejon_bus.client import LejonClient, NoDaemon, Refused
 from lejon_bus.errors import InvalidInput
 from lejon_bus.figures import relative
 from lejon_bus.profile import parse_profile, profile_text
 from lejon_bus.session import BusOptions, add_bus_arguments
 from schemas.common import Pose
-from schemas.drive import MotionEvent
+from schemas.drive import MotionEvent, SubmitPath
 from schemas.profile import DriveParameters
 from services.profile_patch import patch_profile
 from services.umbmark import (
@@ -136,13 +138,20 @@ async def run_umbmark(
         figures: dict[Direction, list[Run]] = {"cw": [], "ccw": []}
         runs_of = [d for d in DIRECTIONS for _ in range(runs)]
         if ask is None:
-            # one path of every run, as the harness drives it (simulate_umbmark); at rest before
-            # the first run: the latest truth so far (realtime), or the first one the path brings
-            # (lockstep: the simulator steps only while a path runs)
+            # every run one after the other, as the harness drives them (simulate_umbmark), in
+            # paths of at most a path's figures (SubmitPath), all queued at once so they run on;
+            # at rest before the first run: the latest truth so far (realtime), or the first one
+            # the path brings (lockstep: the simulator steps only while a path runs)
             odometry_start = (await client.state()).pose
             truth_start = truth[max(truth)] if truth else None
-            handle = await client.submit([f for d in runs_of for f in square(side_cm, d, power)], frame=FRAME)
-            ends = await handle.finished(timeout=timeout * len(runs_of))
+            chunk = max(1, _path_figures() // 8)
+            handles = [
+                await client.submit(
+                    [f for d in runs_of[i : i + chunk] for f in square(side_cm, d, power)], frame=FRAME
+                )
+                for i in range(0, len(runs_of), chunk)
+            ]
+            ends = [e for h in handles for e in await h.finished(timeout=timeout * chunk)]
             if any(e.kind != "finished" for e in ends):
                 bad = next(e for e in ends if e.kind != "finished")
                 raise UmbmarkFailed(f"figure {bad.figure_index} of the path ended {bad.kind}")
@@ -180,6 +189,15 @@ async def run_umbmark(
         tuple(figures["cw"]),
         tuple(figures["ccw"]),
     )
+
+
+def _path_figures() -> int:
+    """The most figures one path may have (SubmitPath.figures' max_length, the one source)."""
+    info = msgspec.inspect.type_info(SubmitPath)
+    assert isinstance(info, msgspec.inspect.StructType)
+    field = next(f for f in info.fields if f.name == "figures")
+    assert isinstance(field.type, msgspec.inspect.ListType) and field.type.max_length is not None
+    return field.type.max_length
 
 
 def _figures(start: Pose, ends: Sequence[MotionEvent]) -> Run:

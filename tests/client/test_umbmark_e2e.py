@@ -78,3 +78,20 @@ def test_the_cli_writes_the_corrected_profile_the_json_and_the_plot(
     assert left is not None and right is not None and right / left == pytest.approx(recorded["e_d"], rel=1e-4)
     assert fixed.sim == DIDI.sim and png.read_bytes()[:4] == b"\x89PNG"
     assert main(["umbmark", "--runs", "0"]) == 2
+
+
+@pytest.mark.asyncio
+async def test_more_runs_than_a_path_holds_go_in_queued_paths(
+    daemon: BusOptions, seed: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from services.cli import umbmark
+
+    assert umbmark._path_figures() == 1000  # SubmitPath.figures' limit: 125 runs per path
+    monkeypatch.setattr(umbmark, "_path_figures", lambda: 16)  # two runs per path here
+    async with LejonClient("didi", daemon) as client:
+        result = await run_umbmark(client, 20.0, 2, DIDI.axle_cm, timeout=60.0)
+    expected = simulate_umbmark(DIDI, 20.0, 2, seed=seed)
+    assert len(result.cw) == len(result.ccw) == 2 and len(result.ccw_figures) == 2
+    # the second path runs on from where the first ended, as one path would
+    for got, want in zip(result.ccw, expected.ccw, strict=True):
+        assert got == pytest.approx(want, abs=1e-6)
