@@ -157,11 +157,15 @@ def main() -> None:
         ("E_d", within_d, miss_d, a[:, 0], a[:, 9]),
         ("E_b", within_b, miss_b, a[:, 2], a[:, 10]),
     ):
+        own = (
+            f"; the fit's own standard error median {np.median(sd) * 1e3:.2f}‰; "
+            f"|est − true| ≤ 2 sd: {(miss <= 2 * sd).sum()} of {len(a)}"
+            if not np.isnan(sd).any()
+            else ""  # the formulas have none
+        )
         print(
             f"{name} within 20 % of the true {name}−1: {within.sum()} of {len(a)}; median |est − true| "
-            f"{np.median(miss) * 1e3:.2f}‰ (true |{name}−1| median {np.median(np.abs(true)) * 1e3:.2f}‰; "
-            f"the fit's own standard error median {np.nanmedian(sd) * 1e3:.2f}‰; "
-            f"|est − true| ≤ 2 sd: {(miss <= 2 * sd).sum()} of {len(a)})"
+            f"{np.median(miss) * 1e3:.2f}‰ (true |{name}−1| median {np.median(np.abs(true)) * 1e3:.2f}‰{own})"
         )
     print(
         f"floor: E_max,syst of UMBmark on the robot's own geometry (the simulator's draws: what no "
