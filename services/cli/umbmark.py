@@ -1,8 +1,10 @@
 """`lejon umbmark`: Borenstein & Feng's bidirectional square through the running daemon.
 
 A client of the daemon (lejon_bus.client): a run is four legs and four 90° turns, `--runs`
-clockwise then `--runs` counter-clockwise; with the truth all runs are one queued path (as the
-in-process harness drives them), asking the user each run is a path of its own. The return
+clockwise then `--runs` counter-clockwise; with the truth the runs go one after the other (as the
+in-process harness drives them), in paths of at most SubmitPath's 1000 figures queued at once;
+asking the user each run is a path of its own. E_d and E_b come from the exact fit of every
+run (`--method exact`, services/umbmark.py) or the paper's formulas (`--method formulas`). The return
 error of a run is the true end position minus the odometric one, both relative to the run's
 start: the truth from
 the simulator's `rcx/truth` (the sample after the last figure's finished one: the robot has come
