@@ -136,15 +136,19 @@ def test_the_simulator_reads_out_its_own_geometry() -> None:
 
 
 def test_umbmark_in_process_estimates_the_wheel_ratio_of_a_simulated_robot() -> None:
+    # seed 0 of the benchmark at 40 runs: E_d − 1 +1.63‰ ± 0.16‰ for the simulator's +1.92‰; the
+    # check on new slip noise (stream 1: the same robot, new runs), not on the estimate's own
     profile = load_profile("nxt")
     diameters, _ = RcxSimBatch(profile, [0]).geometry()
     true_e_d = diameters[0, 1] / diameters[0, 0]
-    u = simulate_umbmark(profile, 100.0, 2, seed=0, controller="lejon2006")
-    assert u.e_d - 1 == pytest.approx(true_e_d - 1, rel=0.2)
+    u = simulate_umbmark(profile, 100.0, 40, seed=0)
+    fit = exact_geometry(u)
+    assert fit.e_d - 1 == pytest.approx(true_e_d - 1, rel=0.2)
+    assert abs(fit.e_d - true_e_d) < 2.5 * fit.e_d_sd
     fixed = simulate_umbmark(
-        with_geometry(profile, corrected_geometry(profile, u)), 100.0, 2, seed=0, controller="lejon2006"
+        with_geometry(profile, corrected_geometry(profile, u)), 100.0, 40, seed=0, stream=1
     )
-    assert fixed.e_max_syst_cm < u.e_max_syst_cm / 2
+    assert fixed.e_max_syst_cm < u.e_max_syst_cm / 4
 
 
 SIDE = 100.0
