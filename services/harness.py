@@ -9,18 +9,23 @@ one-figure-per-robot view. Both choose every leg and MoveMentor's moves with the
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import gc
+import math
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
+import msgspec
 import numpy as np
 
 from lejon_bus.figures import ORIGIN, compose, relative
 from lejon_bus.kinematics import FloatArray
-from lejon_bus.navigation import Frame, PathNavigator, path_legs
+from lejon_bus.navigation import Frame, Leg, PathNavigator, path_legs
 from lejon_bus.odometry import OdometryMethod
 from schemas.common import Pose, WheelPair
 from schemas.figures import Figure
 from schemas.profile import ControllerName, DriveParameters
+from schemas.steer import SteeringParameters
 from services.rcx_sim.core import RcxSimCore
 from services.rcx_sim.physics import IntArray, RcxSimBatch
 from services.steerer.controllers import make_controller
@@ -32,6 +37,16 @@ MAX_TIME_BASES = 100_000
 STALL_TIME_BASES = 100
 """A figure whose wheels have not moved for this many time bases is stuck (a level that cannot
 move the robot, e.g. NXT power 0)."""
+
+
+def sample_profile(profile: DriveParameters, controller: ControllerName | None) -> DriveParameters:
+    """The profile the simulated robot runs with: under `lejon2006` a sample lasts time_base_ms +
+    `[steerer2006] timer_overhead_ms` (the LeJOS Timer sleeps its delay after each `timedOut`);
+    the steerer keeps the profile as it is (its velocity vector, ticks per time base)."""
+    overhead = profile.steerer2006.timer_overhead_ms
+    if (controller or profile.controller) != "lejon2006" or overhead == 0:
+        return profile
+    return msgspec.structs.replace(profile, time_base_ms=profile.time_base_ms + overhead)
 
 
 class SimulationStuck(RuntimeError):
@@ -78,10 +93,11 @@ def simulate(
     """Drive a path of figures on one simulated robot, in lockstep (the loop protocol); `stream`
     > 0: the same robot on other slip noise (RcxSimBatch)."""
     path_legs(figures, profile)  # refuse a bad path before anything moves
-    sim = RcxSimCore(profile, seed, noise, stream=stream)
+    robot = sample_profile(profile, controller)
+    sim = RcxSimCore(robot, seed, noise, stream=stream)
     steerer = SteererCore(profile, controller, odometry)
     navigator = PathNavigator(profile, figures, correct=correct, frame=frame)
-    seconds = profile.time_base_ms / 1000.0
+    seconds = robot.time_base_ms / 1000.0
     sample = sim.sample()
     results: list[FigureResult] = []
     figure_local, truth_start = ORIGIN, sim.truth().pose
@@ -146,6 +162,20 @@ class PathRuns:
     odometry_track: dict[int, list[Pose]] = field(default_factory=dict)
 
 
+@contextmanager
+def _no_cycle_collection() -> Iterator[None]:
+    """Python's cyclic garbage collector paused (and restored as it was): a batch allocates a few
+    objects per robot and leg (poses, legs, steering parameters, none of them in a cycle), and
+    every full collection walks all of them again, 7 % of a batch of 10,000 here."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
 def simulate_paths(
     profile: DriveParameters,
     paths: Sequence[Sequence[Figure]],
@@ -159,13 +189,32 @@ def simulate_paths(
 ) -> PathRuns:
     """Robot i drives paths[i] with seed seeds[i], all in one lockstep batch: the same as
     `simulate` robot by robot. A robot whose leg ends starts its next one on the next sample."""
+    with _no_cycle_collection():
+        return _simulate_paths(profile, paths, seeds, controller, noise, correct, frame, track)
+
+
+def _simulate_paths(
+    profile: DriveParameters,
+    paths: Sequence[Sequence[Figure]],
+    seeds: Sequence[int],
+    controller: ControllerName | None,
+    noise: bool,
+    correct: bool | None,
+    frame: Frame,
+    track: Sequence[int],
+) -> PathRuns:
     n = len(paths)
-    planned = [path_legs(path, profile) for path in paths]  # refuse a bad path before anything moves
-    sim = RcxSimBatch(profile, seeds, noise)
+    plans: dict[tuple[Figure, ...], list[list[Leg]]] = {}  # a batch often drives one path many times
+    planned = []
+    for path in paths:  # refuse a bad path before anything moves
+        legs = plans.get(key := tuple(path))
+        planned.append(legs if legs is not None else plans.setdefault(key, path_legs(path, profile)))
+    sim = RcxSimBatch(sample_profile(profile, controller), seeds, noise)
     engine = SteererEngine(profile, n)
     chosen = make_controller(profile, controller)
     navigators = [PathNavigator(profile, path, correct=correct, frame=frame) for path in paths]
-    engine.start(FigureArrays.of([nav.params() for nav in navigators]), chosen)
+    steered: dict[tuple[int, Leg, Pose], SteeringParameters] = {}  # the same leg from the same pose
+    engine.start(FigureArrays.of([_params(nav, steered) for nav in navigators]), chosen)
     runs = PathRuns(
         [[] for _ in range(n)],
         [[] for _ in range(n)],
@@ -187,9 +236,10 @@ def simulate_paths(
     while active.any():
         out = engine.step(raw, active)
         before = raw
-        raw = sim.step(out.mode, out.power, out.stop_after)
+        raw = sim.step(out.mode, out.power, out.stop_after, active)  # a robot whose path ended stands
         steps = steps + active
-        idle = np.where(active & (raw == before).all(axis=1), idle + 1, 0)
+        still = (raw[:, 0] == before[:, 0]) & (raw[:, 1] == before[:, 1])  # not .all(axis=1): 20× slower
+        idle = np.where(active & still, idle + 1, 0)
         for i in (i for i in track if active[i]):  # a robot whose path has ended is done
             runs.truth_track[i].append(_pose(sim.x[i], sim.y[i], sim.theta[i]))
             local = _pose(engine.pose.x[i], engine.pose.y[i], engine.pose.theta[i])
@@ -202,15 +252,19 @@ def simulate_paths(
             continue
         ticks[ended] += engine.travel[ended]
         restart: list[int] = []
-        for i in ended.tolist():
+        odo = zip(
+            *(a[ended].tolist() for a in (engine.pose.x, engine.pose.y, engine.pose.theta)), strict=True
+        )
+        true = zip(*(a[ended].tolist() for a in (sim.x, sim.y, sim.theta)), strict=True)
+        counts = zip(ticks[ended].tolist(), steps[ended].tolist(), strict=True)  # as Python numbers, at once
+        for i, local_xyt, truth_xyt, (wheels, taken) in zip(ended.tolist(), odo, true, counts, strict=True):
             nav = navigators[i]
-            local = _pose(engine.pose.x[i], engine.pose.y[i], engine.pose.theta[i])
-            end = nav.finished(local)
+            end = nav.finished(_pose(*local_xyt))
             if end is not None:
-                runs.truth[i].append(_pose(sim.x[i], sim.y[i], sim.theta[i]))
+                runs.truth[i].append(_pose(*truth_xyt))
                 runs.odometry[i].append(end.pose)
-                runs.ticks[i].append(WheelPair(int(ticks[i, 0]), int(ticks[i, 1])))
-                runs.steps[i].append(int(steps[i]))
+                runs.ticks[i].append(WheelPair(*wheels))
+                runs.steps[i].append(taken)
                 runs.corrections[i].append(end.corrections)
                 runs.within[i].append(end.within)
                 steps[i], ticks[i] = 0, 0
@@ -220,12 +274,22 @@ def simulate_paths(
                 restart.append(i)
         if restart:
             rows = np.array(restart, dtype=np.int64)
-            engine.start(FigureArrays.of([navigators[i].params() for i in restart]), chosen, rows)
+            engine.start(FigureArrays.of([_params(navigators[i], steered) for i in restart]), chosen, rows)
     return runs
 
 
+def _params(nav: PathNavigator, cache: dict[tuple[int, Leg, Pose], SteeringParameters]) -> SteeringParameters:
+    """`nav.params()`, computed once for every robot that is to drive the same leg from the same
+    pose (the first leg of a path driven by many robots): the steering is a function of them."""
+    key = (nav.index, nav.current, nav.pose)
+    params = cache.get(key)
+    if params is None:
+        params = cache[key] = nav.params()
+    return params
+
+
 def _pose(x: float, y: float, theta: float) -> Pose:
-    return Pose(float(x), float(y), float(np.degrees(theta)))
+    return Pose(float(x), float(y), math.degrees(theta))
 
 
 @dataclass(frozen=True)

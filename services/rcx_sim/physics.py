@@ -1,8 +1,9 @@
 """The simulated RCX robot for a batch of N robots: motors, wheels, gear play, sensors, ground truth.
 
 Pure and deterministic: each robot draws from its own generator, seeded by
-`np.random.SeedSequence(seed)`, in the same order whatever the batch, so robot i of a batch is
-the same robot as a single run with its seed. Wheel positions and speeds are in ticks (TICKS#
+`np.random.SeedSequence(seed)`, in the same order whatever the batch (the slip inside the
+compiled internal steps, `normals`), so robot i of a batch is the same robot as a single run
+with its seed. Wheel positions and speeds are in ticks (TICKS#
 per wheel turn, eq. 1.2.5), ground travel in cm; every parameter is in the profile's `[sim]`.
 
 Motors (seed 1.3.3): a power level sets torque, not speed. A driven wheel approaches the PPT1
@@ -17,6 +18,7 @@ v_r = a + b, chapter 2.2).
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Sequence
 from typing import get_args
@@ -27,16 +29,16 @@ import numpy.typing as npt
 from lejon_bus.kinematics import Constants, FloatArray
 from schemas.profile import DriveParameters
 from schemas.rcx import MotorMode
+from services.compiled import chunked
 
 IntArray = npt.NDArray[np.int64]
 
 MODES: tuple[MotorMode, ...] = get_args(MotorMode)
 FORWARD, BACKWARD, STOP, FLOAT = (MODES.index(m) for m in ("forward", "backward", "stop", "float"))
 _CODES = np.array([FORWARD, BACKWARD, STOP], dtype=np.int64)
-NOISE_BLOCK = 64
-"""Time bases of slip draws fetched at once per robot (fewer for big batches, see below)."""
-NOISE_BUFFER_FLOATS = 4_000_000
-"""At most this many draws (32 MB) are held for a batch."""
+PARALLEL_ROBOTS = 512
+"""From this many robots the internal steps are split over numba's threads (one per core): below,
+the threads' start-up per time base costs more than they save, and one robot never pays it."""
 
 
 def ppt1_speed(profile: DriveParameters, power: float) -> float:
@@ -64,7 +66,7 @@ class RcxSimBatch:
         """`stream` > 0: the same robots (their draws of motors, wheels, axle, play) on other
         slip noise, as the same robot drives new runs on another day (each stream its own
         independent generator, spawned from the seed); 0 continues the seed's own generator."""
-        from services.rcx_sim import kernel  # numba takes 0.4 s to import: only a simulation pays it
+        from services.rcx_sim import kernel, normals  # numba takes 0.4 s to import: a simulation pays it
 
         self._kernel = kernel
         self.profile = profile
@@ -80,7 +82,8 @@ class RcxSimBatch:
         """Speed kept per internal step by the braked motor's back-EMF (∝ speed)."""
         levels = range(profile.power_max + 1)
         self._speed = np.array([ppt1_speed(profile, p) for p in levels])
-        self._rngs = [np.random.default_rng(np.random.SeedSequence(seed)) for seed in seeds]
+        state = normals.seeded(seeds)
+        """Each robot's generator `default_rng(SeedSequence(seed))` as its PCG64 state (`normals`)."""
 
         gain = np.full((n, 2), sim.battery)
         mismatch = np.zeros(n)
@@ -88,8 +91,9 @@ class RcxSimBatch:
         offset = np.zeros((n, 2))
         phase = np.full((n, 2), 0.5)
         if noise:
-            draws = np.array([rng.standard_normal(4) for rng in self._rngs]).reshape(n, 4)
-            uniform = np.array([rng.uniform(size=4) for rng in self._rngs]).reshape(n, 4)
+            draws, uniform = np.empty((n, 4)), np.empty((n, 4))
+            normals.fill(state, draws)  # robot by robot: standard_normal(4), then uniform(size=4)
+            normals.fill_uniform(state, uniform)
             bias = np.array([1.0 - sim.motor_gain_mismatch / 2.0, 1.0 + sim.motor_gain_mismatch / 2.0])
             gain = gain * bias * (1.0 + sim.motor_gain_sd * draws[:, 0:2])
             mismatch = sim.wheel_diameter_sd * draws[:, 2]
@@ -98,7 +102,7 @@ class RcxSimBatch:
             phase = uniform[:, 2:4]
         if stream:
             spawned = (np.random.SeedSequence(seed, spawn_key=(stream,)) for seed in seeds)
-            self._rngs = [np.random.default_rng(sequence) for sequence in spawned]
+            state = normals.states([np.random.default_rng(sequence) for sequence in spawned])
         diameter = profile.wheel_diameter_cm * (sim.rolling_diameter_scale if noise else 1.0)
         diameters = np.stack([diameter * (1.0 - mismatch / 2.0), diameter * (1.0 + mismatch / 2.0)], axis=1)
         self.gain = gain
@@ -128,10 +132,9 @@ class RcxSimBatch:
         self._outputs = np.stack([self._drive(idle, zero), self._drive(idle, zero), self._drive(stop, zero)])
         """PREVIOUS and CURRENT time base's outputs, and BRAKE: what a motor that braked by itself
         (at its `stop_after` count) does."""
-        slips = self.slip > 0
-        self._noise: FloatArray = np.zeros((n, 0, self.substeps, 2) if slips else (n, 1, self.substeps, 0))
-        """Slip draws fetched ahead (see `_slip_noise`); without slip one empty block."""
-        self._noise_next = 0
+        self.rng_state = state
+        """Each robot's generator after its set-up draws, (N, 4): the internal steps draw the slip
+        from it, the same numbers as the generator's `standard_normal()` one after another."""
 
     def geometry(self) -> tuple[FloatArray, FloatArray]:
         """Each robot's true wheel diameters (N, 2: left, right) and effective axle (N,), in cm:
@@ -179,32 +182,22 @@ class RcxSimBatch:
         """The battery of each robot (N,) at this share of its torque (a fault; 1: as calibrated)."""
         self.gain = self.nominal_gain * np.asarray(battery, dtype=np.float64)[:, None]
 
-    def _slip_noise(self) -> tuple[FloatArray, int]:
-        """The slip draws (N, blocks, substeps, 2) and which block is this time base's, or
-        (N, 1, substeps, 0) without slip.
-
-        Each robot draws from its own generator for NOISE_BLOCK time bases at once: the same
-        numbers in the same order as one draw per time base (a generator's normals do not depend
-        on how they are asked for), with a Python call per robot every block, not every step."""
-        if self.slip <= 0:
-            return self._noise, 0
-        if self._noise_next >= self._noise.shape[1]:
-            block = max(1, min(NOISE_BLOCK, NOISE_BUFFER_FLOATS // max(1, self.n * self.substeps * 2)))
-            self._noise = np.empty((self.n, block, self.substeps, 2))
-            for i, rng in enumerate(self._rngs):
-                rng.standard_normal(out=self._noise[i])
-            self._noise_next = 0
-        self._noise_next += 1
-        return self._noise, self._noise_next - 1
-
-    def step(self, mode: IntArray, power: IntArray, stop_after: IntArray | None = None) -> IntArray:
+    def step(
+        self,
+        mode: IntArray,
+        power: IntArray,
+        stop_after: IntArray | None = None,
+        moving: npt.NDArray[np.bool_] | None = None,
+    ) -> IntArray:
         """Apply (mode, power) arrays (N, 2) for one time base; returns the raw counts after it.
 
         The outputs take effect `command_latency_ms` into the time base; until then the previous
         time base's outputs still drive the motors. `stop_after` (N, 2, −1 for none): the brick
         brakes a motor by itself on the internal step its wheel's sensor has counted that many
         ticks since the sample (DDD: both motors, when the two counts add up to the sum) — a
-        sensor listener, not the steerer's next sample."""
+        sensor listener, not the steerer's next sample. `moving` (N,): only these robots advance,
+        the others stand as they are, their time and their draws too (a batch's robots whose
+        runs have ended: nothing reads them any more); None: every robot."""
         self._outputs[PREVIOUS] = self._outputs[CURRENT]
         self._outputs[CURRENT] = self._drive(mode, power)
         if self.stalled.any():  # a jammed motor: not driven, stopped within the step, every output
@@ -219,28 +212,34 @@ class RcxSimBatch:
         start = np.floor(self.counted)
         braked = armed & (limit <= 0)
         pose = np.stack([self.x, self.y, self.theta])
-        self._kernel.substeps(
-            self.speed,
-            self.wheel,
-            self.sensor,
-            self.counted,
-            pose,
-            self._outputs,
-            self.latency_steps,
-            armed,
-            limit,
-            start,
-            braked,
-            self.cm_per_tick,
-            self.axle,
-            *self._slip_noise(),
-            self.slip,
-            self.play,
-            self.max_step,
-            self.dt,
-            self._lag,
-            self.profile.drive == "ddd",
-        )
+        threads = self.n >= PARALLEL_ROBOTS
+        with chunked() if threads else contextlib.nullcontext():
+            (self._kernel.substeps_parallel if threads else self._kernel.substeps)(
+                self.speed,
+                self.wheel,
+                self.sensor,
+                self.counted,
+                pose,
+                self._outputs,
+                self.latency_steps,
+                armed,
+                limit,
+                start,
+                braked,
+                self.cm_per_tick,
+                self.axle,
+                self.rng_state,
+                np.ones(self.n, dtype=np.bool_)
+                if moving is None
+                else np.ascontiguousarray(moving, dtype=np.bool_),
+                self.substeps,
+                self.slip,
+                self.play,
+                self.max_step,
+                self.dt,
+                self._lag,
+                self.profile.drive == "ddd",
+            )
         self.x, self.y, self.theta = pose[0], pose[1], pose[2]
         self.seq += 1
         return self.raw()

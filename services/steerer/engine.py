@@ -14,19 +14,30 @@ set-up power until it reaches its own target (drift control is meaningless with 
 stopped). A DDD cannot stop one wheel alone: both motors brake when the wheels' summed progress
 reaches the summed targets. The figure is finished on the first sample after both wheels are
 braked that shows no tick change: the coasting belongs to the figure's odometry.
+
+The `lejon2006` controller carries the profile's reading of the 2006 Steerer (`[steerer2006]`,
+docs/calibration.md), which the engine applies: `figure_end = "first"` brakes both motors on the
+first sample that shows a wheel at its target (under the `tick` rule the brick brakes that wheel
+on its tick and the other one follows on that sample); `below_power_min = "clamp"` keeps
+Algorithm 1's levels within power_min..power_max instead of floating a motor; `level_tie =
+"highest"` raises a curve's inner set-up level to the highest level below P_max with the same
+nominal speed; `odometry = "seed"` computes the pose as 1.3.2 prints it; `setpoint = "levels"`
+takes v_d* from the velocity vector at the set-up levels; `figure_end = "reference"` brakes both
+motors when the unregulated wheel (Algorithm 1's reference) reaches its target, `figure_end =
+"sum"` when the wheels' summed progress reaches the summed targets (the rule a DDD has anyway).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from lejon_bus.kinematics import Constants, FloatArray
 from lejon_bus.odometry import OdometryMethod, PoseArrays, odometry_step
 from schemas.common import WheelPair
-from schemas.profile import DriveParameters
+from schemas.profile import DriveParameters, Steerer2006
 from schemas.steer import SteeringParameters
 from services.steerer.actuation import (
     FLOAT,
@@ -38,7 +49,7 @@ from services.steerer.actuation import (
     drive_mode,
     signed_to_outputs,
 )
-from services.steerer.controllers import Controller, PidState
+from services.steerer.controllers import Controller, Lejon2006, PidState
 from services.steerer.lejon import BoolArray, LegArrays, LejonController, LejonState
 
 
@@ -55,6 +66,25 @@ class FigureArrays:
 
     @classmethod
     def of(cls, params: Sequence[SteeringParameters]) -> FigureArrays:
+        """The arrays of `params`; a parameter object given for many robots is converted once."""
+        rows: dict[int, int] = {}
+        index = np.array([rows.setdefault(id(p), len(rows)) for p in params], dtype=np.int64)
+        if len(rows) < len(params):
+            unique = cls._of(list({id(p): p for p in params}.values()))
+            legs = unique.legs
+            return cls(
+                unique.target[index],
+                unique.direction[index],
+                unique.power[index],
+                unique.setpoint[index],
+                None
+                if legs is None
+                else LegArrays(*(getattr(legs, f)[index] for f in LegArrays.__dataclass_fields__)),
+            )
+        return cls._of(params)
+
+    @classmethod
+    def _of(cls, params: Sequence[SteeringParameters]) -> FigureArrays:
         n = len(params)
         return cls(
             np.array([[p.target_ticks.left, p.target_ticks.right] for p in params], dtype=np.int64).reshape(
@@ -90,6 +120,8 @@ class SteererEngine:
         self.odometry = odometry
         self.constants = Constants.of(profile)
         self._sign = -1 if profile.sensors_count_backward else 1
+        self.reading = Steerer2006()
+        """The 2006 Steerer's reading of the running controller (the defaults for any but lejon2006)."""
         self.start(FigureArrays.of([]) if n == 0 else _still(n), None)
 
     def start(
@@ -101,11 +133,16 @@ class SteererEngine:
         """Arm a new figure for every robot, or for the robots `rows` only (`figure` then holds
         theirs, in that order; the others go on); it starts on the next sample given to `step`."""
         n = self.n if rows is None else len(rows)
+        self.reading = controller.reading if isinstance(controller, Lejon2006) else Steerer2006()
         if self.profile.drive == "ddd":
             params = [_params_row(figure, i) for i in range(n)]
             base = np.array([ddd_levels(p, self.profile) for p in params], dtype=np.int64).reshape(n, 2)
+        elif self.reading.level_tie == "highest":
+            base = highest_tie_levels(figure.power, self.profile)
         else:
             base = figure.power.copy()
+        if self.profile.drive == "dd" and self.reading.setpoint == "levels":
+            figure = replace(figure, setpoint=levels_setpoint(base, self.profile))
         self.controller = controller
         if rows is None:
             n = self.n
@@ -158,11 +195,13 @@ class SteererEngine:
         mask = mask & ~self.done
         fig = self.figure
         first = ~self.started
-        last = np.where(first[:, None], raw, self.last)
-        d = np.where(mask[:, None], self._sign * (raw - last), 0)
-        self.last = np.where(mask[:, None], raw, self.last)
+        each = _pairs(mask)  # (N, 2): numpy's where broadcasts a (N, 1) mask 4× slower
+        last = np.where(_pairs(first), raw, self.last)
+        d = np.where(each, self._sign * (raw - last), 0)
+        self.last = np.where(each, raw, self.last)
         self.travel = self.travel + d
-        pose = odometry_step(self.pose, d[:, 0], d[:, 1], self.constants, self.odometry)
+        method = OdometryMethod.SEED if self.reading.odometry == "seed" else self.odometry
+        pose = odometry_step(self.pose, d[:, 0], d[:, 1], self.constants, method)
         self.pose = PoseArrays(
             *(np.where(mask, new, old) for new, old in zip(_xyt(pose), _xyt(self.pose), strict=True))
         )
@@ -177,11 +216,20 @@ class SteererEngine:
             reached = (progress.sum(axis=1) >= fig.target.sum(axis=1))[:, None] & np.ones((1, 2), np.bool_)
         else:
             reached = progress >= fig.target
-        self.stopped = np.where(mask[:, None], was_stopped | reached, was_stopped)
+            if self.reading.figure_end == "first":  # the 2006 Steerer: one wheel there stops both
+                reached = reached.any(axis=1, keepdims=True) & np.ones((1, 2), np.bool_)
+            elif self.reading.figure_end == "reference":  # the unregulated wheel there stops both
+                ref = self._reference_wheel()
+                reached = np.take_along_axis(reached, ref[:, None], axis=1) & np.ones((1, 2), np.bool_)
+            elif self.reading.figure_end == "sum":  # the summed ticks at the summed targets stop both
+                reached = (progress.sum(axis=1) >= fig.target.sum(axis=1))[:, None] & np.ones(
+                    (1, 2), np.bool_
+                )
+        self.stopped = np.where(each, was_stopped | reached, was_stopped)
 
         # eq. 1.3.2 on direction-normalised ticks: e = v_d* − (D_r dT_r − D_l dT_l)
         drift = fig.direction[:, 1] * d[:, 1] - fig.direction[:, 0] * d[:, 0]
-        steering = mask & ~self.fresh & ~self.stopped.any(axis=1)
+        steering = mask & ~self.fresh & ~(self.stopped[:, 0] | self.stopped[:, 1])
         error = np.where(steering, fig.setpoint - drift, 0.0)
         dp = np.zeros(self.n)
         if self.controller is not None:
@@ -190,11 +238,11 @@ class SteererEngine:
             )
         self.error = np.where(mask, error, self.error)
         mode, power = self._outputs(dp)
-        braked = self.stopped | ~mask[:, None]
+        braked = self.stopped | ~each
         mode = np.where(braked, STOP, mode)
         power = np.where(braked, 0, power)
 
-        finished = mask & was_stopped.all(axis=1) & (d == 0).all(axis=1)
+        finished = mask & _both(was_stopped) & _both(d == 0)
         self.done = self.done | finished
         self.fresh = np.where(mask, False, self.fresh)
         return EngineStep(mode, power, self.error.copy(), finished, self._stop_after(progress, braked))
@@ -221,12 +269,13 @@ class SteererEngine:
             self.lejon,
             mask,
         )
-        self.stopped = np.where(mask[:, None], was_stopped | out.reached, was_stopped)
-        braked = self.stopped | ~mask[:, None]
+        each = _pairs(mask)
+        self.stopped = np.where(each, was_stopped | out.reached, was_stopped)
+        braked = self.stopped | ~each
         mode = np.where(braked, STOP, out.mode)
         power = np.where(braked, 0, out.power)
         self.error = np.where(mask, 0.0, self.error)
-        finished = mask & was_stopped.all(axis=1) & (d == 0).all(axis=1)
+        finished = mask & _both(was_stopped) & _both(d == 0)
         self.done = self.done | finished
         self.fresh = np.where(mask, False, self.fresh)
         stop_after = np.where(braked, 0, out.stop_after)
@@ -239,7 +288,14 @@ class SteererEngine:
         target while the motors float is braked there too. Changes nothing."""
         d = np.where(self.started[:, None], self._sign * (raw - self.last), 0)
         progress = self.figure.direction * (self.travel + d)
-        return self._stop_after(progress, self.stopped | (progress >= self.figure.target))
+        reached = progress >= self.figure.target
+        if self.profile.drive == "dd" and self.reading.figure_end == "reference":
+            ref = self._reference_wheel()
+            reached = np.take_along_axis(reached, ref[:, None], axis=1) & np.ones((1, 2), np.bool_)
+        elif self.profile.drive == "dd" and self.reading.figure_end == "sum":
+            total = progress.sum(axis=1) >= self.figure.target.sum(axis=1)
+            reached = total[:, None] & np.ones((1, 2), np.bool_)
+        return self._stop_after(progress, self.stopped | reached)
 
     def _stop_after(self, progress: IntArray, braked: BoolArray) -> IntArray:
         """Per wheel, the ticks left to its target, for the brick to brake on the tick (−1: none,
@@ -251,7 +307,16 @@ class SteererEngine:
             total = np.maximum(self.figure.target.sum(axis=1) - progress.sum(axis=1), 0)
             remaining = np.stack([total, np.zeros_like(total)], axis=1)
             braked = braked.any(axis=1, keepdims=True) | np.zeros((1, 2), dtype=np.bool_)
+        elif self.reading.figure_end == "reference":  # the regulated wheel runs on to the end
+            regulated = np.arange(2)[None, :] != self._reference_wheel()[:, None]
+            remaining = np.where(regulated, -1, remaining)
+        elif self.reading.figure_end == "sum":  # no wheel's own count ends it: the sample does
+            remaining = np.full_like(remaining, -1)
         return np.where(braked, 0, remaining)
+
+    def _reference_wheel(self) -> IntArray:
+        """The wheel Algorithm 1 does not regulate: the right (1) for v_d* >= 0, else the left (0)."""
+        return np.where(self.figure.setpoint < 0, 0, 1).astype(np.int64)
 
     def _operating_power(self) -> FloatArray:
         """The regulated motor's set-up level: the operating point of eq. 1.3.5."""
@@ -266,9 +331,54 @@ class SteererEngine:
             levels = ddd_secondary(self.base, dp, self.profile)
             return signed_to_outputs(levels, self.profile)
         power = algorithm1(self.base, self.figure.setpoint, dp, self.profile)
+        if self.reading.below_power_min == "clamp":
+            power = np.maximum(power, self.profile.power_min)
         mode = drive_mode(self.figure.direction, self.profile.motors_reversed)
         below = power < self.profile.power_min
         return np.where(below, FLOAT, mode), np.where(below, 0, power)
+
+
+def levels_setpoint(base: IntArray, profile: DriveParameters) -> FloatArray:
+    """v_d* = v(P_r) − v(P_l) from the velocity vector at the set-up levels (N, 2) of a DD
+    (`setpoint = "levels"`): what the 2006 Steerer knew of the wheels' speeds.
+
+    DIDI at P7, R = 50, inner at P3: 6 − 5 = 1 tick per time base (the ideal: 6 · 0.19 = 1.14);
+    at P0 both wheels are at P0: 0; a TRANSLATE or ROTATE (equal levels): 0.
+    """
+    vector = np.asarray(profile.velocity_vector, dtype=np.float64)
+    index = np.clip(base - profile.power_min, 0, len(vector) - 1)
+    return np.asarray(vector[index[:, 1]] - vector[index[:, 0]], dtype=np.float64)
+
+
+def highest_tie_levels(power: IntArray, profile: DriveParameters) -> IntArray:
+    """Set-up levels (N, 2) with a curve's inner level raised to the highest level below P_max
+    that has the same nominal speed (`level_tie = "highest"`); equal levels stay as they are.
+
+    DIDI at P7, R = 50: v_l = 6 · 0.81 = 4.86, nearest speed 5 at P2 and P3 → P3.
+    """
+    vector = profile.velocity_vector
+    out = power.copy()
+    for i, (left, right) in enumerate(power.tolist()):
+        if left == right:
+            continue
+        inner, top = (0, right) if left < right else (1, left)
+        speed = vector[power[i, inner] - profile.power_min]
+        same = [p for p in range(power[i, inner], top) if vector[p - profile.power_min] == speed]
+        out[i, inner] = max(same)
+    return out
+
+
+def _pairs(value: BoolArray) -> BoolArray:
+    """Each robot's value for both wheels, (N,) → (N, 2), as a contiguous array."""
+    out = np.empty((len(value), 2), dtype=np.bool_)
+    out[:, 0] = value
+    out[:, 1] = value
+    return out
+
+
+def _both(pair: BoolArray) -> BoolArray:
+    """Both of each robot's two values: `pair.all(axis=1)`, which numpy reduces 20× slower."""
+    return pair[:, 0] & pair[:, 1]
 
 
 def _xyt(pose: PoseArrays) -> tuple[FloatArray, FloatArray, FloatArray]:

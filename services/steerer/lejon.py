@@ -28,6 +28,7 @@ TRANSLATE a forward one mirrored (x, θ), a right ROTATE a left one (θ). All ar
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -39,11 +40,15 @@ import numpy.typing as npt
 from lejon_bus.kinematics import Constants, FloatArray
 from schemas.profile import ControllerName, DriveParameters
 from schemas.steer import SteeringParameters
+from services.compiled import chunked
 from services.steerer.actuation import FLOAT, STOP, IntArray, drive_mode
 
 BoolArray = npt.NDArray[np.bool_]
 
 TRANSLATE, ROTATE, CURVE = 0, 1, 2
+PARALLEL_ROBOTS = 512
+"""From this many robots a sample's step is split over numba's threads (one per core): below, the
+threads' start-up costs more than they save, and one robot never pays it."""
 _KINDS = {"translate": TRANSLATE, "rotate": ROTATE, "curve": CURVE}
 
 
@@ -171,15 +176,19 @@ class LejonController:
         level = np.empty((n, 2), dtype=np.int64)
         brake = np.empty((n, 2), dtype=np.bool_)
         stop_after = np.empty((n, 2), dtype=np.int64)
-        cap = np.clip(power.max(axis=1), p.power_min, p.power_max)
+        cap = np.clip(
+            np.maximum(power[:, 0], power[:, 1]), p.power_min, p.power_max
+        )  # not max(axis=1): slow on pairs
         x, y, theta = pose
         speed, carry = state.speed.copy(), state.carry.copy()  # updated in place where `mask`
-        self._kernel.step(
-            legs.kind, legs.size, legs.angle, legs.mirror_x, legs.mirror_y, legs.start, cap,
-            np.ascontiguousarray(x), np.ascontiguousarray(y), np.ascontiguousarray(theta),
-            np.ascontiguousarray(d), np.ascontiguousarray(progress), stopped, fresh, mask,
-            speed, carry, self.model, self._params, p.power_min, level, brake, stop_after,
-        )  # fmt: skip
+        threads = n >= PARALLEL_ROBOTS
+        with chunked() if threads else contextlib.nullcontext():
+            (self._kernel.step_parallel if threads else self._kernel.step)(
+                legs.kind, legs.size, legs.angle, legs.mirror_x, legs.mirror_y, legs.start, cap,
+                np.ascontiguousarray(x), np.ascontiguousarray(y), np.ascontiguousarray(theta),
+                np.ascontiguousarray(d), np.ascontiguousarray(progress), stopped, fresh, mask,
+                speed, carry, self.model, self._params, p.power_min, level, brake, stop_after,
+            )  # fmt: skip
         state.speed, state.carry = speed, carry
         forward = drive_mode(direction, p.motors_reversed)
         mode = np.where(brake, STOP, np.where(level < p.power_min, FLOAT, forward))

@@ -19,6 +19,7 @@ from typing import Any
 
 import numba
 
+from services.compiled import threaded
 from services.steerer.lejon import CURVE, ROTATE
 
 
@@ -59,7 +60,11 @@ def _step(
     lookahead, heading_gain, damping, lag = params[10], params[11], params[12], params[13]
     levels = model.shape[0]
     lowest = max(model[0], 1e-9)
-    for i in range(kind.shape[0]):
+    for i in numba.prange(kind.shape[0]):  # robots are independent: threads may split them
+        if not mask[i]:  # not stepped: the engine brakes it whatever comes out here
+            for w in range(2):
+                level_out[i, w], brake_out[i, w], stop_after_out[i, w] = power_min - 1, False, 0
+            continue
         # the pose in the leg's commanded frame, mirrored into canonical form
         x0, y0, t0 = start[i, 0], start[i, 1], start[i, 2]
         gx = x0 + math.cos(t0) * x[i] - math.sin(t0) * y[i]
@@ -143,3 +148,5 @@ def _step(
 
 
 step: Callable[..., None] = numba.njit(cache=True, nogil=True)(_step)
+step_parallel: Callable[..., None] = threaded(_step)
+"""The same step with the robots split over numba's threads (`lejon.PARALLEL_ROBOTS`)."""
