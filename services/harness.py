@@ -88,11 +88,13 @@ def simulate(
     odometry: OdometryMethod = OdometryMethod.ARC,
     correct: bool | None = None,
     frame: Frame = "path",
+    stream: int = 0,
 ) -> SimulationResult:
-    """Drive a path of figures on one simulated robot, in lockstep (the loop protocol)."""
+    """Drive a path of figures on one simulated robot, in lockstep (the loop protocol); `stream`
+    > 0: the same robot on other slip noise (RcxSimBatch)."""
     path_legs(figures, profile)  # refuse a bad path before anything moves
     robot = sample_profile(profile, controller)
-    sim = RcxSimCore(robot, seed, noise)
+    sim = RcxSimCore(robot, seed, noise, stream=stream)
     steerer = SteererCore(profile, controller, odometry)
     navigator = PathNavigator(profile, figures, correct=correct, frame=frame)
     seconds = robot.time_base_ms / 1000.0
