@@ -58,6 +58,9 @@ RUNS = 80
 """Runs per direction by default: the simulated NXT's slip scatters a 100 cm square's return
 position by ~3.3 cm per run, so 80 runs bring E_max,syst down 13× (5 runs: 2.8×), E_d within
 20 % on all of 20 robots (docs/calibration.md); ~34 min of driving for an NXT, 41 for DIDI."""
+ASK_RUNS = 5
+"""Runs per direction by default when a person measures each end with a tape: Borenstein and
+Feng's five (2 × 5 measurements; the printed standard errors say what they pin down)."""
 Ask = Callable[[Direction, int], Awaitable[Point]]
 
 
@@ -77,9 +80,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument(
         "--runs",
         type=int,
-        default=RUNS,
+        default=None,
         metavar="N",
-        help=f"runs in each direction (default {RUNS}: what 10× on the simulated NXT needs)",
+        help=f"runs in each direction (default {RUNS} with --measure truth: what 10× on the simulated"
+        f" NXT needs; {ASK_RUNS} with --measure ask, as UMBmark does)",
     )
     p.add_argument(
         "--power", type=int, default=None, metavar="P", help="power level (default: the profile's)"
@@ -344,6 +348,8 @@ def plot(
 def _umbmark(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.side) and args.side > 0):
         raise InvalidInput("side", f"must be a positive number of cm, got {args.side}")
+    if args.runs is None:
+        args.runs = RUNS if args.measure == "truth" else ASK_RUNS
     if args.runs < 1:
         raise InvalidInput("runs", f"must be at least 1, got {args.runs}")
     text, source = profile_text(args.profile or args.robot)
