@@ -5,7 +5,11 @@
 - `three-processes`: one `lejon run --mode lockstep` process per service, meshed as peers;
 - `zenoh-floor`: a bare zenoh-python ping-pong through an asyncio loop on one session, the same
   two loop wake-ups per round trip as a lockstep step (sample → steerer, command → RCX): the most
-  a lockstep loop over this bus can reach here.
+  a lockstep loop over this bus can reach here (the issue's reference for its targets);
+- `zenoh-floor-processes`: the same ping-pong with the echo in a second process, peers over TCP
+  loopback (two TCP hops per round trip, as the sample → command round trip across processes);
+- `zenoh-floor-router`: both ends as clients of a `lejon router` process (four TCP hops).
+  The two cross-process floors are information beside `three-processes`, not a target.
 """
 
 from __future__ import annotations
@@ -26,12 +30,27 @@ from lejon_bus.session import BusOptions, open_session
 from schemas.drive import MotionEvent, SubmitPath, SubmitReply
 from schemas.figures import Translate
 from schemas.profile import DriveParameters
+from services.bench import pong
 from services.bench.common import free_endpoint, processes
 from services.harness import simulate
 from services.runner import running_services
 
-Topology = Literal["in-process", "one-process", "three-processes", "zenoh-floor"]
-TOPOLOGIES: tuple[Topology, ...] = ("in-process", "one-process", "three-processes", "zenoh-floor")
+Topology = Literal[
+    "in-process",
+    "one-process",
+    "three-processes",
+    "zenoh-floor",
+    "zenoh-floor-processes",
+    "zenoh-floor-router",
+]
+TOPOLOGIES: tuple[Topology, ...] = (
+    "in-process",
+    "one-process",
+    "three-processes",
+    "zenoh-floor",
+    "zenoh-floor-processes",
+    "zenoh-floor-router",
+)
 DEFAULT_TIME_BASES = 3000
 REPEATS = 3
 """Each topology drives its figure this many times and keeps the best rate: a burst of another
@@ -108,44 +127,79 @@ async def three_processes(time_bases: int) -> float:
             return await _drive(client, keys, figure_for(load_profile("didi"), time_bases))
 
 
+PAYLOAD = b"x" * 64
+
+
+async def _ping(session: zenoh.Session, round_trips: int) -> float:
+    """Round trips per second from this session's loop: ping put → pong received on the loop, the
+    best of REPEATS runs after a warm-up. The far end (this session or another process) answers
+    `pong.PING` on `pong.PONG`; it is waited for (pinged every 50 ms) up to READY_TIMEOUT_S."""
+    loop = asyncio.get_running_loop()
+    ping = session.declare_publisher(pong.PING, congestion_control=zenoh.CongestionControl.BLOCK)
+    waiter: list[asyncio.Future[None]] = [loop.create_future()]
+
+    def answered() -> None:
+        if not waiter[0].done():
+            waiter[0].set_result(None)
+
+    answers = session.declare_subscriber(pong.PONG, lambda s: loop.call_soon_threadsafe(answered))
+    async with asyncio.timeout(READY_TIMEOUT_S):
+        while not waiter[0].done():
+            ping.put(PAYLOAD)
+            await asyncio.wait([waiter[0]], timeout=0.05)
+
+    async def timed(count: int) -> float:
+        started = time.perf_counter()
+        for _ in range(count):
+            waiter[:] = [loop.create_future()]
+            ping.put(PAYLOAD)
+            async with asyncio.timeout(5.0):
+                await waiter[0]
+        return count / (time.perf_counter() - started)
+
+    await timed(100)  # warm up
+    rate = max([await timed(round_trips) for _ in range(REPEATS)])
+    answers.undeclare()  # type: ignore[no-untyped-call]
+    ping.undeclare()  # type: ignore[no-untyped-call]
+    return rate
+
+
 async def zenoh_floor(round_trips: int) -> float:
-    """Round trips per second: ping → (zenoh thread → loop) → pong → (zenoh thread → loop)."""
+    """Round trips per second: ping → (zenoh thread → loop) → pong → (zenoh thread → loop), all
+    on one session (the issue's reference for the lockstep targets)."""
     loop = asyncio.get_running_loop()
     session = await asyncio.to_thread(open_session, BusOptions.for_daemon(listen=(free_endpoint(),)))
-    block = zenoh.CongestionControl.BLOCK
     try:
-        ping = session.declare_publisher("bench/floor/ping", congestion_control=block)
-        pong = session.declare_publisher("bench/floor/pong", congestion_control=block)
-        waiter: list[asyncio.Future[None]] = []
-
-        def answered() -> None:
-            if waiter and not waiter[0].done():
-                waiter[0].set_result(None)
-
-        subscribers = [  # kept referenced for the whole run
-            session.declare_subscriber(
-                "bench/floor/ping", lambda s: loop.call_soon_threadsafe(pong.put, s.payload.to_bytes())
-            ),
-            session.declare_subscriber("bench/floor/pong", lambda s: loop.call_soon_threadsafe(answered)),
-        ]
-        payload = b"x" * 64
-
-        async def timed(count: int) -> float:
-            started = time.perf_counter()
-            for _ in range(count):
-                waiter[:] = [loop.create_future()]
-                ping.put(payload)
-                async with asyncio.timeout(5.0):
-                    await waiter[0]
-            return count / (time.perf_counter() - started)
-
-        await timed(100)  # warm up
-        rate = max([await timed(round_trips) for _ in range(REPEATS)])
-        for subscriber in subscribers:
-            subscriber.undeclare()  # type: ignore[no-untyped-call]
+        echo = session.declare_publisher(pong.PONG, congestion_control=zenoh.CongestionControl.BLOCK)
+        echoing = session.declare_subscriber(  # kept referenced for the whole run
+            pong.PING, lambda s: loop.call_soon_threadsafe(echo.put, s.payload.to_bytes())
+        )
+        rate = await _ping(session, round_trips)
+        echoing.undeclare()  # type: ignore[no-untyped-call]
         return rate
     finally:
         await asyncio.to_thread(session.close)
+
+
+async def zenoh_floor_processes(round_trips: int, router: bool = False) -> float:
+    """The same ping-pong with the echo in another process (`python -m services.bench.pong`), as
+    peers over TCP loopback, or (`router`) both as clients of a `lejon router` process: zenoh's
+    own limit for a lockstep loop across processes (two TCP hops per round trip, four through the
+    router), beside which `three-processes` is judged."""
+    endpoint = free_endpoint()
+    with processes() as procs:
+        if router:
+            procs.lejon("router", "--listen", endpoint)
+            options = BusOptions.for_client(connect=(endpoint,), extra={"connect/timeout_ms": "-1"})
+            procs.python("services.bench.pong", "--connect", endpoint)
+        else:
+            options = BusOptions.for_daemon(listen=(endpoint,))
+            procs.python("services.bench.pong", "--connect", endpoint, "--zenoh-mode", "peer")
+        session = await asyncio.to_thread(open_session, options)
+        try:
+            return await _ping(session, round_trips)
+        finally:
+            await asyncio.to_thread(session.close)
 
 
 async def run(sizes: Sequence[int] = ()) -> list[LockstepFigure]:
@@ -155,4 +209,6 @@ async def run(sizes: Sequence[int] = ()) -> list[LockstepFigure]:
     figures.append(LockstepFigure("one-process", await one_process(n)))
     figures.append(LockstepFigure("three-processes", await three_processes(n)))
     figures.append(LockstepFigure("zenoh-floor", await zenoh_floor(n)))
+    figures.append(LockstepFigure("zenoh-floor-processes", await zenoh_floor_processes(n)))
+    figures.append(LockstepFigure("zenoh-floor-router", await zenoh_floor_processes(n, router=True)))
     return figures

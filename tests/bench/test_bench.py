@@ -59,9 +59,17 @@ async def test_that_the_submit_benchmark_has_its_four_figures() -> None:
 
 
 @pytest.mark.asyncio
-async def test_that_the_lockstep_benchmark_has_its_four_topologies() -> None:
+async def test_that_the_lockstep_benchmark_has_its_topologies_and_floors() -> None:
     rows = [_plain(f) for f in await lockstep.run([20])]
-    assert [r["topology"] for r in rows] == ["in-process", "one-process", "three-processes", "zenoh-floor"]
+    assert [r["topology"] for r in rows] == list(lockstep.TOPOLOGIES)
+    assert list(lockstep.TOPOLOGIES) == [
+        "in-process",
+        "one-process",
+        "three-processes",
+        "zenoh-floor",
+        "zenoh-floor-processes",
+        "zenoh-floor-router",
+    ]
     assert keys_of(rows) == {frozenset({"topology", "time_bases_per_s"})}
     assert all(r["time_bases_per_s"] > 0 for r in rows)
 
