@@ -32,9 +32,9 @@ async def _batch(sizes: Sequence[int]) -> Any:
 
 
 BENCHMARKS: dict[str, Benchmark] = {
-    "loop": Benchmark(loop.run, 240.0, "samples per topology and time base"),
+    "loop": Benchmark(loop.run, 300.0, "samples per topology and time base"),
     "submit": Benchmark(submit.run, 120.0, "commands"),
-    "lockstep": Benchmark(lockstep.run, 120.0, "time bases per topology"),
+    "lockstep": Benchmark(lockstep.run, 180.0, "time bases per topology"),
     "batch": Benchmark(_batch, 180.0, "robots per batch"),
     "fleet": Benchmark(fleet.run, 400.0, "fleet sizes to try"),
 }
