@@ -6,12 +6,16 @@ Angles inside the maths are radians; the wire and the user see degrees.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 import numpy.typing as npt
 
 from schemas.profile import DriveParameters
+
+T = TypeVar("T")
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -78,14 +82,7 @@ class Constants:
     def of(cls, profile: DriveParameters) -> Constants:
         """The profile's constants, computed once per profile object (a profile is frozen): a
         batch plans every leg of thousands of robots with them."""
-        known = _KNOWN.get(id(profile))
-        if known is not None and known[0] is profile:
-            return known[1]
-        if len(_KNOWN) >= _KNOWN_MAX:
-            _KNOWN.clear()
-        constants = cls._of(profile)
-        _KNOWN[id(profile)] = (profile, constants)
-        return constants
+        return _constants_of(profile)
 
     @classmethod
     def _of(cls, profile: DriveParameters) -> Constants:
@@ -117,9 +114,27 @@ class Constants:
         }
 
 
-_KNOWN: dict[int, tuple[DriveParameters, Constants]] = {}
-"""Constants by the id of their profile, which the entry keeps alive (so the id is not reused)."""
-_KNOWN_MAX = 64
+def per_profile(compute: Callable[[DriveParameters], T]) -> Callable[[DriveParameters], T]:
+    """`compute` once per profile object (a profile is frozen): what a batch derives from its
+    profile for every leg of thousands of robots. Keyed by the id of the profile, which the
+    entry keeps alive (so the id is not reused); at most `PER_PROFILE_MAX` profiles are kept."""
+    known: dict[int, tuple[DriveParameters, T]] = {}
+
+    def cached(profile: DriveParameters) -> T:
+        hit = known.get(id(profile))
+        if hit is not None and hit[0] is profile:
+            return hit[1]
+        if len(known) >= PER_PROFILE_MAX:
+            known.clear()
+        value = compute(profile)
+        known[id(profile)] = (profile, value)
+        return value
+
+    return cached
+
+
+PER_PROFILE_MAX = 64
+_constants_of = per_profile(Constants._of)
 
 
 def icc_radius(v_left: float, v_right: float, axle_cm: float) -> float:

@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass
 
 from lejon_bus.errors import InvalidInput
-from lejon_bus.kinematics import Constants
+from lejon_bus.kinematics import Constants, per_profile
 from schemas.figures import Curve, Figure, Rotate, Translate
 from schemas.profile import DriveParameters
 
@@ -43,14 +43,7 @@ class Ranges:
     def of(cls, profile: DriveParameters) -> Ranges:
         """The profile's ranges, computed once per profile object (a profile is frozen, and a
         batch checks the legs of thousands of robots against them)."""
-        known = _KNOWN.get(id(profile))
-        if known is not None and known[0] is profile:
-            return known[1]
-        if len(_KNOWN) >= _KNOWN_MAX:
-            _KNOWN.clear()
-        ranges = cls._of(profile)
-        _KNOWN[id(profile)] = (profile, ranges)
-        return ranges
+        return _ranges_of(profile)
 
     @classmethod
     def _of(cls, profile: DriveParameters) -> Ranges:
@@ -77,8 +70,7 @@ class Ranges:
         }
 
 
-_KNOWN: dict[int, tuple[DriveParameters, Ranges]] = {}
-_KNOWN_MAX = 64
+_ranges_of = per_profile(Ranges._of)
 
 
 def check_figure(figure: Figure, profile: DriveParameters, field: str = "figure") -> None:

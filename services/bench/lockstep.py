@@ -19,7 +19,7 @@ from __future__ import annotations
 import asyncio
 import time
 from collections.abc import Sequence
-from typing import Literal
+from typing import Literal, get_args
 
 import msgspec
 import zenoh
@@ -47,16 +47,7 @@ Topology = Literal[
     "three-processes-lowlatency",
     "zenoh-floor-processes-lowlatency",
 ]
-TOPOLOGIES: tuple[Topology, ...] = (
-    "in-process",
-    "one-process",
-    "three-processes",
-    "zenoh-floor",
-    "zenoh-floor-processes",
-    "zenoh-floor-router",
-    "three-processes-lowlatency",
-    "zenoh-floor-processes-lowlatency",
-)
+TOPOLOGIES: tuple[Topology, ...] = get_args(Topology)
 DEFAULT_TIME_BASES = 3000
 REPEATS = 3
 """Each topology drives its figure this many times and keeps the best rate: a burst of another
