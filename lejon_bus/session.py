@@ -16,11 +16,9 @@ Defaults, so that `lejon run` in one terminal and `lejon send translate 100` in 
 Multicast scouting is always off unless a `--zenoh-config` file turns it on. With a config file,
 the file is the base and only the options given explicitly override it.
 
-`--zenoh-lowlatency` (opt-in, every session of the mesh and its router alike) switches zenoh's
-unicast transport to its low-latency variant: a put is written to the socket by the caller, with
-no batching pipeline and its tx thread between (and, as zenoh requires, QoS priorities off). It
-has no fragmentation: a message larger than one batch (64 KiB; a SubmitPath of ~1000 figures)
-cannot be sent, hence not the default. docs/benchmarks.md has what it gains here.
+zenoh's low-latency unicast transport is not offered: it has no fragmentation (a SubmitPath of
+~1000 figures cannot be sent) and a three-process lockstep on it hung in 1 of 6 runs here
+(docs/benchmarks.md); a `--zenoh-config` file can still turn it on, at the user's risk.
 """
 
 from __future__ import annotations
@@ -36,11 +34,6 @@ import zenoh
 from lejon_bus.errors import InvalidInput
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
-LOWLATENCY: dict[str, str] = {
-    "transport/unicast/lowlatency": "true",
-    "transport/unicast/qos/enabled": "false",
-}
-"""The zenoh settings of `--zenoh-lowlatency` (zenoh refuses lowlatency with QoS on)."""
 Mode = Literal["peer", "client", "router"]
 BusRole = Literal["daemon", "client"]
 MODES: tuple[Mode, ...] = ("peer", "client", "router")
@@ -57,7 +50,6 @@ class BusOptions:
     config_file: Path | None = None
     extra: dict[str, str] = field(default_factory=dict)
     """Further zenoh config keys → json5 values, e.g. {"transport/link/tx/lease": "2000"}."""
-    lowlatency: bool = False
     """zenoh's low-latency unicast transport (LOWLATENCY; no message beyond 64 KiB)."""
 
     @classmethod
@@ -76,7 +68,6 @@ class BusOptions:
             connect=tuple(args.connect or ()),
             listen=tuple(args.listen or ()),
             config_file=args.zenoh_config,
-            lowlatency=bool(getattr(args, "zenoh_lowlatency", False)),
         )
 
     def resolved(self) -> tuple[Mode, list[str], list[str]]:
@@ -103,8 +94,6 @@ class BusOptions:
             out += ["--listen", endpoint]
         if self.config_file:
             out += ["--zenoh-config", str(self.config_file)]
-        if self.lowlatency:
-            out.append("--zenoh-lowlatency")
         return out
 
 
@@ -127,11 +116,6 @@ def add_bus_arguments(parser: argparse.ArgumentParser, role: BusRole, listen_fla
     group.add_argument(
         "--zenoh-config", type=Path, default=None, metavar="FILE", help="zenoh json5 config file (the base)"
     )
-    group.add_argument(
-        "--zenoh-lowlatency",
-        action="store_true",
-        help="zenoh's low-latency transport (all sessions of the mesh alike; no message over 64 KiB)",
-    )
 
 
 def make_config(options: BusOptions) -> zenoh.Config:
@@ -152,8 +136,6 @@ def make_config(options: BusOptions) -> zenoh.Config:
         settings["connect/endpoints"] = ("connect", json.dumps(connect))
     if listen:
         settings["listen/endpoints"] = ("listen", json.dumps(listen))
-    if options.lowlatency:
-        settings.update({key: ("zenoh-lowlatency", value) for key, value in LOWLATENCY.items()})
     for key, value in options.extra.items():
         settings[key] = (key, value)
     for key, (option, value) in settings.items():

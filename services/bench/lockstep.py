@@ -9,9 +9,7 @@
 - `zenoh-floor-processes`: the same ping-pong with the echo in a second process, peers over TCP
   loopback (two TCP hops per round trip, as the sample → command round trip across processes);
 - `zenoh-floor-router`: both ends as clients of a `lejon router` process (four TCP hops).
-  The two cross-process floors are information beside `three-processes`, not a target;
-- `three-processes-lowlatency`, `zenoh-floor-processes-lowlatency`: the same with every session
-  on zenoh's low-latency transport (`--zenoh-lowlatency`, opt-in: no message over 64 KiB).
+  The two cross-process floors are information beside `three-processes`, not a target.
 """
 
 from __future__ import annotations
@@ -44,8 +42,6 @@ Topology = Literal[
     "zenoh-floor",
     "zenoh-floor-processes",
     "zenoh-floor-router",
-    "three-processes-lowlatency",
-    "zenoh-floor-processes-lowlatency",
 ]
 TOPOLOGIES: tuple[Topology, ...] = get_args(Topology)
 DEFAULT_TIME_BASES = 3000
@@ -111,7 +107,7 @@ async def one_process(time_bases: int) -> float:
         return await _drive(client, keys, figure_for(profile, time_bases))
 
 
-async def three_processes(time_bases: int, lowlatency: bool = False) -> float:
+async def three_processes(time_bases: int) -> float:
     keys = Keys("bench-lockstep-b")
     endpoint = free_endpoint()
     common: tuple[str, ...] = (
@@ -124,12 +120,9 @@ async def three_processes(time_bases: int, lowlatency: bool = False) -> float:
         "--log-level",
         "ERROR",
     )
-    common += ("--zenoh-lowlatency",) if lowlatency else ()
     with processes() as procs:
         procs.lejon("run", "--services", "rcx-sim", "--listen", endpoint, *common)
-        options = BusOptions.for_client(
-            connect=(endpoint,), extra={"connect/timeout_ms": "-1"}, lowlatency=lowlatency
-        )
+        options = BusOptions.for_client(connect=(endpoint,), extra={"connect/timeout_ms": "-1"})
         async with await Bus.open(options) as client:
             for service in ("steerer", "drive-model"):
                 procs.lejon("run", "--services", service, "--connect", endpoint, *common)
@@ -190,23 +183,20 @@ async def zenoh_floor(round_trips: int) -> float:
         await asyncio.to_thread(session.close)
 
 
-async def zenoh_floor_processes(round_trips: int, router: bool = False, lowlatency: bool = False) -> float:
+async def zenoh_floor_processes(round_trips: int, router: bool = False) -> float:
     """The same ping-pong with the echo in another process (`python -m services.bench.pong`), as
     peers over TCP loopback, or (`router`) both as clients of a `lejon router` process: zenoh's
     own limit for a lockstep loop across processes (two TCP hops per round trip, four through the
     router), beside which `three-processes` is judged."""
     endpoint = free_endpoint()
-    flag = ("--zenoh-lowlatency",) if lowlatency else ()
     with processes() as procs:
         if router:
-            procs.lejon("router", "--listen", endpoint, *flag)
-            options = BusOptions.for_client(
-                connect=(endpoint,), extra={"connect/timeout_ms": "-1"}, lowlatency=lowlatency
-            )
-            procs.python("services.bench.pong", "--connect", endpoint, *flag)
+            procs.lejon("router", "--listen", endpoint)
+            options = BusOptions.for_client(connect=(endpoint,), extra={"connect/timeout_ms": "-1"})
+            procs.python("services.bench.pong", "--connect", endpoint)
         else:
-            options = BusOptions.for_daemon(listen=(endpoint,), lowlatency=lowlatency)
-            procs.python("services.bench.pong", "--connect", endpoint, "--zenoh-mode", "peer", *flag)
+            options = BusOptions.for_daemon(listen=(endpoint,))
+            procs.python("services.bench.pong", "--connect", endpoint, "--zenoh-mode", "peer")
         session = await asyncio.to_thread(open_session, options)
         try:
             return await _ping(session, round_trips)
@@ -223,7 +213,4 @@ async def run(sizes: Sequence[int] = ()) -> list[LockstepFigure]:
     figures.append(LockstepFigure("zenoh-floor", await zenoh_floor(n)))
     figures.append(LockstepFigure("zenoh-floor-processes", await zenoh_floor_processes(n)))
     figures.append(LockstepFigure("zenoh-floor-router", await zenoh_floor_processes(n, router=True)))
-    figures.append(LockstepFigure("three-processes-lowlatency", await three_processes(n, lowlatency=True)))
-    floor_ll = await zenoh_floor_processes(n, lowlatency=True)
-    figures.append(LockstepFigure("zenoh-floor-processes-lowlatency", floor_ll))
     return figures

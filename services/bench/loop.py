@@ -7,9 +7,7 @@ when it arrives after the next sample is due (later than one time base). Topolog
 - `one-process`: steerer and drive-model on the benchmark's own session;
 - `three-processes`: the benchmark (the RCX), a `lejon run --services steerer` and a
   `lejon run --services drive-model` process, meshed as peers over TCP loopback;
-- `router`: the same three as zenoh clients of a bare router process (`lejon router`);
-- `router-lowlatency`: the same with every session and the router on zenoh's low-latency
-  transport (`--zenoh-lowlatency`, opt-in: no message over 64 KiB).
+- `router`: the same three as zenoh clients of a bare router process (`lejon router`).
 """
 
 from __future__ import annotations
@@ -18,7 +16,7 @@ import asyncio
 import contextlib
 import time
 from collections.abc import AsyncIterator, Sequence
-from typing import Literal
+from typing import Literal, get_args
 
 import msgspec
 
@@ -35,8 +33,8 @@ from services.bench.common import Processes, Spread, free_endpoint, processes
 from services.drive_model.service import DriveModelService
 from services.steerer.service import SteererService
 
-Topology = Literal["one-process", "three-processes", "router", "router-lowlatency"]
-TOPOLOGIES: tuple[Topology, ...] = ("one-process", "three-processes", "router", "router-lowlatency")
+Topology = Literal["one-process", "three-processes", "router"]
+TOPOLOGIES: tuple[Topology, ...] = get_args(Topology)
 TIME_BASES_MS = (100, 10)
 DEFAULT_SAMPLES = {100: 200, 10: 1000}
 """Samples per (topology, time base) at the default size: 20 s and 10 s of pacing."""
@@ -103,13 +101,9 @@ async def topology_bus(topology: Topology, keys: Keys, procs: Processes) -> Asyn
         options = BusOptions.for_daemon(listen=(endpoint,))
         link = ("--connect", endpoint)
     else:
-        lowlatency = topology == "router-lowlatency"
-        flag = ("--zenoh-lowlatency",) if lowlatency else ()
-        procs.lejon("router", "--listen", endpoint, *flag)
-        options = BusOptions.for_client(
-            connect=(endpoint,), extra={"connect/timeout_ms": "-1"}, lowlatency=lowlatency
-        )
-        link = ("--zenoh-mode", "client", "--connect", endpoint, *flag)
+        procs.lejon("router", "--listen", endpoint)
+        options = BusOptions.for_client(connect=(endpoint,), extra={"connect/timeout_ms": "-1"})
+        link = ("--zenoh-mode", "client", "--connect", endpoint)
     async with await Bus.open(options) as bus:
         procs.lejon("run", "--services", "steerer", *robot, *link)
         procs.lejon("run", "--services", "drive-model", *robot, *link)

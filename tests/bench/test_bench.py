@@ -47,7 +47,7 @@ async def test_that_the_loop_benchmark_times_every_sample_in_every_topology() ->
     assert keys_of(rows) == {
         frozenset({"topology", "time_base_ms", "median_ms", "p99_ms", "max_ms", "missed_share"})
     }
-    assert [r["topology"] for r in rows] == ["one-process", "three-processes", "router", "router-lowlatency"]
+    assert [r["topology"] for r in rows] == ["one-process", "three-processes", "router"]
     assert all(0 < r["median_ms"] <= r["p99_ms"] <= r["max_ms"] and 0 <= r["missed_share"] <= 1 for r in rows)
 
 
@@ -69,8 +69,6 @@ async def test_that_the_lockstep_benchmark_has_its_topologies_and_floors() -> No
         "zenoh-floor",
         "zenoh-floor-processes",
         "zenoh-floor-router",
-        "three-processes-lowlatency",
-        "zenoh-floor-processes-lowlatency",
     ]
     assert keys_of(rows) == {frozenset({"topology", "time_bases_per_s"})}
     assert all(r["time_bases_per_s"] > 0 for r in rows)

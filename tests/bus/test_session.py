@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import socket
-import threading
 from pathlib import Path
 
 import pytest
@@ -63,44 +61,6 @@ def test_explicit_options_win() -> None:
         "--connect",
         "tcp/10.0.0.2:2",
     ]
-
-
-def test_lowlatency_is_opt_in_and_turns_qos_off_as_zenoh_requires() -> None:
-    plain = make_config(parse("daemon"))
-    assert get(plain, "transport/unicast/lowlatency") is False
-    assert get(plain, "transport/unicast/qos/enabled") is True
-    options = parse("daemon", "--zenoh-lowlatency")
-    config = make_config(options)
-    assert get(config, "transport/unicast/lowlatency") is True
-    assert get(config, "transport/unicast/qos/enabled") is False
-    assert options.to_args() == ["--zenoh-lowlatency"]
-
-
-def test_lowlatency_sessions_talk() -> None:
-    """A low-latency peer and client on loopback deliver a put (both ends negotiate the transport)."""
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        endpoint = f"tcp/127.0.0.1:{probe.getsockname()[1]}"
-    peer = open_session(BusOptions.for_daemon(listen=(endpoint,), lowlatency=True))
-    try:
-        got: list[bytes] = []
-        arrived = threading.Event()
-        subscriber = peer.declare_subscriber(
-            "t/ll", lambda sample: (got.append(sample.payload.to_bytes()), arrived.set())
-        )
-        client = open_session(BusOptions.for_client(connect=(endpoint,), lowlatency=True))
-        try:
-            publisher = client.declare_publisher("t/ll")
-            for _ in range(50):  # until the subscription has reached the client
-                publisher.put(b"x")
-                if arrived.wait(0.1):
-                    break
-            assert got[0] == b"x"
-        finally:
-            client.close()
-        subscriber.undeclare()  # type: ignore[no-untyped-call]
-    finally:
-        peer.close()
 
 
 def test_config_file_is_the_base(tmp_path: Path) -> None:
