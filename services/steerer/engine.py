@@ -192,6 +192,8 @@ class SteererEngine:
 
     def step(self, raw: IntArray, mask: BoolArray) -> EngineStep:
         """One sample: raw cumulative counts (N, 2) → motor outputs for the next time base."""
+        if isinstance(self.controller, LejonController):
+            return self._lejon_step(self.controller, raw, mask)
         mask = mask & ~self.done
         fig = self.figure
         first = ~self.started
@@ -210,8 +212,6 @@ class SteererEngine:
 
         was_stopped = self.stopped
         progress = fig.direction * self.travel
-        if isinstance(self.controller, LejonController):
-            return self._lejon_step(self.controller, d, progress, mask)
         if self.profile.drive == "ddd":
             reached = (progress.sum(axis=1) >= fig.target.sum(axis=1))[:, None] & np.ones((1, 2), np.bool_)
         else:
@@ -247,40 +247,25 @@ class SteererEngine:
         self.fresh = np.where(mask, False, self.fresh)
         return EngineStep(mode, power, self.error.copy(), finished, self._stop_after(progress, braked))
 
-    def _lejon_step(
-        self, controller: LejonController, d: IntArray, progress: IntArray, mask: BoolArray
-    ) -> EngineStep:
-        """The `lejon` controller decides outputs and stops from the pose; the engine keeps the
-        rules every controller shares: a stopped wheel stays braked, the figure ends when both
-        wheels are braked and the sample shows no tick change."""
+    def _lejon_step(self, controller: LejonController, raw: IntArray, mask: BoolArray) -> EngineStep:
+        """The `lejon` controller decides outputs and stops from the pose; the whole sample, the
+        rules every controller shares included (the odometry, a stopped wheel stays braked, the
+        figure ends when both wheels are braked and the sample shows no tick change), is one
+        compiled loop over robots (`lejon_kernel.step`), in place on the engine's arrays."""
         fig = self.figure
         if fig.legs is None:
             raise ValueError("reference: the lejon controller needs a leg reference for every figure")
-        was_stopped = self.stopped
-        out = controller.outputs(
-            fig.legs,
-            fig.power,
-            fig.direction,
-            _xyt(self.pose),
-            fig.direction * d,
-            progress,
-            was_stopped,
-            self.fresh,
-            self.lejon,
-            mask,
-        )
-        each = _pairs(mask)
-        self.stopped = np.where(each, was_stopped | out.reached, was_stopped)
-        braked = self.stopped | ~each
-        mode = np.where(braked, STOP, out.mode)
-        power = np.where(braked, 0, out.power)
-        self.error = np.where(mask, 0.0, self.error)
-        finished = mask & _both(was_stopped) & _both(d == 0)
-        self.done = self.done | finished
-        self.fresh = np.where(mask, False, self.fresh)
-        stop_after = np.where(braked, 0, out.stop_after)
-        if self.profile.stop == "sample":
-            stop_after = np.full((self.n, 2), -1, dtype=np.int64)
+        mode = np.empty((self.n, 2), dtype=np.int64)
+        power = np.empty((self.n, 2), dtype=np.int64)
+        stop_after = np.empty((self.n, 2), dtype=np.int64)
+        finished = np.empty(self.n, dtype=np.bool_)
+        controller.step(
+            np.ascontiguousarray(raw, dtype=np.int64), np.ascontiguousarray(mask), self._sign, self.constants,
+            self.odometry is OdometryMethod.SEED,
+            self.done, self.started, self.last, self.travel, self.pose, self.time_base, self.stopped,
+            self.fresh, self.error, fig.legs, fig.direction, fig.power, self.lejon, mode, power,
+            stop_after, finished,
+        )  # fmt: skip
         return EngineStep(mode, power, self.error.copy(), finished, stop_after)
 
     def stop_after_at(self, raw: IntArray) -> IntArray:

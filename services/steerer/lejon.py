@@ -38,10 +38,11 @@ import numpy as np
 import numpy.typing as npt
 
 from lejon_bus.kinematics import Constants, FloatArray
+from lejon_bus.odometry import PoseArrays
 from schemas.profile import ControllerName, DriveParameters
 from schemas.steer import SteeringParameters
 from services.compiled import chunked
-from services.steerer.actuation import FLOAT, STOP, IntArray, drive_mode
+from services.steerer.actuation import IntArray
 
 BoolArray = npt.NDArray[np.bool_]
 
@@ -111,15 +112,6 @@ class LejonState:
 
 
 @dataclass(frozen=True)
-class LejonOutputs:
-    mode: IntArray
-    power: IntArray
-    stop_after: IntArray
-    reached: BoolArray
-    """Wheels with no tick left to drive: braked from now on."""
-
-
-@dataclass(frozen=True)
 class LejonController:
     """Pose feedback along the leg, ramped speed references, a stop that anticipates the coast."""
 
@@ -156,46 +148,47 @@ class LejonController:
         ]
         object.__setattr__(self, "_params", np.array(params, dtype=np.float64))
 
-    def outputs(
+    def step(
         self,
-        legs: LegArrays,
-        power: IntArray,
-        direction: IntArray,
-        pose: tuple[FloatArray, FloatArray, FloatArray],
-        d: IntArray,
-        progress: IntArray,
+        raw: IntArray,
+        mask: BoolArray,
+        sign: int,
+        constants: Constants,
+        seed_odometry: bool,
+        done: BoolArray,
+        started: BoolArray,
+        last: IntArray,
+        travel: IntArray,
+        pose: PoseArrays,
+        time_base: IntArray,
         stopped: BoolArray,
         fresh: BoolArray,
+        error: FloatArray,
+        legs: LegArrays,
+        direction: IntArray,
+        power: IntArray,
         state: LejonState,
-        mask: BoolArray,
-    ) -> LejonOutputs:
-        """One sample: local pose and this sample's direction-normalised ticks → motor outputs
-        (the arithmetic, robot by robot, is `lejon_kernel.step`)."""
+        mode_out: IntArray,
+        power_out: IntArray,
+        stop_after_out: IntArray,
+        finished_out: BoolArray,
+    ) -> None:
+        """One sample of the steerer engine's N robots under this controller, the engine's state
+        (done … error) and `state` updated in place (the arithmetic, robot by robot, is
+        `lejon_kernel.step`; `SteererEngine.step` says what each array is)."""
         p = self.profile
-        n = len(fresh)
-        level = np.empty((n, 2), dtype=np.int64)
-        brake = np.empty((n, 2), dtype=np.bool_)
-        stop_after = np.empty((n, 2), dtype=np.int64)
-        cap = np.clip(
-            np.maximum(power[:, 0], power[:, 1]), p.power_min, p.power_max
-        )  # not max(axis=1): slow on pairs
-        x, y, theta = pose
-        speed, carry = state.speed.copy(), state.carry.copy()  # updated in place where `mask`
-        threads = n >= PARALLEL_ROBOTS
+        odometry = np.array(
+            [constants.left_scale, constants.right_scale, constants.tpc, constants.axle_cm], dtype=np.float64
+        )
+        threads = len(fresh) >= PARALLEL_ROBOTS
         with chunked() if threads else contextlib.nullcontext():
             (self._kernel.step_parallel if threads else self._kernel.step)(
-                legs.kind, legs.size, legs.angle, legs.mirror_x, legs.mirror_y, legs.start, cap,
-                np.ascontiguousarray(x), np.ascontiguousarray(y), np.ascontiguousarray(theta),
-                np.ascontiguousarray(d), np.ascontiguousarray(progress), stopped, fresh, mask,
-                speed, carry, self.model, self._params, p.power_min, level, brake, stop_after,
+                raw, mask, sign, odometry, seed_odometry, done, started, last, travel,
+                pose.x, pose.y, pose.theta, time_base, stopped, fresh, error,
+                legs.kind, legs.size, legs.angle, legs.mirror_x, legs.mirror_y, legs.start, direction, power,
+                state.speed, state.carry, self.model, self._params, p.power_min, p.power_max,
+                p.motors_reversed, p.stop == "sample", mode_out, power_out, stop_after_out, finished_out,
             )  # fmt: skip
-        state.speed, state.carry = speed, carry
-        forward = drive_mode(direction, p.motors_reversed)
-        mode = np.where(brake, STOP, np.where(level < p.power_min, FLOAT, forward))
-        out_power = np.where(mode == forward, level, 0)
-        return LejonOutputs(
-            mode.astype(np.int64), out_power.astype(np.int64), np.maximum(stop_after, 0), stop_after <= 0
-        )
 
 
 def _ppt1(profile: DriveParameters, levels: FloatArray) -> FloatArray:

@@ -18,38 +18,61 @@ from collections.abc import Callable
 from typing import Any
 
 import numba
+import numpy as np
 
 from services.compiled import threaded
+from services.steerer.actuation import BACKWARD, FLOAT, FORWARD, STOP
 from services.steerer.lejon import CURVE, ROTATE
+
+EPS = float(np.finfo(np.float64).eps)
 
 
 def _step(
+    raw: Any,
+    stepped: Any,
+    sign: int,
+    odometry: Any,
+    seed_odometry: bool,
+    done: Any,
+    started: Any,
+    last: Any,
+    travel: Any,
+    x: Any,
+    y: Any,
+    theta: Any,
+    time_base: Any,
+    stopped: Any,
+    fresh: Any,
+    error: Any,
     kind: Any,
     size: Any,
     angle: Any,
     mirror_x: Any,
     mirror_y: Any,
     start: Any,
-    cap: Any,
-    x: Any,
-    y: Any,
-    theta: Any,
-    moved: Any,
-    progress: Any,
-    stopped: Any,
-    fresh: Any,
-    mask: Any,
+    direction: Any,
+    power: Any,
     speed: Any,
     carry: Any,
     model: Any,
     params: Any,
     power_min: int,
-    level_out: Any,
-    brake_out: Any,
+    power_max: int,
+    motors_reversed: bool,
+    sample_stop: bool,
+    mode_out: Any,
+    power_out: Any,
     stop_after_out: Any,
+    finished_out: Any,
 ) -> None:
-    """One sample for every robot, in place: the state (speed, carry) of the robots in `mask`, and
-    per wheel the level (power_min − 1: float), the brake, and the ticks left to the stop.
+    """One sample for every robot: the engine's state (done … error) and the controller's (speed,
+    carry) in place for the robots `stepped` and not done, and per robot and wheel the motor
+    mode, power and the ticks left to the stop (−1: none, the `sample` stop rule).
+
+    The engine's part (`SteererEngine.step`): the counts since the last sample, the odometry
+    (seed 1.3.2, `lejon_bus.odometry`: the arc step, or the seed's form), a stopped wheel stays
+    braked, the figure ends on the first sample after both wheels are braked that shows no tick
+    change. odometry: left scale, right scale, TPC, axle cm.
 
     params: axle, tpc, time base s, observer gain, coast floor, coast s, accel (ticks/tb²),
     headroom, lateral gain, lateral limit (rad), lookahead cm, heading gain (per time base),
@@ -58,13 +81,47 @@ def _step(
     axle, tpc, tb, gain, floor, coast_s = params[0], params[1], params[2], params[3], params[4], params[5]
     accel, headroom, lateral_gain, limit = params[6], params[7], params[8], params[9]
     lookahead, heading_gain, damping, lag = params[10], params[11], params[12], params[13]
+    left_scale, right_scale, odo_tpc, odo_axle = odometry[0], odometry[1], odometry[2], odometry[3]
     levels = model.shape[0]
     lowest = max(model[0], 1e-9)
     for i in numba.prange(kind.shape[0]):  # robots are independent: threads may split them
-        if not mask[i]:  # not stepped: the engine brakes it whatever comes out here
+        finished_out[i] = False
+        if not stepped[i] or done[i]:  # not stepped: braked, nothing else changes
             for w in range(2):
-                level_out[i, w], brake_out[i, w], stop_after_out[i, w] = power_min - 1, False, 0
+                mode_out[i, w], power_out[i, w] = STOP, 0
+                stop_after_out[i, w] = -1 if sample_stop else 0
             continue
+        # the ticks since the last sample (none on a figure's first), the odometry (1.3.2)
+        if not started[i]:
+            last[i, 0], last[i, 1] = raw[i, 0], raw[i, 1]
+        d0, d1 = sign * (raw[i, 0] - last[i, 0]), sign * (raw[i, 1] - last[i, 1])
+        last[i, 0], last[i, 1] = raw[i, 0], raw[i, 1]
+        travel[i, 0] += d0
+        travel[i, 1] += d1
+        left, right = float(d0) * left_scale, float(d1) * right_scale
+        ds = (right + left) / (2.0 * odo_tpc)
+        dtheta = (right - left) / (odo_axle * odo_tpc)
+        if seed_odometry:  # x(n) = sum ds cos θ(n), with the heading after the step
+            theta[i] = theta[i] + dtheta
+            x[i] = x[i] + ds * math.cos(theta[i])
+            y[i] = y[i] + ds * math.sin(theta[i])
+        else:  # the arc (lejon_bus.kinematics.arc_step), numpy's sinc: sin(πx)/(πx), eps at 0
+            half = dtheta / 2.0
+            z = np.pi * (half / np.pi)
+            if z == 0.0:
+                z = EPS
+            chord = ds * (math.sin(z) / z)
+            mid = theta[i] + half
+            x[i] = x[i] + chord * math.cos(mid)
+            y[i] = y[i] + chord * math.sin(mid)
+            theta[i] = theta[i] + dtheta
+        if started[i]:
+            time_base[i] += 1
+        started[i] = True
+        moved = (direction[i, 0] * d0, direction[i, 1] * d1)
+        progress = (direction[i, 0] * travel[i, 0], direction[i, 1] * travel[i, 1])
+        cap = min(max(max(power[i, 0], power[i, 1]), power_min), power_max)
+
         # the pose in the leg's commanded frame, mirrored into canonical form
         x0, y0, t0 = start[i, 0], start[i, 1], start[i, 2]
         gx = x0 + math.cos(t0) * x[i] - math.sin(t0) * y[i]
@@ -91,7 +148,7 @@ def _step(
         rem = [0.0, 0.0]  # each canonical wheel's ticks to the commanded end pose
         if is_rotate:
             spin = (size[i] - ct) * axle / 2.0 * tpc
-            balance = (progress[i, phys[1]] - progress[i, phys[0]]) / 2.0
+            balance = (progress[phys[1]] - progress[phys[0]]) / 2.0
             rem[0], rem[1] = spin + balance, spin - balance
         else:
             turn = (goal - ct) * axle / 2.0
@@ -100,16 +157,17 @@ def _step(
         # the observer, the coasting, the stop
         obs = [0.0, 0.0]
         ahead = [0.0, 0.0]
+        left_to_stop = [0, 0]  # per physical wheel
         for c in range(2):
             w = phys[c]
-            seen = float(moved[i, w])
+            seen = float(moved[w])
             obs[c] = seen if fresh[i] else speed[i, w] + gain * (seen - speed[i, w])
             coast = max(obs[c] / tb - floor, 0.0) * coast_s
-            stop_after_out[i, w] = math.floor(rem[c] - coast + 0.5)
+            left_to_stop[w] = math.floor(rem[c] - coast + 0.5)
             ahead[c] = max(rem[c] - coast, 0.0)
 
         # speed references: the lead on its ramp from rest, the other in proportion
-        top = model[cap[i] - power_min]
+        top = model[cap - power_min]
         lead = max(ahead[0], ahead[1])
         rising = max(obs[0], obs[1]) + accel
         pace = min(top if is_rotate else top * headroom, rising)
@@ -121,11 +179,13 @@ def _step(
         drift = (obs[1] - obs[0]) - (refs[1] - refs[0])
         steer = (steer - damping * drift) * fade
         refs[0], refs[1] = refs[0] - steer / 2.0, refs[1] + steer / 2.0
-        if stopped[i, 0] or stopped[i, 1]:  # a wheel whose partner stands drives to its target alone
+        was_stopped = stopped[i, 0], stopped[i, 1]
+        if was_stopped[0] or was_stopped[1]:  # a wheel whose partner stands drives to its target alone
             refs[0] = top if ahead[0] > 0 else 0.0
             refs[1] = top if ahead[1] > 0 else 0.0
 
-        # power levels: the lag inverted, the PPT1 curve inverted, the fraction carried on
+        # power levels: the lag inverted, the PPT1 curve inverted, the fraction carried on;
+        # a wheel with no tick left is braked from now on (the engine's rule for every controller)
         for c in range(2):
             w = phys[c]
             demand = obs[c] + (refs[c] - obs[c]) / lag
@@ -139,12 +199,22 @@ def _step(
                     j += 1
                 level = power_min + j + (demand - model[j]) / (model[j + 1] - model[j])
             kept = 0.0 if fresh[i] else carry[i, w]
-            chosen = min(max(math.floor(level + kept + 0.5), power_min - 1.0), float(cap[i]))
-            if mask[i]:
-                speed[i, w] = obs[c]
-                carry[i, w] = min(max(level + kept - chosen, -1.0), 1.0)
-            level_out[i, w] = int(chosen)
-            brake_out[i, w] = demand < -model[0]
+            chosen = min(max(math.floor(level + kept + 0.5), power_min - 1.0), float(cap))
+            speed[i, w] = obs[c]
+            carry[i, w] = min(max(level + kept - chosen, -1.0), 1.0)
+            stopped[i, w] = was_stopped[w] or left_to_stop[w] <= 0
+            forward = FORWARD if (direction[i, w] > 0) != motors_reversed else BACKWARD
+            if stopped[i, w] or demand < -model[0]:
+                mode_out[i, w], power_out[i, w] = STOP, 0
+            elif chosen < power_min:
+                mode_out[i, w], power_out[i, w] = FLOAT, 0
+            else:
+                mode_out[i, w], power_out[i, w] = forward, int(chosen)
+            stop_after_out[i, w] = -1 if sample_stop else (0 if stopped[i, w] else left_to_stop[w])
+        error[i] = 0.0
+        finished_out[i] = was_stopped[0] and was_stopped[1] and d0 == 0 and d1 == 0
+        done[i] = done[i] or finished_out[i]
+        fresh[i] = False
 
 
 step: Callable[..., None] = numba.njit(cache=True, nogil=True)(_step)
