@@ -27,6 +27,17 @@ from services.steerer.lejon import CURVE, ROTATE
 EPS = float(np.finfo(np.float64).eps)
 
 
+@numba.njit(cache=True, nogil=True)
+def _observe(
+    seen: int, speed: float, fresh: bool, rem: float, gain: float, tb: float, floor: float, coast_s: float
+) -> tuple[float, float, int]:
+    """One wheel: its observed speed (ticks per time base), the ticks ahead once the coasting
+    its speed predicts is taken off, and the ticks after which the brick is to brake it."""
+    obs = float(seen) if fresh else speed + gain * (float(seen) - speed)
+    coast = max(obs / tb - floor, 0.0) * coast_s
+    return obs, max(rem - coast, 0.0), math.floor(rem - coast + 0.5)
+
+
 def _step(
     raw: Any,
     stepped: Any,
@@ -145,50 +156,48 @@ def _step(
         else:
             remaining = size[i] - cx
             goal = 0.0
-        rem = [0.0, 0.0]  # each canonical wheel's ticks to the commanded end pose
+        # each canonical wheel's ticks to the commanded end pose (scalars: a list is a heap
+        # allocation per robot and sample)
         if is_rotate:
             spin = (size[i] - ct) * axle / 2.0 * tpc
             balance = (progress[phys[1]] - progress[phys[0]]) / 2.0
-            rem[0], rem[1] = spin + balance, spin - balance
+            rem0, rem1 = spin + balance, spin - balance
         else:
             turn = (goal - ct) * axle / 2.0
-            rem[0], rem[1] = (remaining - turn) * tpc, (remaining + turn) * tpc
+            rem0, rem1 = (remaining - turn) * tpc, (remaining + turn) * tpc
 
         # the observer, the coasting, the stop
-        obs = [0.0, 0.0]
-        ahead = [0.0, 0.0]
-        left_to_stop = [0, 0]  # per physical wheel
-        for c in range(2):
-            w = phys[c]
-            seen = float(moved[w])
-            obs[c] = seen if fresh[i] else speed[i, w] + gain * (seen - speed[i, w])
-            coast = max(obs[c] / tb - floor, 0.0) * coast_s
-            left_to_stop[w] = math.floor(rem[c] - coast + 0.5)
-            ahead[c] = max(rem[c] - coast, 0.0)
+        obs0, ahead0, stop0 = _observe(
+            moved[phys[0]], speed[i, phys[0]], fresh[i], rem0, gain, tb, floor, coast_s
+        )
+        obs1, ahead1, stop1 = _observe(
+            moved[phys[1]], speed[i, phys[1]], fresh[i], rem1, gain, tb, floor, coast_s
+        )
 
         # speed references: the lead on its ramp from rest, the other in proportion
         top = model[cap - power_min]
-        lead = max(ahead[0], ahead[1])
-        rising = max(obs[0], obs[1]) + accel
+        lead = max(ahead0, ahead1)
+        rising = max(obs0, obs1) + accel
         pace = min(top if is_rotate else top * headroom, rising)
-        refs = [pace * ahead[0] / max(lead, 1e-9), pace * ahead[1] / max(lead, 1e-9)]
+        ref0, ref1 = pace * ahead0 / max(lead, 1e-9), pace * ahead1 / max(lead, 1e-9)
         # the heading loop with cross-track feedback and damping, faded out near the target
         aim = swept - min(max(math.atan(lateral_gain * lateral), -limit), limit)
         fade = 0.0 if is_rotate else min(max(remaining / lookahead - 1.0, 0.0), 1.0)
         steer = (aim - ct) * axle * tpc * heading_gain
-        drift = (obs[1] - obs[0]) - (refs[1] - refs[0])
+        drift = (obs1 - obs0) - (ref1 - ref0)
         steer = (steer - damping * drift) * fade
-        refs[0], refs[1] = refs[0] - steer / 2.0, refs[1] + steer / 2.0
+        ref0, ref1 = ref0 - steer / 2.0, ref1 + steer / 2.0
         was_stopped = stopped[i, 0], stopped[i, 1]
         if was_stopped[0] or was_stopped[1]:  # a wheel whose partner stands drives to its target alone
-            refs[0] = top if ahead[0] > 0 else 0.0
-            refs[1] = top if ahead[1] > 0 else 0.0
+            ref0 = top if ahead0 > 0 else 0.0
+            ref1 = top if ahead1 > 0 else 0.0
 
         # power levels: the lag inverted, the PPT1 curve inverted, the fraction carried on;
         # a wheel with no tick left is braked from now on (the engine's rule for every controller)
         for c in range(2):
             w = phys[c]
-            demand = obs[c] + (refs[c] - obs[c]) / lag
+            obs, ref, left_to_stop = (obs1, ref1, stop1) if c else (obs0, ref0, stop0)
+            demand = obs + (ref - obs) / lag
             if demand < model[0]:
                 level = power_min - 1.0 + min(max(demand / lowest, 0.0), 1.0)
             elif demand >= model[levels - 1]:
@@ -200,9 +209,9 @@ def _step(
                 level = power_min + j + (demand - model[j]) / (model[j + 1] - model[j])
             kept = 0.0 if fresh[i] else carry[i, w]
             chosen = min(max(math.floor(level + kept + 0.5), power_min - 1.0), float(cap))
-            speed[i, w] = obs[c]
+            speed[i, w] = obs
             carry[i, w] = min(max(level + kept - chosen, -1.0), 1.0)
-            stopped[i, w] = was_stopped[w] or left_to_stop[w] <= 0
+            stopped[i, w] = was_stopped[w] or left_to_stop <= 0
             forward = FORWARD if (direction[i, w] > 0) != motors_reversed else BACKWARD
             if stopped[i, w] or demand < -model[0]:
                 mode_out[i, w], power_out[i, w] = STOP, 0
@@ -210,7 +219,7 @@ def _step(
                 mode_out[i, w], power_out[i, w] = FLOAT, 0
             else:
                 mode_out[i, w], power_out[i, w] = forward, int(chosen)
-            stop_after_out[i, w] = -1 if sample_stop else (0 if stopped[i, w] else left_to_stop[w])
+            stop_after_out[i, w] = -1 if sample_stop else (0 if stopped[i, w] else left_to_stop)
         error[i] = 0.0
         finished_out[i] = was_stopped[0] and was_stopped[1] and d0 == 0 and d1 == 0
         done[i] = done[i] or finished_out[i]
