@@ -174,16 +174,17 @@ def correction(one: Leg, pose: Pose, profile: DriveParameters, followed: bool = 
     """
     position_tol, heading_tol = tolerance(profile, one.figure, followed)
     error = relative(one.end, pose)
-    power = _creep(profile)
     if abs(error.theta_deg) >= heading_tol:
         k = Constants.of(profile)
         half = k.q_theta_curve_deg
         steps = round(abs(error.theta_deg) / half)
         if steps % 2 == 1 and profile.drive == "dd":
-            return Curve(profile.axle_cm / 2.0, -math.copysign(steps * half, error.theta_deg), power)
-        return Rotate(-error.theta_deg, power)
+            return Curve(
+                profile.axle_cm / 2.0, -math.copysign(steps * half, error.theta_deg), _creep(profile)
+            )
+        return Rotate(-error.theta_deg, _creep(profile))
     if abs(error.x_cm) >= position_tol:
-        return Translate(-error.x_cm, power)
+        return Translate(-error.x_cm, _creep(profile))
     return None
 
 
@@ -211,7 +212,10 @@ class PathNavigator:
         correct: bool | None = None,
         frame: Frame = "path",
         pose: Pose = ORIGIN,
+        planned: Sequence[list[Leg]] | None = None,
     ) -> None:
+        """`planned`: the path's legs as `path_legs` planned them from `pose`, when known (a batch
+        plans a path once for all the robots that drive it; the legs are immutable)."""
         self.profile = profile
         self.figures = list(figures)
         self.correct = profile.movementor.enabled if correct is None else correct
@@ -220,7 +224,8 @@ class PathNavigator:
         self.pose = pose
         """Odometric pose in the path frame: every driven leg's local end pose composed."""
         self.index = 0
-        self._legs = legs_of(self.figures[0], pose, "figures[0]")
+        self._planned = planned
+        self._legs = legs_of(self.figures[0], pose, "figures[0]") if planned is None else planned[0]
         self._leg = 0
         self._moves = 0
         self._move: Leg | None = None
@@ -263,8 +268,13 @@ class PathNavigator:
         end = FigureEnd(self.index, self.pose, self._moves, relative(last.end, self.pose), move is None)
         self.index += 1
         if not self.done:
-            start = last.end if self.frame == "path" else self.pose
-            self._legs, self._leg, self._moves = legs_of(self.figures[self.index], start), 0, 0
+            if self.frame == "figure":  # the seed's rule: from where the robot stopped
+                self._legs = legs_of(self.figures[self.index], self.pose)
+            elif self._planned is not None:
+                self._legs = self._planned[self.index]
+            else:  # the commanded path goes on from the commanded end
+                self._legs = legs_of(self.figures[self.index], last.end)
+            self._leg, self._moves = 0, 0
         return end
 
 

@@ -210,7 +210,10 @@ def _simulate_paths(
     sim = RcxSimBatch(sample_profile(profile, controller), seeds, noise)
     engine = SteererEngine(profile, n)
     chosen = make_controller(profile, controller)
-    navigators = [PathNavigator(profile, path, correct=correct, frame=frame) for path in paths]
+    navigators = [
+        PathNavigator(profile, path, correct=correct, frame=frame, planned=legs)
+        for path, legs in zip(paths, planned, strict=True)
+    ]
     steered: dict[tuple[int, Leg, Pose], SteeringParameters] = {}  # the same leg from the same pose
     engine.start(FigureArrays.of([_params(nav, steered) for nav in navigators]), chosen)
     runs = PathRuns(
