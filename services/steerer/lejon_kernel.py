@@ -1,10 +1,15 @@
-"""The `lejon` controller's sample step for N robots, compiled (numba): the steerer's hot loop.
+"""The steerer's sample for N robots under the `lejon` controller, compiled (numba): its hot loop.
 
-`LejonController.outputs` hands every robot's leg, pose and ticks to `step`, one loop over robots
-in plain scalar arithmetic; the rules are the controller's (services/steerer/lejon.py says why
-each is there). It is the only implementation: one robot (the services) and a batch (the
-harness, the evaluation) run the same compiled code. Why compiled: through numpy the step was a
-hundred small array operations, about 110 µs for one robot, half of a lockstep time base's work.
+`SteererEngine.step` hands the engine's arrays (raw counts, the pose, the figure's state) and the
+controller's to `step` (through `LejonController.step`), one loop over robots in plain scalar
+arithmetic: the counts, the odometry (seed 1.3.2), the controller's rules
+(services/steerer/lejon.py says why each is there) and the engine's (a stopped wheel stays
+braked, when a figure is finished). It is the only implementation of that sample: one robot (the
+services) and a batch (the harness, the evaluation) run the same compiled code. Why compiled:
+through numpy the controller was a hundred small array operations, about 110 µs for one robot,
+and the engine's part around it some 60 more per sample (about 200 ns per robot of a batch of
+10,000, now about 20 in the loop). The arithmetic is numpy's, operation for operation (no
+fastmath), hence the same results to the bit as the numpy engine had.
 
 Canonical form: a right curve is a left one mirrored, with the wheels swapped; the wheel index
 `w` of a robot is physical, `c` = its canonical index, so the state (speed, carry) is read and
