@@ -154,22 +154,26 @@ def _drive(
     forward, backward, stop = codes[0], codes[1], codes[2]
     top = speed_table.shape[0] - 1
     for r in range(mode.shape[0]):
-        t = np.zeros(2)
+        t0, t1 = 0.0, 0.0  # scalars: an array here would be a heap allocation per robot
         for m in range(2):
             driven = mode[r, m] == forward or mode[r, m] == backward
             out[0, r, m] = 1.0 if driven else 0.0
             if driven:
                 direction = (1.0 if mode[r, m] == forward else -1.0) * reversed_sign
-                t[m] = direction * gain[r, m] * speed_table[min(max(power[r, m], 0), top)]
+                target = direction * gain[r, m] * speed_table[min(max(power[r, m], 0), top)]
+                if m == 0:
+                    t0 = target
+                else:
+                    t1 = target
             braking = mode[r, m] == stop
             out[2, r, m] = (brake_decel if braking else float_decel) * dt
             out[3, r, m] = brake_keep if braking else 1.0
-        w0, w1 = (t[0] - t[1], t[0] + t[1]) if ddd else (t[0], t[1])
+        w0, w1 = (t0 - t1, t0 + t1) if ddd else (t0, t1)
         spread = abs(w0) + abs(w1)
         share = abs(w1 - w0) / (spread if spread > 0 else 1.0)
         scale = 1.0 - (1.0 - turn_speed_factor) * share
-        out[1, r, 0] = t[0] * scale
-        out[1, r, 1] = t[1] * scale
+        out[1, r, 0] = t0 * scale
+        out[1, r, 1] = t1 * scale
 
 
 substeps: Callable[..., None] = numba.njit(cache=True, nogil=True)(_substeps)
