@@ -43,9 +43,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
     p = sub.add_parser("calibrate", help="the simulator against the seed's tables 4.1-4.5 (markdown)")
     p.add_argument("--profile", default="didi", metavar="NAME|PATH")
-    p.add_argument("--seeds", type=int, default=30, help="robots (seeds 0..N-1) per table cell")
+    p.add_argument("--seeds", type=int, default=30, help="robots (seeds K..K+N-1) per table cell")
     p.add_argument(
-        "--first-seed", type=int, default=0, metavar="S", help="seeds S..S+N-1 instead (a held-out check)"
+        "--first-seed",
+        type=int,
+        default=0,
+        metavar="K",
+        help="the first robot's seed (default 0; another K: robots held out from a fit's)",
     )
     p.set_defaults(func=_calibrate)
 
