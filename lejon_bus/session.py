@@ -50,7 +50,6 @@ class BusOptions:
     config_file: Path | None = None
     extra: dict[str, str] = field(default_factory=dict)
     """Further zenoh config keys → json5 values, e.g. {"transport/link/tx/lease": "2000"}."""
-    """zenoh's low-latency unicast transport (LOWLATENCY; no message beyond 64 KiB)."""
 
     @classmethod
     def for_daemon(cls, **kwargs: object) -> BusOptions:

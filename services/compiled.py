@@ -18,6 +18,10 @@ from typing import Any
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before numba loads its OpenMP layer: see below
 import numba
 
+PARALLEL_ROBOTS = 512
+"""From this many robots a kernel over robots runs its threaded compilation (one thread per core):
+below, the threads' start-up per time base costs more than they save, and one robot never pays it."""
+
 CHUNK = 128
 """Robots a thread takes at a time. On a machine whose cores are busy with other work a thread
 may get its core late: with the robots split in halves up front the other thread would wait for

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from lejon_bus.profile import load_profile
-from services.rcx_sim import normals, physics
+from services import compiled
+from services.rcx_sim import normals
 from services.rcx_sim.physics import FORWARD, RcxSimBatch
 
 
@@ -53,8 +54,8 @@ def test_that_robot_i_of_a_threaded_batch_is_the_lone_robot(monkeypatch: pytest.
     mode = np.full((40, 2), FORWARD, dtype=np.int64)
     power = np.tile(np.array([[5, 4], [7, 7], [2, 3], [6, 1]], dtype=np.int64), (10, 1))
     threaded = RcxSimBatch(profile, seeds)
-    assert threaded.n < physics.PARALLEL_ROBOTS
-    monkeypatch.setattr(physics, "PARALLEL_ROBOTS", 1)  # the threaded kernel from one robot on
+    assert threaded.n < compiled.PARALLEL_ROBOTS
+    monkeypatch.setattr(compiled, "PARALLEL_ROBOTS", 1)  # the threaded kernel from one robot on
     for _ in range(15):
         threaded.step(mode, power)
     monkeypatch.undo()

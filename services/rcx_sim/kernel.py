@@ -178,5 +178,5 @@ def _drive(
 
 substeps: Callable[..., None] = numba.njit(cache=True, nogil=True)(_substeps)
 substeps_parallel: Callable[..., None] = threaded(_substeps)
-"""The same steps with the robots split over numba's threads (`physics.PARALLEL_ROBOTS`)."""
+"""The same steps with the robots split over numba's threads (`compiled.PARALLEL_ROBOTS`)."""
 drive: Callable[..., None] = numba.njit(cache=True, nogil=True)(_drive)

@@ -29,6 +29,7 @@ import numpy.typing as npt
 from lejon_bus.kinematics import Constants, FloatArray
 from schemas.profile import DriveParameters
 from schemas.rcx import MotorMode
+from services import compiled
 from services.compiled import chunked
 
 IntArray = npt.NDArray[np.int64]
@@ -36,9 +37,6 @@ IntArray = npt.NDArray[np.int64]
 MODES: tuple[MotorMode, ...] = get_args(MotorMode)
 FORWARD, BACKWARD, STOP, FLOAT = (MODES.index(m) for m in ("forward", "backward", "stop", "float"))
 _CODES = np.array([FORWARD, BACKWARD, STOP], dtype=np.int64)
-PARALLEL_ROBOTS = 512
-"""From this many robots the internal steps are split over numba's threads (one per core): below,
-the threads' start-up per time base costs more than they save, and one robot never pays it."""
 
 
 def ppt1_speed(profile: DriveParameters, power: float) -> float:
@@ -212,7 +210,7 @@ class RcxSimBatch:
         start = np.floor(self.counted)
         braked = armed & (limit <= 0)
         pose = np.stack([self.x, self.y, self.theta])
-        threads = self.n >= PARALLEL_ROBOTS
+        threads = self.n >= compiled.PARALLEL_ROBOTS
         with chunked() if threads else contextlib.nullcontext():
             (self._kernel.substeps_parallel if threads else self._kernel.substeps)(
                 self.speed,

@@ -215,16 +215,9 @@ class SteererEngine:
         if self.profile.drive == "ddd":
             reached = (progress.sum(axis=1) >= fig.target.sum(axis=1))[:, None] & np.ones((1, 2), np.bool_)
         else:
-            reached = progress >= fig.target
+            reached = self._reached(progress)
             if self.reading.figure_end == "first":  # the 2006 Steerer: one wheel there stops both
                 reached = reached.any(axis=1, keepdims=True) & np.ones((1, 2), np.bool_)
-            elif self.reading.figure_end == "reference":  # the unregulated wheel there stops both
-                ref = self._reference_wheel()
-                reached = np.take_along_axis(reached, ref[:, None], axis=1) & np.ones((1, 2), np.bool_)
-            elif self.reading.figure_end == "sum":  # the summed ticks at the summed targets stop both
-                reached = (progress.sum(axis=1) >= fig.target.sum(axis=1))[:, None] & np.ones(
-                    (1, 2), np.bool_
-                )
         self.stopped = np.where(each, was_stopped | reached, was_stopped)
 
         # eq. 1.3.2 on direction-normalised ticks: e = v_d* − (D_r dT_r − D_l dT_l)
@@ -273,14 +266,23 @@ class SteererEngine:
         target while the motors float is braked there too. Changes nothing."""
         d = np.where(self.started[:, None], self._sign * (raw - self.last), 0)
         progress = self.figure.direction * (self.travel + d)
-        reached = progress >= self.figure.target
-        if self.profile.drive == "dd" and self.reading.figure_end == "reference":
-            ref = self._reference_wheel()
-            reached = np.take_along_axis(reached, ref[:, None], axis=1) & np.ones((1, 2), np.bool_)
-        elif self.profile.drive == "dd" and self.reading.figure_end == "sum":
-            total = progress.sum(axis=1) >= self.figure.target.sum(axis=1)
-            reached = total[:, None] & np.ones((1, 2), np.bool_)
+        reached = self._reached(progress) if self.profile.drive == "dd" else progress >= self.figure.target
         return self._stop_after(progress, self.stopped | reached)
+
+    def _reached(self, progress: IntArray) -> BoolArray:
+        """Per wheel of a DD, at its figure's end by the reading's `figure_end`: each wheel at its
+        own target (`each`, and `first` before it brakes the other), both once the reference
+        wheel is at its target (`reference`) or once the summed progress reaches the summed
+        targets (`sum`)."""
+        fig = self.figure
+        reached: BoolArray = progress >= fig.target
+        if self.reading.figure_end == "reference":  # the unregulated wheel there stops both
+            ref = self._reference_wheel()
+            return np.take_along_axis(reached, ref[:, None], axis=1) & np.ones((1, 2), np.bool_)
+        if self.reading.figure_end == "sum":  # the summed ticks at the summed targets stop both
+            total: BoolArray = progress.sum(axis=1) >= fig.target.sum(axis=1)
+            return total[:, None] & np.ones((1, 2), np.bool_)
+        return reached
 
     def _stop_after(self, progress: IntArray, braked: BoolArray) -> IntArray:
         """Per wheel, the ticks left to its target, for the brick to brake on the tick (−1: none,

@@ -41,15 +41,13 @@ from lejon_bus.kinematics import Constants, FloatArray
 from lejon_bus.odometry import PoseArrays
 from schemas.profile import ControllerName, DriveParameters
 from schemas.steer import SteeringParameters
+from services import compiled
 from services.compiled import chunked
 from services.steerer.actuation import IntArray
 
 BoolArray = npt.NDArray[np.bool_]
 
 TRANSLATE, ROTATE, CURVE = 0, 1, 2
-PARALLEL_ROBOTS = 512
-"""From this many robots a sample's step is split over numba's threads (one per core): below, the
-threads' start-up costs more than they save, and one robot never pays it."""
 _KINDS = {"translate": TRANSLATE, "rotate": ROTATE, "curve": CURVE}
 
 
@@ -180,7 +178,7 @@ class LejonController:
         odometry = np.array(
             [constants.left_scale, constants.right_scale, constants.tpc, constants.axle_cm], dtype=np.float64
         )
-        threads = len(fresh) >= PARALLEL_ROBOTS
+        threads = len(fresh) >= compiled.PARALLEL_ROBOTS
         with chunked() if threads else contextlib.nullcontext():
             (self._kernel.step_parallel if threads else self._kernel.step)(
                 raw, mask, sign, odometry, seed_odometry, done, started, last, travel,

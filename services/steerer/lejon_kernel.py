@@ -233,4 +233,4 @@ def _step(
 
 step: Callable[..., None] = numba.njit(cache=True, nogil=True)(_step)
 step_parallel: Callable[..., None] = threaded(_step)
-"""The same step with the robots split over numba's threads (`lejon.PARALLEL_ROBOTS`)."""
+"""The same step with the robots split over numba's threads (`compiled.PARALLEL_ROBOTS`)."""
