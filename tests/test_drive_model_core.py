@@ -59,6 +59,10 @@ def events(effects: list[Effect]) -> list[tuple[str, str, int]]:
     return [(e.kind, e.command_id, e.figure_index) for e in effects if isinstance(e, MotionEvent)]
 
 
+def events_of(effects: list[Effect]) -> list[MotionEvent]:
+    return [e for e in effects if isinstance(e, MotionEvent)]
+
+
 def submit(core: DriveModelCore, *figures: Figure, cid: str | None = None) -> tuple[Accepted, list[Effect]]:
     reply, effects = core.submit(SubmitPath(list(figures), cid))
     assert isinstance(reply, Accepted), reply
@@ -454,6 +458,29 @@ def test_movementor_moves_run_under_the_figure_and_finished_carries_their_count(
     assert finished.corrections == 1 and finished.reason == ""
     approx_pose(finished.pose, 50.1, 0.0, 0.0)  # the figure's pose: both of its legs composed
     assert finished.residual is not None and finished.residual.x_cm == pytest.approx(0.1)
+
+
+def test_reports_and_a_failure_during_a_correction_move_carry_the_figures_pose() -> None:
+    # the move's odometry starts at its own origin; a report and a `failed` within it say where the
+    # figure is (47 cm driven + 1 cm of the move), not where the move is; the next figure starts at
+    # the pose the robot reached
+    core = DriveModelCore(DIDI)
+    core.on_presence(steerer=True, rcx=True)
+    submit(core, Translate(50.0), cid="m")
+    submit(core, Translate(10.0), cid="n")
+    core.on_finished(fin("m", 0, Pose(47.0, 0.0, 0.0)))  # 3 cm short: a correction move
+    (report,) = core.on_odometry(odo("m", 0, Pose(1.0, 0.0, 0.0)))
+    assert isinstance(report, MotionReport)
+    approx_pose(report.pose, 48.0, 0.0, 0.0)
+    approx_pose(report.global_pose, 48.0, 0.0, 0.0)
+    effects = core.on_stalled("stalled")
+    failed = next(e for e in events_of(effects) if e.kind == "failed")
+    approx_pose(failed.pose, 48.0, 0.0, 0.0)
+    approx_pose(failed.global_pose, 48.0, 0.0, 0.0)
+    assert events(effects)[-1] == ("started", "n", 0)
+    (finished,) = events_of(core.on_finished(fin("n", 0, Pose(10.0, 0.0, 0.0))))
+    approx_pose(finished.pose, 10.0, 0.0, 0.0)  # a new figure: its own origin
+    approx_pose(finished.global_pose, 58.0, 0.0, 0.0)
 
 
 def test_a_correction_that_gives_up_says_how_far_off_the_figure_ended() -> None:

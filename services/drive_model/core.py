@@ -222,7 +222,7 @@ class DriveModelCore:
                 figure_index=msg.figure_index,
                 time_base=self._current.figure_time_base + msg.time_base,
                 state=_MOTION_STATE[self._state],
-                pose=msg.pose,
+                pose=self._figure_pose(),
                 global_pose=compose(self._base, msg.pose),
                 lateral_error_cm=lateral,
                 directional_error_deg=directional,
@@ -303,6 +303,11 @@ class DriveModelCore:
         return self._known.get(command_id)
 
     @property
+    def moving(self) -> bool:
+        """A figure is driven (MOVING): its wheels should turn."""
+        return self._state is State.MOVING
+
+    @property
     def issued(self) -> int:
         """The last number of the id sequence (`cmd-N`), for the journal."""
         return self._issued
@@ -324,7 +329,7 @@ class DriveModelCore:
         path = self._running_path()
         effects: list[Effect] = [
             SteerPause(path.command_id, self._index),
-            self._event("paused", path.command_id, self._index, self._local),
+            self._event("paused", path.command_id, self._index, self._figure_pose()),
         ]
         return self._done([path.command_id]), effects
 
@@ -333,7 +338,7 @@ class DriveModelCore:
         path = self._running_path()
         effects: list[Effect] = [
             SteerMove(path.command_id, self._index),
-            self._event("resumed", path.command_id, self._index, self._local),
+            self._event("resumed", path.command_id, self._index, self._figure_pose()),
         ]
         return self._done([path.command_id]), effects
 
@@ -402,11 +407,13 @@ class DriveModelCore:
     def _abort(self, kind: EventKind, reason: str) -> list[Effect]:
         """End the figure on the steerer (state already IDLE): its terminal event, then its path's rest."""
         path, index, local = self._running_path(), self._index, self._local
+        where = compose(self._base, local)  # the robot did move
         effects: list[Effect] = [
             SteerCancel(path.command_id, index),
-            self._event(kind, path.command_id, index, local, reason),
+            self._event(kind, path.command_id, index, self._figure_pose(), reason, global_pose=where),
         ]
-        self._base, self._local = compose(self._base, local), Pose()  # the robot did move
+        self._base, self._local = where, Pose()
+        path.figure_local, path.figure_time_base = ORIGIN, 0
         self._next_figure()
         rest = reason if kind == "cancelled" else f"figure {index} failed: {reason}"
         return effects + self._drop_current(index + 1, rest)
@@ -460,6 +467,11 @@ class DriveModelCore:
             and self._current.command_id == command_id
             and self._index == figure_index
         )
+
+    def _figure_pose(self) -> Pose:
+        """The running figure's pose from its start: its ended legs (MoveMentor's moves among
+        them) composed with the running leg's odometry."""
+        return compose(self._running_path().figure_local, self._local)
 
     def _running_path(self) -> _Path:
         assert self._current is not None, "a figure runs in SETUP, MOVING and PAUSED"

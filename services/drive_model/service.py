@@ -182,7 +182,7 @@ class DriveModelService:
         self.publish(reports)
         if reports:
             self._coast.odometry(msg)
-        if reports and self._stall.stalled(msg):
+        if reports and self._stall.stalled(msg, driven=self.core.moving):
             log.warning("%s[%d] %s", msg.command_id, msg.figure_index, self._stall.reason())
             self.publish(self.core.on_stalled(self._stall.reason()))
 

@@ -24,10 +24,11 @@ class StallWatch:
         self._ticks = (0, 0)
         self._since = 0
 
-    def stalled(self, msg: SteerOdometry) -> bool:
-        """True once, on the odometry at which the running figure's wheels have been still too long."""
+    def stalled(self, msg: SteerOdometry, driven: bool = True) -> bool:
+        """True once, on the odometry at which the running figure's wheels have been still too long
+        while `driven` (MOVING): a pause stands the wheels on purpose, so it starts the count anew."""
         figure, ticks = (msg.command_id, msg.figure_index), (msg.ticks.left, msg.ticks.right)
-        if figure != self._figure or ticks != self._ticks:
+        if figure != self._figure or ticks != self._ticks or not driven:
             self._figure, self._ticks, self._since = figure, ticks, msg.time_base
             return False
         if msg.time_base - self._since < self.limit:
