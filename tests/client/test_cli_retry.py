@@ -50,8 +50,8 @@ async def test_a_retry_of_a_cancelled_path_exits_1_and_a_new_client_sees_its_out
 ) -> None:
     at = ["--connect", *daemon.connect]
     async with LejonClient("didi", daemon) as client:
-        # a first figure long enough (~100 time bases) for the cancel to land in it, even under load
-        handle = await client.submit([Translate(400.0), Translate(10.0)], "doomed")
+        # a first figure long enough (~10,000 time bases) for the cancel to land in it, even under load
+        handle = await client.submit([Translate(20000.0), Translate(10.0)], "doomed")
         async for event in handle.stream(WAIT_S):
             if event.kind == "started":
                 break
@@ -61,7 +61,7 @@ async def test_a_retry_of_a_cancelled_path_exits_1_and_a_new_client_sees_its_out
     assert await lejon("send", "translate", "200", "--id", "doomed", "--wait", *at) == 2  # not the same path
     assert "already used by a different path" in capsys.readouterr().err
     async with LejonClient("didi", daemon) as other:  # a fresh client, long after the events
-        retry = await other.submit([Translate(400.0), Translate(10.0)], "doomed")
+        retry = await other.submit([Translate(20000.0), Translate(10.0)], "doomed")
         assert retry.done and await retry.finished(0.1) == ends
         status = await other.status("doomed")
     assert status.status == "ended" and status.terminal == ends

@@ -61,7 +61,7 @@ async def test_absurd_figures_are_refused_and_the_next_path_runs(in_process: Any
 async def test_a_full_queue_refuses_and_cancel_all_answers_within_the_client_timeout(in_process: Any) -> None:
     async with in_process(mode="lockstep", seed=3) as rig:
         for i in range(QUEUE_LIMIT // 1000):
-            first = [Translate(400.0)] if i == 0 else []  # long enough for the pause to land in it
+            first = [Translate(20000.0)] if i == 0 else []  # long enough for the pause to land in it
             reply = await rig.submit(first + [Translate(10.0)] * (1000 - len(first)), f"big-{i}")
             assert isinstance(reply, Accepted), reply
             if i == 0:  # hold the first figure, so that every figure still waits

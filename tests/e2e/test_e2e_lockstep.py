@@ -92,7 +92,7 @@ async def test_lockstep_over_the_bus_equals_the_harness_bit_for_bit(
 async def test_a_pause_in_lockstep_changes_nothing_of_the_figure(in_process: Any) -> None:
     # The RCX holds the sample while the steerer answers it idle; after the resume the steerer
     # answers that same sample, so the figure ends as if never paused, bit for bit.
-    figure = Translate(400.0, power=2)
+    figure = Translate(3000.0, power=2)  # long enough for the pause to land in it, even under load
     expected = simulate(DIDI, [figure], seed=12).figures[0]
     async with in_process(mode="lockstep", seed=12) as rig:
         await rig.submit([figure], command_id="held")
