@@ -12,21 +12,24 @@ from __future__ import annotations
 import gc
 import math
 import operator
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from typing import Any
 
 import msgspec
 import numpy as np
 
 from lejon_bus.figures import ORIGIN, compose, relative
 from lejon_bus.kinematics import FloatArray
-from lejon_bus.navigation import Frame, Leg, PathNavigator, path_legs
+from lejon_bus.navigation import FigureEnd, Frame, Leg, PathNavigator, path_legs
 from lejon_bus.odometry import OdometryMethod
 from schemas.common import Pose, WheelPair
 from schemas.figures import Figure
 from schemas.profile import ControllerName, DriveParameters
 from schemas.steer import SteeringParameters
+from services import compiled
 from services.rcx_sim.core import RcxSimCore
 from services.rcx_sim.physics import IntArray, RcxSimBatch
 from services.steerer.controllers import make_controller
@@ -191,7 +194,116 @@ def simulate_paths(
     """Robot i drives paths[i] with seed seeds[i], all in one lockstep batch: the same as
     `simulate` robot by robot. A robot whose leg ends starts its next one on the next sample."""
     with _no_cycle_collection():
-        return _simulate_paths(profile, paths, seeds, controller, noise, correct, frame, track)
+        planned, ends, truth_track, odometry_track = _simulate_paths(
+            profile, paths, seeds, controller, noise, correct, frame, track
+        )
+        n = len(paths)
+        runs = PathRuns(
+            [[figure_legs[-1].end for figure_legs in legs] for legs in planned],
+            [[] for _ in range(n)],
+            [[] for _ in range(n)],
+            [[] for _ in range(n)],
+            [[] for _ in range(n)],
+            [[] for _ in range(n)],
+            [[] for _ in range(n)],
+            truth_track,
+            odometry_track,
+        )
+        robot, _, truth, ticks, steps = ends.order()
+        true = zip(*truth.tolist(), strict=True)
+        counts = zip(ticks.tolist(), steps.tolist(), strict=True)
+        each = zip(robot.tolist(), true, ends.odometry, ends.corrections, ends.within, counts, strict=True)
+        for i, xyt, odometry, corrections, within, (wheels, taken) in each:
+            runs.truth[i].append(_pose(*xyt))
+            runs.odometry[i].append(odometry)
+            runs.ticks[i].append(WheelPair(*wheels))
+            runs.steps[i].append(taken)
+            runs.corrections[i].append(corrections)
+            runs.within[i].append(within)
+        return runs
+
+
+@dataclass
+class _Ends:
+    """Every figure end of a batch, in the order they happened: robot, truth and odometry (global,
+    θ of the truth in radians), ticks, steps, MoveMentor's corrections and `within`. Kept flat so
+    that a batch pays per figure end a few list appends, not a pose object per field."""
+
+    robot: list[IntArray] = field(default_factory=list)
+    truth: list[FloatArray] = field(default_factory=list)
+    """(3, k) per sample: x, y, θ in radians."""
+    ticks: list[IntArray] = field(default_factory=list)
+    steps: list[IntArray] = field(default_factory=list)
+    odometry: list[Pose] = field(default_factory=list)
+    corrections: list[int] = field(default_factory=list)
+    within: list[bool] = field(default_factory=list)
+
+    def order(self) -> tuple[IntArray, IntArray, FloatArray, IntArray, IntArray]:
+        """(the robot of each end, the permutation that sorts them by robot in time order within
+        each, truth (3, k), ticks (k, 2), steps (k,)), all in the order the ends happened."""
+        robot = np.concatenate(self.robot) if self.robot else np.zeros(0, dtype=np.int64)
+        truth = np.concatenate(self.truth, axis=1) if self.truth else np.zeros((3, 0))
+        ticks = np.concatenate(self.ticks) if self.ticks else np.zeros((0, 2), dtype=np.int64)
+        steps = np.concatenate(self.steps) if self.steps else np.zeros(0, dtype=np.int64)
+        return robot, np.argsort(robot, kind="stable"), truth, ticks, steps
+
+
+@dataclass(frozen=True)
+class _LegEnds:
+    """What the navigators made of a sample's leg ends (`_leg_ends`)."""
+
+    figure_ends: list[tuple[int, FigureEnd]]
+    restart: list[int]
+    """Robots that drive on: a next leg, a MoveMentor move or the next figure."""
+    done: list[int]
+    """Robots whose path has ended."""
+    figure: FigureArrays | None
+    """The restarted robots' steering parameters, in `restart`'s order."""
+
+
+def _leg_ends(
+    navigators: Sequence[PathNavigator],
+    ended: list[int],
+    local: list[tuple[float, float, float]],
+    steered: dict[tuple[int, Leg, Pose], SteeringParameters],
+) -> _LegEnds:
+    """Each ended robot's navigator told where its leg ended (`local`: x, y, θ radians), and the
+    steering parameters of what each drives next. Touches the navigators and `steered` only."""
+    figure_ends: list[tuple[int, FigureEnd]] = []
+    restart: list[int] = []
+    done: list[int] = []
+    for i, xyt in zip(ended, local, strict=True):
+        nav = navigators[i]
+        end = nav.finished(_pose(*xyt))
+        if end is not None:
+            figure_ends.append((i, end))
+        (done if nav.done else restart).append(i)
+    figure = FigureArrays.of([_params(navigators[i], steered) for i in restart]) if restart else None
+    return _LegEnds(figure_ends, restart, done, figure)
+
+
+class _Beside:
+    """Runs a sample's leg ends (`_leg_ends`, Python) on a thread beside the physics' internal
+    steps (compiled, without the GIL), which the main thread runs meanwhile: the two touch
+    different objects, and the main thread waits for the leg ends before the next sample, so the
+    results are those of running them one after the other. One robot, or a batch too small for
+    the threaded kernels, runs them in line (`pool` None)."""
+
+    def __init__(self, threaded: bool) -> None:
+        self.pool = ThreadPoolExecutor(1, thread_name_prefix="leg-ends") if threaded else None
+
+    def __enter__(self) -> _Beside:
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        if self.pool is not None:
+            self.pool.shutdown(wait=True, cancel_futures=True)
+
+    def submit(self, *args: Any) -> Callable[[], _LegEnds]:
+        if self.pool is None:
+            ends = _leg_ends(*args)
+            return lambda: ends
+        return self.pool.submit(_leg_ends, *args).result
 
 
 def _simulate_paths(
@@ -203,7 +315,8 @@ def _simulate_paths(
     correct: bool | None,
     frame: Frame,
     track: Sequence[int],
-) -> PathRuns:
+) -> tuple[list[list[list[Leg]]], _Ends, dict[int, list[Pose]], dict[int, list[Pose]]]:
+    """The batch's lockstep loop: (each robot's planned legs, its figure ends, the tracks asked for)."""
     n = len(paths)
     plans: dict[tuple[Figure, ...], list[list[Leg]]] = {}  # a batch often drives one path many times
     planned = []
@@ -219,67 +332,61 @@ def _simulate_paths(
     ]
     steered: dict[tuple[int, Leg, Pose], SteeringParameters] = {}  # the same leg from the same pose
     engine.start(FigureArrays.of([_params(nav, steered) for nav in navigators]), chosen)
-    runs = PathRuns(
-        [[] for _ in range(n)],
-        [[] for _ in range(n)],
-        [[] for _ in range(n)],
-        [[] for _ in range(n)],
-        [[] for _ in range(n)],
-        [[] for _ in range(n)],
-        [[] for _ in range(n)],
-    )
-    for i in track:
-        runs.truth_track[i], runs.odometry_track[i] = [Pose()], [Pose()]
-    for i, legs in enumerate(planned):
-        runs.target[i] = [figure_legs[-1].end for figure_legs in legs]
+    ends = _Ends()
+    truth_track: dict[int, list[Pose]] = {i: [Pose()] for i in track}
+    odometry_track: dict[int, list[Pose]] = {i: [Pose()] for i in track}
     active = np.ones(n, dtype=np.bool_)
     steps = np.zeros(n, dtype=np.int64)
     ticks = np.zeros((n, 2), dtype=np.int64)
     idle = np.zeros(n, dtype=np.int64)
+    still = np.empty(n, dtype=np.bool_)
     raw = sim.raw()
-    while active.any():
-        out = engine.step(raw, active)
-        before = raw
-        raw = sim.step(out.mode, out.power, out.stop_after, active)  # a robot whose path ended stands
-        steps = steps + active
-        still = (raw[:, 0] == before[:, 0]) & (raw[:, 1] == before[:, 1])  # not .all(axis=1): 20× slower
-        idle = np.where(active & still, idle + 1, 0)
-        for i in (i for i in track if active[i]):  # a robot whose path has ended is done
-            runs.truth_track[i].append(_pose(sim.x[i], sim.y[i], sim.theta[i]))
-            local = _pose(engine.pose.x[i], engine.pose.y[i], engine.pose.theta[i])
-            runs.odometry_track[i].append(compose(navigators[i].pose, local))
-        if (idle > STALL_TIME_BASES).any() or steps.max() > MAX_TIME_BASES:
-            stuck = np.flatnonzero(active & ((idle > STALL_TIME_BASES) | (steps > MAX_TIME_BASES)))
-            raise SimulationStuck(f"robots {stuck.tolist()}: the wheels stopped moving before the target")
-        ended = np.flatnonzero(out.finished)
-        if not len(ended):
-            continue
-        ticks[ended] += engine.travel[ended]
-        restart: list[int] = []
-        odo = zip(
-            *(a[ended].tolist() for a in (engine.pose.x, engine.pose.y, engine.pose.theta)), strict=True
-        )
-        true = zip(*(a[ended].tolist() for a in (sim.x, sim.y, sim.theta)), strict=True)
-        counts = zip(ticks[ended].tolist(), steps[ended].tolist(), strict=True)  # as Python numbers, at once
-        for i, local_xyt, truth_xyt, (wheels, taken) in zip(ended.tolist(), odo, true, counts, strict=True):
-            nav = navigators[i]
-            end = nav.finished(_pose(*local_xyt))
-            if end is not None:
-                runs.truth[i].append(_pose(*truth_xyt))
-                runs.odometry[i].append(end.pose)
-                runs.ticks[i].append(WheelPair(*wheels))
-                runs.steps[i].append(taken)
-                runs.corrections[i].append(end.corrections)
-                runs.within[i].append(end.within)
-                steps[i], ticks[i] = 0, 0
-            if nav.done:
-                active[i] = False
-            else:
-                restart.append(i)
-        if restart:
-            rows = np.array(restart, dtype=np.int64)
-            engine.start(FigureArrays.of([_params(navigators[i], steered) for i in restart]), chosen, rows)
-    return runs
+    with _Beside(n >= compiled.PARALLEL_ROBOTS) as beside:
+        while active.any():
+            out = engine.step(raw, active)
+            ended = np.flatnonzero(out.finished)
+            for i in (i for i in track if active[i]):  # a robot whose path has ended is done
+                local = _pose(engine.pose.x[i], engine.pose.y[i], engine.pose.theta[i])
+                odometry_track[i].append(compose(navigators[i].pose, local))
+            if len(ended):
+                ticks[ended] += engine.travel[ended]
+                odo = zip(
+                    *(a[ended].tolist() for a in (engine.pose.x, engine.pose.y, engine.pose.theta)),
+                    strict=True,
+                )
+                leg_ends = beside.submit(navigators, ended.tolist(), list(odo), steered)
+            before = raw
+            raw = sim.step(out.mode, out.power, out.stop_after, active)  # a robot whose path ended stands
+            steps += active
+            np.equal(raw[:, 0], before[:, 0], out=still)  # not .all(axis=1): 20× slower
+            still &= raw[:, 1] == before[:, 1]
+            still &= active
+            idle += 1
+            idle *= still  # idle + 1 where still, else 0
+            for i in (i for i in track if active[i]):
+                truth_track[i].append(_pose(sim.x[i], sim.y[i], sim.theta[i]))
+            if (idle > STALL_TIME_BASES).any() or steps.max() > MAX_TIME_BASES:
+                stuck = np.flatnonzero(active & ((idle > STALL_TIME_BASES) | (steps > MAX_TIME_BASES)))
+                raise SimulationStuck(f"robots {stuck.tolist()}: the wheels stopped moving before the target")
+            if not len(ended):
+                continue
+            result = leg_ends()
+            if result.figure_ends:
+                rows = np.array([i for i, _ in result.figure_ends], dtype=np.int64)
+                ends.robot.append(rows)
+                ends.truth.append(np.stack([sim.x[rows], sim.y[rows], sim.theta[rows]]))
+                ends.ticks.append(ticks[rows])
+                ends.steps.append(steps[rows])
+                for _, end in result.figure_ends:
+                    ends.odometry.append(end.pose)
+                    ends.corrections.append(end.corrections)
+                    ends.within.append(end.within)
+                steps[rows], ticks[rows] = 0, 0
+            if result.done:
+                active[result.done] = False
+            if result.figure is not None:
+                engine.start(result.figure, chosen, np.array(result.restart, dtype=np.int64))
+    return planned, ends, truth_track, odometry_track
 
 
 def _params(nav: PathNavigator, cache: dict[tuple[int, Leg, Pose], SteeringParameters]) -> SteeringParameters:
@@ -320,13 +427,22 @@ def simulate_batch(
     correct: bool | None = None,
 ) -> BatchResult:
     """Robot i drives figures[i] with seed seeds[i]; the same as `simulate` robot by robot."""
-    runs = simulate_paths(
-        profile, [[f] for f in figures], seeds, controller=controller, noise=noise, correct=correct
-    )
+    with _no_cycle_collection():
+        _, ends, _, _ = _simulate_paths(
+            profile, [[f] for f in figures], seeds, controller, noise, correct, "path", ()
+        )
+    _, order, truth, ticks, steps = ends.order()  # one figure end per robot
     # attrgetter's tuples: half the time of a list built per pose (10,000 robots: 27 vs 48 ms)
-    xyt, wheels = operator.attrgetter("x_cm", "y_cm", "theta_deg"), operator.attrgetter("left", "right")
-    truth = np.array([xyt(p) for r in runs.truth for p in r], dtype=np.float64).reshape(-1, 3)
-    odo = np.array([xyt(p) for r in runs.odometry for p in r], dtype=np.float64).reshape(-1, 3)
-    ticks = np.array([wheels(t) for r in runs.ticks for t in r], dtype=np.int64).reshape(-1, 2)
-    steps = np.array([s for r in runs.steps for s in r], dtype=np.int64)
-    return BatchResult(truth[:, 0], truth[:, 1], truth[:, 2], odo[:, 0], odo[:, 1], odo[:, 2], ticks, steps)
+    xyt = operator.attrgetter("x_cm", "y_cm", "theta_deg")
+    odo = np.array([xyt(p) for p in ends.odometry], dtype=np.float64).reshape(-1, 3)[order]
+    truth = truth[:, order]
+    return BatchResult(
+        truth[0],
+        truth[1],
+        np.degrees(truth[2]),
+        odo[:, 0],
+        odo[:, 1],
+        odo[:, 2],
+        ticks[order],
+        steps[order],
+    )
