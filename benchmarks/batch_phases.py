@@ -10,9 +10,10 @@ The run of `lejon bench batch` (robot i drives a TRANSLATE of 400 cm at P5 with 
 the harness, the engine and the physics. Phases nest: "physics: step (all)" holds the physics'
 kernels and its numpy glue, "engine: step (all)" the lejon kernel and the engine's numpy glue;
 the rest of the total is the harness's own loop, its results and the timers' own cost (~1 µs a
-call). CPU time counts every thread of the process, so
-on a machine shared with others the CPU column is the steadier one (the wall one is the share of
-the cores this process got).
+call). "CPU s" counts every thread of the process while the phase runs (the kernels' threads,
+and the leg ends' thread when it runs beside the physics), "its thread's CPU s" only the thread
+that runs the phase (the total's: the main thread's). On a machine shared with others the CPU
+columns are the steadier ones (the wall one is the share of the cores this process got).
 """
 
 from __future__ import annotations
@@ -35,17 +36,19 @@ from services.steerer import engine, lejon_kernel
 
 WALL: defaultdict[str, float] = defaultdict(float)
 CPU: defaultdict[str, float] = defaultdict(float)
+THREAD: defaultdict[str, float] = defaultdict(float)
 
 
 def timed(label: str, f: Callable[..., Any]) -> Callable[..., Any]:
     @functools.wraps(f)
     def wrapped(*args: Any, **kwargs: Any) -> Any:
-        wall, cpu = time.perf_counter(), time.process_time()
+        wall, cpu, thread = time.perf_counter(), time.process_time(), time.thread_time()
         try:
             return f(*args, **kwargs)
         finally:
             WALL[label] += time.perf_counter() - wall
             CPU[label] += time.process_time() - cpu
+            THREAD[label] += time.thread_time() - thread
 
     return wrapped
 
@@ -54,6 +57,15 @@ def instrument() -> None:
     h: Any = harness
     h.path_legs = timed("set-up: plan the paths", harness.path_legs)
     h.PathNavigator = timed("set-up: PathNavigator", harness.PathNavigator)
+    if hasattr(harness, "_leg_ends"):  # the leg ends beside the physics, on their own thread
+        h._leg_ends = timed("leg ends, all (beside the physics from 512 robots)", harness._leg_ends)
+        beside: Any = harness._Beside
+        submit = beside.submit
+
+        def waited(self: Any, *args: Any) -> Callable[[], Any]:
+            return timed("main thread: waits for the leg ends", submit(self, *args))
+
+        beside.submit = waited
     rcx: Any = physics.RcxSimBatch
     rcx.__init__ = timed("set-up: RcxSimBatch (seeds, set-up draws)", physics.RcxSimBatch.__init__)
     rcx.step = timed("physics: step (all)", physics.RcxSimBatch.step)
@@ -71,7 +83,7 @@ def instrument() -> None:
         rcx._slip_noise = timed("physics: slip draws (Python)", rcx._slip_noise)
     for module, names, label in (
         (kernel, ("substeps", "substeps_parallel"), "physics: kernel, internal steps (+ slip draws)"),
-        (kernel, ("drive",), "physics: kernel, motor outputs"),
+        (kernel, ("drive", "drive_parallel"), "physics: kernel, motor outputs"),
         (lejon_kernel, ("step", "step_parallel"), "engine: lejon kernel"),
     ):
         for name in names:
@@ -85,23 +97,24 @@ def main(robots: int) -> None:
     harness.simulate_batch(profile, [Translate(1.0)] * 1000, list(range(1000)))  # and the threaded ones
     print(f"code: {harness.__file__}")
     instrument()
-    wall, cpu = time.perf_counter(), time.process_time()
+    wall, cpu, main = time.perf_counter(), time.process_time(), time.thread_time()
     result = harness.simulate_batch(profile, [Translate(400.0, power=5)] * robots, list(range(robots)))
-    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    wall, cpu, main = time.perf_counter() - wall, time.process_time() - cpu, time.thread_time() - main
     steps = int(result.steps.sum())
     threads = f"numba threads {numba.get_num_threads()}, layer {numba.threading_layer()}"
     print(
         f"{robots} robots, {steps} robot-time-bases in {wall:.3f} s: {steps / wall:,.0f} robot-time-bases/s "
         f"({threads}, CPU/wall {cpu / wall:.2f})"
     )
-    print(f"| {'phase':50} | wall s | share | ns per robot-time-base | CPU s |")
-    print(f"| {'---':50} | --- | --- | --- | --- |")
+    print(f"| {'phase':50} | wall s | share | ns per robot-time-base | CPU s | its thread's CPU s |")
+    print(f"| {'---':50} | --- | --- | --- | --- | --- |")
     for label in sorted(WALL):
         w = WALL[label]
         print(
-            f"| {label:50} | {w:.3f} | {100 * w / wall:.1f} % | {w / steps * 1e9:,.0f} | {CPU[label]:.3f} |"
+            f"| {label:50} | {w:.3f} | {100 * w / wall:.1f} % | {w / steps * 1e9:,.0f} | {CPU[label]:.3f} "
+            f"| {THREAD[label]:.3f} |"
         )
-    print(f"| {'total':50} | {wall:.3f} | 100 % | {wall / steps * 1e9:,.0f} | {cpu:.3f} |")
+    print(f"| {'total':50} | {wall:.3f} | 100 % | {wall / steps * 1e9:,.0f} | {cpu:.3f} | {main:.3f} |")
 
 
 if __name__ == "__main__":

@@ -27,7 +27,7 @@ import msgspec
 
 from lejon_bus.errors import InvalidInput
 from lejon_bus.figures import ORIGIN, compose, plan, reference, relative, target_pose
-from lejon_bus.kinematics import Constants
+from lejon_bus.kinematics import Constants, per_profile
 from schemas.common import Pose
 from schemas.figures import Curve, Figure, Goto, Rotate, Translate
 from schemas.profile import DriveParameters
@@ -154,11 +154,36 @@ def tolerance(profile: DriveParameters, figure: Primitive, followed: bool = Fals
     one heading quantum q_θ (a point rotation's for a ROTATE, eq. 1.2.10). A turn that a drive
     follows (a goto's first leg) is held to the finer quantum: its heading error would become a
     cross-track error over the drive."""
+    coarse = (isinstance(figure, Rotate) and not followed) or profile.drive == "ddd"  # a DDD cannot pivot
+    return _movementor(profile).coarse if coarse else _movementor(profile).fine
+
+
+@dataclass(frozen=True)
+class _MoveMentor:
+    """What MoveMentor derives from a profile, once per profile (`per_profile`): every leg end of
+    a batch of thousands of robots asks for it."""
+
+    fine: tuple[float, float]
+    """(position cm, heading degrees) after a leg that is not a lone ROTATE (q_θ of a curve)."""
+    coarse: tuple[float, float]
+    """After a ROTATE that no drive follows, or any leg of a DDD (q_θ of a point rotation)."""
+    half: float
+    """q_θ of a curve: half a ROTATE's heading step (one tick on one wheel)."""
+    creep: int
+    """The power level of the moves (CORRECTION_SPEED)."""
+
+
+@per_profile
+def _movementor(profile: DriveParameters) -> _MoveMentor:
     k = Constants.of(profile)
     m = profile.movementor
-    coarse = (isinstance(figure, Rotate) and not followed) or profile.drive == "ddd"  # a DDD cannot pivot
-    heading = k.q_theta_rotate_deg if coarse else k.q_theta_curve_deg
-    return (m.tolerance_cm or k.q_s_cm, m.tolerance_deg or heading)
+    position = m.tolerance_cm or k.q_s_cm
+    return _MoveMentor(
+        (position, m.tolerance_deg or k.q_theta_curve_deg),
+        (position, m.tolerance_deg or k.q_theta_rotate_deg),
+        k.q_theta_curve_deg,
+        _creep(profile),
+    )
 
 
 def correction(one: Leg, pose: Pose, profile: DriveParameters, followed: bool = False) -> Primitive | None:
@@ -172,20 +197,27 @@ def correction(one: Leg, pose: Pose, profile: DriveParameters, followed: bool = 
     leg, which is steered to its commanded pose and takes it out on the way: moving sideways
     takes three moves (turn, drive, turn back), which would cost more time than the figure.
     """
+    return _correction(one, pose, profile, followed)[0]
+
+
+def _correction(
+    one: Leg, pose: Pose, profile: DriveParameters, followed: bool
+) -> tuple[Primitive | None, Pose]:
+    """`correction` and the error it was decided on (`pose` in the frame of the leg's end)."""
     position_tol, heading_tol = tolerance(profile, one.figure, followed)
     error = relative(one.end, pose)
     if abs(error.theta_deg) >= heading_tol:
-        k = Constants.of(profile)
-        half = k.q_theta_curve_deg
+        derived = _movementor(profile)
+        half = derived.half
         steps = round(abs(error.theta_deg) / half)
         if steps % 2 == 1 and profile.drive == "dd":
             return Curve(
-                profile.axle_cm / 2.0, -math.copysign(steps * half, error.theta_deg), _creep(profile)
-            )
-        return Rotate(-error.theta_deg, _creep(profile))
+                profile.axle_cm / 2.0, -math.copysign(steps * half, error.theta_deg), derived.creep
+            ), error
+        return Rotate(-error.theta_deg, derived.creep), error
     if abs(error.x_cm) >= position_tol:
-        return Translate(-error.x_cm, _creep(profile))
-    return None
+        return Translate(-error.x_cm, _movementor(profile).creep), error
+    return None, error
 
 
 CORRECTION_SPEED = 0.4
@@ -256,7 +288,7 @@ class PathNavigator:
         wanted = self.figures[self.index].correct
         correcting = self.correct if wanted is None else wanted
         followed = self._leg + 1 < len(self._legs)
-        move = correction(planned, self.pose, self.profile, followed)  # after every leg: a goto's too
+        move, error = _correction(planned, self.pose, self.profile, followed)  # after every leg: a goto's too
         if correcting and move is not None and self._moves < self.profile.movementor.max_moves:
             self._moves += 1
             self._move = leg(move, self.pose)
@@ -264,8 +296,8 @@ class PathNavigator:
         if self._leg + 1 < len(self._legs):
             self._leg += 1
             return None
-        last = planned
-        end = FigureEnd(self.index, self.pose, self._moves, relative(last.end, self.pose), move is None)
+        last = planned  # error is relative(last.end, pose), the residual
+        end = FigureEnd(self.index, self.pose, self._moves, error, move is None)
         self.index += 1
         if not self.done:
             if self.frame == "figure":  # the seed's rule: from where the robot stopped

@@ -155,25 +155,28 @@ class RcxSimBatch:
             return np.stack([a - b, a + b], axis=1)
         return self.speed
 
-    def _drive(self, mode: IntArray, power: IntArray) -> FloatArray:
-        """What the motor outputs (mode, power) do to the wheels on one internal step (4, N, 2)."""
+    def _drive(self, mode: IntArray, power: IntArray, out: FloatArray | None = None) -> FloatArray:
+        """What the motor outputs (mode, power) do to the wheels on one internal step (4, N, 2),
+        into `out` when given (a time base's CURRENT slot: no array made per sample)."""
         sim = self.profile.sim
-        out = np.empty((4, self.n, 2))
-        self._kernel.drive(
-            np.ascontiguousarray(mode, dtype=np.int64),
-            np.ascontiguousarray(power, dtype=np.int64),
-            _CODES,
-            self.gain,
-            self._speed,
-            -1.0 if self.profile.motors_reversed else 1.0,
-            self.profile.drive == "ddd",
-            sim.turn_speed_factor,
-            sim.brake_decel,
-            sim.float_decel,
-            self._brake_keep,
-            self.dt,
-            out,
-        )
+        out = np.empty((4, self.n, 2)) if out is None else out
+        threads = self.n >= compiled.PARALLEL_ROBOTS
+        with chunked() if threads else contextlib.nullcontext():
+            (self._kernel.drive_parallel if threads else self._kernel.drive)(
+                np.ascontiguousarray(mode, dtype=np.int64),
+                np.ascontiguousarray(power, dtype=np.int64),
+                _CODES,
+                self.gain,
+                self._speed,
+                -1.0 if self.profile.motors_reversed else 1.0,
+                self.profile.drive == "ddd",
+                sim.turn_speed_factor,
+                sim.brake_decel,
+                sim.float_decel,
+                self._brake_keep,
+                self.dt,
+                out,
+            )
         return out
 
     def sag(self, battery: FloatArray) -> None:
@@ -197,7 +200,7 @@ class RcxSimBatch:
         the others stand as they are, their time and their draws too (a batch's robots whose
         runs have ended: nothing reads them any more); None: every robot."""
         self._outputs[PREVIOUS] = self._outputs[CURRENT]
-        self._outputs[CURRENT] = self._drive(mode, power)
+        self._drive(mode, power, self._outputs[CURRENT])
         if self.stalled.any():  # a jammed motor: not driven, stopped within the step, every output
             self._outputs[:, 0][:, self.stalled] = 0.0
             self._outputs[:, 2][:, self.stalled] = math.inf
