@@ -83,7 +83,7 @@ def instrument() -> None:
         rcx._slip_noise = timed("physics: slip draws (Python)", rcx._slip_noise)
     for module, names, label in (
         (kernel, ("substeps", "substeps_parallel"), "physics: kernel, internal steps (+ slip draws)"),
-        (kernel, ("drive", "drive_parallel"), "physics: kernel, motor outputs"),
+        (kernel, ("drive",), "physics: kernel, motor outputs"),
         (lejon_kernel, ("step", "step_parallel"), "engine: lejon kernel"),
     ):
         for name in names:

@@ -150,11 +150,10 @@ def _drive(
 
     codes: the mode numbers (forward, backward, stop). out: (driven, target, decel, keep), see
     `physics.DRIVEN`. The speed table is indexed by the power level, clipped to its range.
-    Robots are independent: `prange` may split them over threads.
     """
     forward, backward, stop = codes[0], codes[1], codes[2]
     top = speed_table.shape[0] - 1
-    for r in numba.prange(mode.shape[0]):
+    for r in range(mode.shape[0]):
         t0, t1 = 0.0, 0.0  # scalars: an array here would be a heap allocation per robot
         for m in range(2):
             driven = mode[r, m] == forward or mode[r, m] == backward
@@ -181,5 +180,3 @@ substeps: Callable[..., None] = numba.njit(cache=True, nogil=True)(_substeps)
 substeps_parallel: Callable[..., None] = threaded(_substeps)
 """The same steps with the robots split over numba's threads (`compiled.PARALLEL_ROBOTS`)."""
 drive: Callable[..., None] = numba.njit(cache=True, nogil=True)(_drive)
-drive_parallel: Callable[..., None] = threaded(_drive)
-"""The motor outputs with the robots split over numba's threads (`compiled.PARALLEL_ROBOTS`)."""

@@ -160,23 +160,23 @@ class RcxSimBatch:
         into `out` when given (a time base's CURRENT slot: no array made per sample)."""
         sim = self.profile.sim
         out = np.empty((4, self.n, 2)) if out is None else out
-        threads = self.n >= compiled.PARALLEL_ROBOTS
-        with chunked() if threads else contextlib.nullcontext():
-            (self._kernel.drive_parallel if threads else self._kernel.drive)(
-                np.ascontiguousarray(mode, dtype=np.int64),
-                np.ascontiguousarray(power, dtype=np.int64),
-                _CODES,
-                self.gain,
-                self._speed,
-                -1.0 if self.profile.motors_reversed else 1.0,
-                self.profile.drive == "ddd",
-                sim.turn_speed_factor,
-                sim.brake_decel,
-                sim.float_decel,
-                self._brake_keep,
-                self.dt,
-                out,
-            )
+        # on one thread: threaded (prange, chunks) it took 87-125 µs at 10,000 robots here against
+        # 69-93 µs, both cores busy with other work; it is ~2 % of the internal steps' time
+        self._kernel.drive(
+            np.ascontiguousarray(mode, dtype=np.int64),
+            np.ascontiguousarray(power, dtype=np.int64),
+            _CODES,
+            self.gain,
+            self._speed,
+            -1.0 if self.profile.motors_reversed else 1.0,
+            self.profile.drive == "ddd",
+            sim.turn_speed_factor,
+            sim.brake_decel,
+            sim.float_decel,
+            self._brake_keep,
+            self.dt,
+            out,
+        )
         return out
 
     def sag(self, battery: FloatArray) -> None:
