@@ -16,8 +16,9 @@ from lejon_bus.figures import compose, plan, relative
 from lejon_bus.kinematics import Constants
 from lejon_bus.profile import load_profile
 from schemas.common import Pose
-from schemas.figures import Curve, Figure, Rotate, Translate
+from schemas.figures import Curve, Figure, Goto, Rotate, Translate
 from schemas.profile import ControllerName, DriveParameters
+from services import compiled
 from services.cli.main import main
 from services.harness import SimulationStuck, simulate, simulate_batch, simulate_paths
 
@@ -217,3 +218,29 @@ def test_that_a_batch_leaves_the_garbage_collector_as_it_found_it() -> None:
         assert not gc.isenabled()
     finally:
         gc.enable()
+
+
+def test_leg_ends_beside_the_physics_give_the_results_of_running_them_in_line(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """From compiled.PARALLEL_ROBOTS robots a sample's leg ends run on a thread beside the
+    physics (`harness._Beside`); below, in line. The same robots either way, to the bit, and robot
+    i of the batch is its lone run: multi-leg paths, MoveMentor's moves, figure ends at many
+    samples, the tracks."""
+    paths: list[list[Figure]] = [
+        [Translate(30.0, power=4), Rotate(90.0)],
+        [Goto(20.0, 10.0, 0.0)],
+        [Curve(25.0, 60.0, power=6), Translate(-10.0, power=2)],
+    ]
+    robots = [paths[i % 3] for i in range(compiled.PARALLEL_ROBOTS)]
+    seeds = list(range(len(robots)))
+    beside = simulate_paths(DIDI, robots, seeds, track=(1, 500))
+    monkeypatch.setattr(compiled, "PARALLEL_ROBOTS", 10**9)  # everything in line, on one thread
+    in_line = simulate_paths(DIDI, robots, seeds, track=(1, 500))
+    assert beside == in_line
+    assert sum(map(sum, beside.corrections)) > 0  # MoveMentor moved
+    for i in (0, 1, 2, 500):
+        alone = simulate(DIDI, robots[i], seed=seeds[i])
+        assert [f.steps for f in alone.figures] == beside.steps[i]
+        assert [f.corrections for f in alone.figures] == beside.corrections[i]
+        assert (alone.truth, alone.odometry) == (beside.truth[i][-1], beside.odometry[i][-1])
