@@ -57,13 +57,14 @@ def instrument() -> None:
     h: Any = harness
     h.path_legs = timed("set-up: plan the paths", harness.path_legs)
     h.PathNavigator = timed("set-up: PathNavigator", harness.PathNavigator)
-    if hasattr(harness, "_leg_ends"):  # the leg ends beside the physics, on their own thread
-        h._leg_ends = timed("leg ends, all (beside the physics from 512 robots)", harness._leg_ends)
+    if hasattr(harness, "_Work"):  # the leg ends beside the physics, on their own thread
+        work: Any = harness._Work
+        work.run = timed("leg ends, all (from 512 robots beside the physics)", harness._Work.run)
         beside: Any = harness._Beside
         submit = beside.submit
 
         def waited(self: Any, *args: Any) -> Callable[[], Any]:
-            return timed("main thread: waits for the leg ends", submit(self, *args))
+            return timed("main thread: the leg ends left, then the wait", submit(self, *args))
 
         beside.submit = waited
     rcx: Any = physics.RcxSimBatch

@@ -12,11 +12,11 @@ from __future__ import annotations
 import gc
 import math
 import operator
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Any
 
 import msgspec
 import numpy as np
@@ -261,33 +261,72 @@ class _LegEnds:
     """The restarted robots' steering parameters, in `restart`'s order."""
 
 
-def _leg_ends(
-    navigators: Sequence[PathNavigator],
-    ended: list[int],
-    local: list[tuple[float, float, float]],
-    steered: dict[tuple[int, Leg, Pose], SteeringParameters],
-) -> _LegEnds:
-    """Each ended robot's navigator told where its leg ended (`local`: x, y, θ radians), and the
-    steering parameters of what each drives next. Touches the navigators and `steered` only."""
-    figure_ends: list[tuple[int, FigureEnd]] = []
-    restart: list[int] = []
-    done: list[int] = []
-    for i, xyt in zip(ended, local, strict=True):
-        nav = navigators[i]
-        end = nav.finished(_pose(*xyt))
-        if end is not None:
-            figure_ends.append((i, end))
-        (done if nav.done else restart).append(i)
-    figure = FigureArrays.of([_params(navigators[i], steered) for i in restart]) if restart else None
-    return _LegEnds(figure_ends, restart, done, figure)
+class _Work:
+    """A sample's leg ends: each ended robot's navigator told where its leg ended (`local`: x, y
+    cm, θ radians), and the steering parameters of what it drives next. `run` takes the robots
+    one at a time, from as many threads as call it (at most two: the thread beside the physics,
+    then the main thread for what is left when the physics is done, so that it never waits for a
+    thread that the machine has not yet given a core); touches the navigators and `steered` only,
+    each robot's navigator from one thread. `result` puts them in the robots' order."""
+
+    def __init__(
+        self,
+        navigators: Sequence[PathNavigator],
+        ended: list[int],
+        local: list[tuple[float, float, float]],
+        steered: dict[tuple[int, Leg, Pose], SteeringParameters],
+    ) -> None:
+        self.navigators, self.ended, self.local, self.steered = navigators, ended, local, steered
+        self.ends: list[FigureEnd | None] = [None] * len(ended)
+        self.params: list[SteeringParameters | None] = [None] * len(ended)
+        self.errors: dict[int, tuple[int, Exception]] = {}
+        """Slot → (0: raised by `finished`, 1: by the steering parameters; the exception)."""
+        self._rows = iter(range(len(ended)))
+        self._lock = threading.Lock()
+
+    def run(self) -> None:
+        while True:
+            with self._lock:
+                j = next(self._rows, None)
+            if j is None:
+                return
+            nav, stage = self.navigators[self.ended[j]], 0
+            try:
+                self.ends[j] = nav.finished(_pose(*self.local[j]))
+                stage = 1
+                if not nav.done:
+                    self.params[j] = _params(nav, self.steered)
+            except Exception as error:  # raised by `result`, in the robots' order
+                self.errors[j] = (stage, error)
+
+    def result(self) -> _LegEnds:
+        """What `_simulate_paths` does with the leg ends, as one thread in the robots' order
+        would have made it: every `finished` first (its first error), then the steering
+        parameters of the robots that drive on (their first error)."""
+        if self.errors:
+            raise min(self.errors.items(), key=lambda e: (e[1][0], e[0]))[1][1]
+        figure_ends: list[tuple[int, FigureEnd]] = []
+        restart: list[int] = []
+        params: list[SteeringParameters] = []
+        done: list[int] = []
+        for i, end, p in zip(self.ended, self.ends, self.params, strict=True):
+            if end is not None:
+                figure_ends.append((i, end))
+            if p is None:
+                done.append(i)
+            else:
+                restart.append(i)
+                params.append(p)
+        return _LegEnds(figure_ends, restart, done, FigureArrays.of(params) if params else None)
 
 
 class _Beside:
-    """Runs a sample's leg ends (`_leg_ends`, Python) on a thread beside the physics' internal
-    steps (compiled, without the GIL), which the main thread runs meanwhile: the two touch
-    different objects, and the main thread waits for the leg ends before the next sample, so the
-    results are those of running them one after the other. One robot, or a batch too small for
-    the threaded kernels, runs them in line (`pool` None)."""
+    """Runs a sample's leg ends (`_Work`, Python) on a thread beside the physics' internal steps
+    (compiled, without the GIL), which the main thread runs meanwhile; the main thread then
+    takes the robots the thread has not got to. The two touch different objects and the main
+    thread has all leg ends done before the next sample, so the results are those of one thread
+    doing one after the other. One robot, or a batch too small for the threaded kernels, runs
+    them in line (`pool` None)."""
 
     def __init__(self, threaded: bool) -> None:
         self.pool = ThreadPoolExecutor(1, thread_name_prefix="leg-ends") if threaded else None
@@ -299,11 +338,26 @@ class _Beside:
         if self.pool is not None:
             self.pool.shutdown(wait=True, cancel_futures=True)
 
-    def submit(self, *args: Any) -> Callable[[], _LegEnds]:
+    def submit(
+        self,
+        navigators: Sequence[PathNavigator],
+        ended: list[int],
+        local: list[tuple[float, float, float]],
+        steered: dict[tuple[int, Leg, Pose], SteeringParameters],
+    ) -> Callable[[], _LegEnds]:
+        """Start the leg ends; the callable returned finishes them and gives their result."""
+        work = _Work(navigators, ended, local, steered)
         if self.pool is None:
-            ends = _leg_ends(*args)
-            return lambda: ends
-        return self.pool.submit(_leg_ends, *args).result
+            work.run()
+            return work.result
+        future = self.pool.submit(work.run)
+
+        def finish() -> _LegEnds:
+            work.run()  # the robots the thread has not started
+            future.result()  # the one it is on
+            return work.result()
+
+        return finish
 
 
 def _simulate_paths(
