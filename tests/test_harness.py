@@ -6,6 +6,7 @@ import gc
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import msgspec
 import pytest
@@ -18,7 +19,7 @@ from lejon_bus.profile import load_profile
 from schemas.common import Pose
 from schemas.figures import Curve, Figure, Goto, Rotate, Translate
 from schemas.profile import ControllerName, DriveParameters
-from services import compiled
+from services import compiled, harness
 from services.cli.main import main
 from services.harness import SimulationStuck, simulate, simulate_batch, simulate_paths
 
@@ -244,3 +245,38 @@ def test_leg_ends_beside_the_physics_give_the_results_of_running_them_in_line(
         assert [f.steps for f in alone.figures] == beside.steps[i]
         assert [f.corrections for f in alone.figures] == beside.corrections[i]
         assert (alone.truth, alone.odometry) == (beside.truth[i][-1], beside.odometry[i][-1])
+
+
+class _FailingNavigator:
+    """A navigator whose `finished` or steering parameters raise (`_Work`'s error order)."""
+
+    def __init__(self, finished: Exception | None, params: Exception | None) -> None:
+        self._finished, self._params = finished, params
+        self.index, self.current, self.pose, self.done = 0, None, Pose(), False
+
+    def finished(self, local: Pose) -> None:
+        if self._finished is not None:
+            raise self._finished
+
+    def params(self) -> None:
+        if self._params is not None:
+            raise self._params
+
+
+def test_leg_ends_raise_the_error_one_thread_would_raise_first() -> None:
+    """One thread in the robots' order runs every `finished` first, then the steering parameters:
+    robot 0's parameters fail, but robot 2's `finished` raised before them."""
+    navigators: Any = [
+        _FailingNavigator(None, ValueError("params of robot 0")),
+        _FailingNavigator(None, None),
+        _FailingNavigator(ValueError("finished of robot 2"), None),
+        _FailingNavigator(ValueError("finished of robot 3"), None),
+    ]
+    work = harness._Work(navigators, [0, 1, 2, 3], [(0.0, 0.0, 0.0)] * 4, {})
+    work.run()
+    with pytest.raises(ValueError, match="finished of robot 2"):
+        work.result()
+    work = harness._Work(navigators[:2], [0, 1], [(0.0, 0.0, 0.0)] * 2, {})
+    work.run()
+    with pytest.raises(ValueError, match="params of robot 0"):
+        work.result()
