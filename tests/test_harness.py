@@ -6,6 +6,7 @@ import gc
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import msgspec
 import pytest
@@ -16,8 +17,9 @@ from lejon_bus.figures import compose, plan, relative
 from lejon_bus.kinematics import Constants
 from lejon_bus.profile import load_profile
 from schemas.common import Pose
-from schemas.figures import Curve, Figure, Rotate, Translate
+from schemas.figures import Curve, Figure, Goto, Rotate, Translate
 from schemas.profile import ControllerName, DriveParameters
+from services import compiled, harness
 from services.cli.main import main
 from services.harness import SimulationStuck, simulate, simulate_batch, simulate_paths
 
@@ -217,3 +219,64 @@ def test_that_a_batch_leaves_the_garbage_collector_as_it_found_it() -> None:
         assert not gc.isenabled()
     finally:
         gc.enable()
+
+
+def test_leg_ends_beside_the_physics_give_the_results_of_running_them_in_line(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """From compiled.PARALLEL_ROBOTS robots a sample's leg ends run on a thread beside the
+    physics (`harness._Beside`); below, in line. The same robots either way, to the bit, and robot
+    i of the batch is its lone run: multi-leg paths, MoveMentor's moves, figure ends at many
+    samples, the tracks."""
+    paths: list[list[Figure]] = [
+        [Translate(30.0, power=4), Rotate(90.0)],
+        [Goto(20.0, 10.0, 0.0)],
+        [Curve(25.0, 60.0, power=6), Translate(-10.0, power=2)],
+    ]
+    robots = [paths[i % 3] for i in range(compiled.PARALLEL_ROBOTS)]
+    seeds = list(range(len(robots)))
+    beside = simulate_paths(DIDI, robots, seeds, track=(1, 500))
+    monkeypatch.setattr(compiled, "PARALLEL_ROBOTS", 10**9)  # everything in line, on one thread
+    in_line = simulate_paths(DIDI, robots, seeds, track=(1, 500))
+    assert beside == in_line
+    assert sum(map(sum, beside.corrections)) > 0  # MoveMentor moved
+    for i in (0, 1, 2, 500):
+        alone = simulate(DIDI, robots[i], seed=seeds[i])
+        assert [f.steps for f in alone.figures] == beside.steps[i]
+        assert [f.corrections for f in alone.figures] == beside.corrections[i]
+        assert (alone.truth, alone.odometry) == (beside.truth[i][-1], beside.odometry[i][-1])
+
+
+class _FailingNavigator:
+    """A navigator whose `finished` or steering parameters raise (`_Work`'s error order)."""
+
+    def __init__(self, finished: Exception | None, params: Exception | None) -> None:
+        self._finished, self._params = finished, params
+        self.index, self.current, self.pose, self.done = 0, None, Pose(), False
+
+    def finished(self, local: Pose) -> None:
+        if self._finished is not None:
+            raise self._finished
+
+    def params(self) -> None:
+        if self._params is not None:
+            raise self._params
+
+
+def test_leg_ends_raise_the_error_one_thread_would_raise_first() -> None:
+    """One thread in the robots' order runs every `finished` first, then the steering parameters:
+    robot 0's parameters fail, but robot 2's `finished` raised before them."""
+    navigators: Any = [
+        _FailingNavigator(None, ValueError("params of robot 0")),
+        _FailingNavigator(None, None),
+        _FailingNavigator(ValueError("finished of robot 2"), None),
+        _FailingNavigator(ValueError("finished of robot 3"), None),
+    ]
+    work = harness._Work(navigators, [0, 1, 2, 3], [(0.0, 0.0, 0.0)] * 4, {})
+    work.run()
+    with pytest.raises(ValueError, match="finished of robot 2"):
+        work.result()
+    work = harness._Work(navigators[:2], [0, 1], [(0.0, 0.0, 0.0)] * 2, {})
+    work.run()
+    with pytest.raises(ValueError, match="params of robot 0"):
+        work.result()

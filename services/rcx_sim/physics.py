@@ -155,10 +155,13 @@ class RcxSimBatch:
             return np.stack([a - b, a + b], axis=1)
         return self.speed
 
-    def _drive(self, mode: IntArray, power: IntArray) -> FloatArray:
-        """What the motor outputs (mode, power) do to the wheels on one internal step (4, N, 2)."""
+    def _drive(self, mode: IntArray, power: IntArray, out: FloatArray | None = None) -> FloatArray:
+        """What the motor outputs (mode, power) do to the wheels on one internal step (4, N, 2),
+        into `out` when given (a time base's CURRENT slot: no array made per sample)."""
         sim = self.profile.sim
-        out = np.empty((4, self.n, 2))
+        out = np.empty((4, self.n, 2)) if out is None else out
+        # on one thread: threaded (prange, chunks) it took 87-125 µs at 10,000 robots here against
+        # 69-93 µs, both cores busy with other work; it is ~2 % of the internal steps' time
         self._kernel.drive(
             np.ascontiguousarray(mode, dtype=np.int64),
             np.ascontiguousarray(power, dtype=np.int64),
@@ -197,7 +200,7 @@ class RcxSimBatch:
         the others stand as they are, their time and their draws too (a batch's robots whose
         runs have ended: nothing reads them any more); None: every robot."""
         self._outputs[PREVIOUS] = self._outputs[CURRENT]
-        self._outputs[CURRENT] = self._drive(mode, power)
+        self._drive(mode, power, self._outputs[CURRENT])
         if self.stalled.any():  # a jammed motor: not driven, stopped within the step, every output
             self._outputs[:, 0][:, self.stalled] = 0.0
             self._outputs[:, 2][:, self.stalled] = math.inf
