@@ -2,7 +2,8 @@
 process (services.umbmark.simulate_umbmark: the loop `lejon umbmark` drives through the daemon).
 
     .venv/bin/python benchmarks/umbmark.py [--profile nxt] [--seeds 20] [--side 100] [--runs 80]
-        [--method exact|formulas] [--iterations 1] [--check-runs N] [--plot FILE.png]
+        [--turns 40] [--laps 10] [--no-heading] [--stream 0] [--method exact|formulas]
+        [--iterations 1] [--check-runs N] [--plot FILE.png]
 
 Per seed: the simulator's true E_d = d_r/d_l and E_b (effective axle / nominal, over the mean
 rolling diameter / nominal: what a heading from ticks sees), UMBmark's estimate (the corrected
@@ -15,12 +16,18 @@ of a TRANSLATE 400 cm before and after (both on one more stream of their own: a 
 comparison). `--iterations k`: k corrections, each from a UMBmark on the last corrected profile
 (each on a stream of its own). Only what a user could measure enters the estimate (the return
 errors and the odometry's own figures); the simulator's draws are read here, to check it.
-Asserts nothing; the figures are deterministic, only the run time is noisy on a shared machine.
+`--turns N --laps K`: the turn runs for E_b (services.umbmark.turn; `--turns 0`: squares only, as
+before); `--no-heading`: the squares' return positions only (as before: the truth's heading left
+out); the after-check and the floor drive squares only (E_max,syst is theirs). `--stream S`: the
+estimate's UMBmark on noise stream S (0: the seed's own), the after-check and the floor on S + 1…
+(fresh noise for a figure that was not looked at while developing). Asserts nothing; the figures
+are deterministic, only the run time is noisy on a shared machine.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import time
 from pathlib import Path
@@ -30,7 +37,7 @@ import numpy as np
 from lejon_bus.profile import load_profile
 from schemas.figures import Translate
 from schemas.profile import DriveParameters
-from services.cli.umbmark import RUNS
+from services.cli.umbmark import LAPS, RUNS, TURNS
 from services.harness import simulate
 from services.rcx_sim.physics import RcxSimBatch
 from services.umbmark import (
@@ -83,7 +90,16 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--side", type=float, default=100.0)
     parser.add_argument("--runs", type=int, default=RUNS, help="runs per direction of each UMBmark")
+    parser.add_argument("--turns", type=int, default=TURNS, help="turn runs per direction (0: squares only)")
+    parser.add_argument("--laps", type=int, default=LAPS, help="whole rotations per turn run")
+    parser.add_argument("--no-heading", action="store_true", help="the squares' return positions only")
+    parser.add_argument("--stream", type=int, default=0, help="the estimate's noise stream (checks: S+1…)")
     parser.add_argument("--method", choices=METHODS, default="exact")
+    parser.add_argument(
+        "--variants",
+        action="store_true",
+        help="also the estimate from parts of the same runs (squares' positions only, ...)",
+    )
     parser.add_argument("--iterations", type=int, default=1, help="corrections, each from the last UMBmark")
     parser.add_argument("--check-runs", type=int, default=None, help="runs of the after-UMBmark (--runs)")
     parser.add_argument("--t400-runs", type=int, default=5, help="TRANSLATE 400 cm runs per robot")
@@ -94,7 +110,9 @@ def main() -> None:
     t0 = time.perf_counter()
     print(
         f"UMBmark {args.profile}, square {args.side:g} cm, {args.runs} runs per direction "
-        f"({check_runs} after), seeds 0..{args.seeds - 1}, {args.iterations} correction(s), {args.method}"
+        f"({check_runs} after), {args.turns} turn runs of {args.laps} laps per direction, "
+        f"{'positions only' if args.no_heading else 'positions and headings'}, noise stream {args.stream}, "
+        f"seeds 0..{args.seeds - 1}, {args.iterations} correction(s), {args.method}"
     )
     print()
     print(
@@ -103,11 +121,31 @@ def main() -> None:
     )
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     rows = []
+    parts: dict[str, list[tuple[float, ...]]] = {}
     for seed in range(args.seeds):
         diameters, axle = RcxSimBatch(profile, [seed]).geometry()
         true_d = diameters[0, 1] / diameters[0, 0] - 1.0
         true_b = (axle[0] / profile.axle_cm) / (diameters[0].mean() / profile.wheel_diameter_cm) - 1.0
-        before = after = simulate_umbmark(profile, args.side, args.runs, seed=seed)
+
+        def umbmark(p: DriveParameters, runs: int, stream: int, turns: int, seed: int = seed) -> Umbmark:
+            return simulate_umbmark(
+                p,
+                args.side,
+                runs,
+                seed=seed,
+                stream=stream,
+                turns=turns,
+                laps=args.laps,
+                heading=not args.no_heading,
+            )
+
+        before = after = umbmark(profile, args.runs, args.stream, args.turns)
+        if args.variants:
+            for name, (part, weighted) in variants(before).items():
+                fit = exact_geometry(part, weighted=weighted)
+                parts.setdefault(name, []).append(
+                    (true_d, fit.e_d - 1.0, fit.e_d_sd, true_b, fit.e_b - 1.0, fit.e_b_sd)
+                )
         fixed = profile
         sd_d = sd_b = math.nan
         for k in range(args.iterations):  # UMBmark again on the corrected profile, corrected again
@@ -115,12 +153,14 @@ def main() -> None:
                 fit = exact_geometry(after)
                 sd_d, sd_b = fit.e_d_sd, fit.e_b_sd
             fixed = with_geometry(fixed, corrected_geometry(fixed, after, args.method))
-            runs = check_runs if k == args.iterations - 1 else args.runs
-            after = simulate_umbmark(fixed, args.side, runs, seed=seed, stream=k + 1)
+            last = k == args.iterations - 1  # the check: squares only (E_max,syst is theirs)
+            after = umbmark(
+                fixed, check_runs if last else args.runs, args.stream + k + 1, 0 if last else args.turns
+            )
         if seed == 0 and args.plot is not None:
             plot_pair(before, after, args.plot, f"{args.profile} seed 0")
         oracle = true_geometry(profile, seed)
-        floor = simulate_umbmark(oracle, args.side, check_runs, seed=seed, stream=args.iterations)
+        floor = umbmark(oracle, check_runs, args.stream + args.iterations, 0)
         t400 = [t400_error(p, seed, args.t400_runs) for p in (profile, fixed, oracle)]
         row = (
             true_d,
@@ -159,7 +199,14 @@ def main() -> None:
     ):
         own = (
             f"; the fit's own standard error median {np.median(sd) * 1e3:.2f}‰; "
-            f"|est − true| ≤ 2 sd: {(miss <= 2 * sd).sum()} of {len(a)}"
+            f"|est − true| ≤ 2 sd: {(miss <= 2 * sd).sum()} of {len(a)}; "
+            f"20 % ≥ 2 sd (reachable by the runs' scatter) on {(0.2 * np.abs(true) >= 2 * sd).sum()}, "
+            f"within 20 % among them {within[0.2 * np.abs(true) >= 2 * sd].sum()}; the misses: "
+            + ", ".join(
+                f"seed {i} |{name}−1| {abs(true[i]) * 1e3:.2f}‰ off {miss[i] * 1e3:.2f}‰ "
+                f"({miss[i] / sd[i]:.1f} sd)"
+                for i in np.flatnonzero(~within)
+            )
             if not np.isnan(sd).any()
             else ""  # the formulas have none
         )
@@ -179,7 +226,41 @@ def main() -> None:
         f"per robot {np.median(a[:, 6]):.1f} → {np.median(a[:, 7]):.1f}); on the robot's own geometry "
         f"{a[:, 12].mean():.1f} cm (the best ratio {a[:, 6].mean() / a[:, 12].mean():.1f}×)"
     )
+    if parts:
+        print()
+        print("The estimate from parts of the same runs (the same noise):")
+        print()
+        print(
+            "| runs used | E_d within 20 % | median sd E_d | E_b within 20 % | median sd E_b "
+            "| E_b: 20 % ≥ 2 sd on | median |E_b est − true| |"
+        )
+        print("| --- | --- | --- | --- | --- | --- | --- |")
+        for name, values in parts.items():
+            v = np.array(values)
+            ok_d = np.abs(v[:, 1] - v[:, 0]) <= 0.2 * np.abs(v[:, 0])
+            ok_b = np.abs(v[:, 4] - v[:, 3]) <= 0.2 * np.abs(v[:, 3])
+            print(
+                f"| {name} | {ok_d.sum()} of {len(v)} | {np.median(v[:, 2]) * 1e3:.2f}‰ "
+                f"| {ok_b.sum()} of {len(v)} "
+                f"| {np.median(v[:, 5]) * 1e3:.2f}‰ | {(0.2 * np.abs(v[:, 3]) >= 2 * v[:, 5]).sum()} "
+                f"| {np.median(np.abs(v[:, 4] - v[:, 3])) * 1e3:.2f}‰ |"
+            )
     print(f"({time.perf_counter() - t0:.0f} s)")
+
+
+def variants(u: Umbmark) -> dict[str, tuple[Umbmark, bool]]:
+    """The same runs with parts left out, each with or without the weights: what each adds."""
+    no_turns = dataclasses.replace(u, turn_cw=(), turn_ccw=(), turn_cw_figures=(), turn_ccw_figures=())
+    squares = dataclasses.replace(no_turns, cw_theta=(), ccw_theta=())
+    out = {
+        "squares x, y, unweighted (the estimate before)": (squares, False),
+        "squares x, y, weighted": (squares, True),
+        "squares x, y, θ": (no_turns, True),
+    }
+    if u.turn_cw:
+        out["squares x, y + turns θ"] = (dataclasses.replace(u, cw_theta=(), ccw_theta=()), True)
+        out["squares x, y, θ + turns θ (all, the default)"] = (u, True)
+    return out
 
 
 def plot_pair(before: Umbmark, after: Umbmark, out: Path, label: str) -> None:

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lejon_bus.figures import compose, plan
@@ -24,9 +25,13 @@ from services.umbmark import (
     corrected_geometry,
     exact_geometry,
     predicted_errors,
+    predicted_poses,
     return_error,
+    scatter,
     simulate_umbmark,
     square,
+    turn,
+    warm_up,
     with_geometry,
 )
 
@@ -250,3 +255,94 @@ def test_the_daemon_refuses_a_negative_noise_stream(capsys: pytest.CaptureFixtur
 
     assert main(["run", "--noise-stream", "-1"]) == 2
     assert "noise-stream" in capsys.readouterr().err
+
+
+def test_a_turn_in_place_measures_e_b_whatever_e_d_by_hand() -> None:
+    # a turn run of 10 laps as the odometry measured it (3600° in place); a robot with E_b = 1.01
+    # turns 3600°/1.01 = 3564.356°: the heading error −35.644°, whatever E_d (c_L + c_R = 2); the
+    # wheels' unequal travel moves it only (E_d − 1)·dθ·b/4 = 0.002·62.83·11.5/4 = 0.36 cm on a
+    # circle of whole laps, a chord near 0
+    run: Run = (Pose(0.0, 0.0, 3600.0),)
+    for e_d in (1.0, 1.002, 0.99):
+        e = predicted_poses([run], 11.5, e_d, 1.01)[0]
+        assert e[2] == pytest.approx(3600.0 / 1.01 - 3600.0, abs=1e-9)  # −35.6436°
+        assert math.hypot(e[0], e[1]) < 0.5
+    assert turn(10, "cw") == Rotate(-3600.0, correct=False) and warm_up("ccw") == Rotate(90.0, correct=False)
+    with pytest.raises(ValueError, match="laps"):
+        turn(0, "cw")
+
+
+def test_the_long_run_scatter_by_hand() -> None:
+    # ten chained runs, one coordinate: Γ0 = Σr²/9 = 10/9, Γ1 = Σ r_k·r_k+1 / 9 = (4 − 1 + 4)/9 = 7/9,
+    # the long-run variance Γ0 + 2·Γ1 = 24/9: a block's errors that persist weigh more
+    r = np.array([1.0] * 5 + [-1.0] * 5)[:, None]
+    assert scatter(r, [(0, 10)])[0, 0] == pytest.approx(24.0 / 9.0, abs=1e-6)
+    # alternating (an end's quantisation, the next run's start): Γ0 + 2·Γ1 = 10/9 − 2 < 0 is no
+    # variance: Γ0 alone; two blocks of five cut the lag-1 sum at the block boundary
+    alternating = np.array([1.0, -1.0] * 5)[:, None]
+    assert scatter(alternating, [(0, 10)])[0, 0] == pytest.approx(10.0 / 9.0, abs=1e-6)
+    assert scatter(r, [(0, 5), (5, 10)])[0, 0] == pytest.approx((10.0 + 16.0) / 9.0, abs=1e-6)
+    # few runs: the diagonal of Γ0 (three runs of (x, y): Σx² = 5, Σy² = 2, over 2)
+    few = np.array([[1.0, 1.0], [2.0, -1.0], [0.0, 0.0]])
+    assert scatter(few, [(0, 3)]) == pytest.approx(np.diag([2.5, 1.0]), abs=1e-6)
+
+
+def _ideal_turn(direction: str, laps: int = 5) -> Run:
+    return (Pose(0.0, 0.0, (-360.0 if direction == "cw" else 360.0) * laps),)
+
+
+@settings(deadline=None, max_examples=25)  # four fits of 14 runs each: ~0.1 s an example
+@given(st.floats(0.99, 1.01), st.floats(0.97, 1.03))
+def test_the_exact_fit_recovers_e_d_and_e_b_from_positions_headings_and_turns(e_d: float, e_b: float) -> None:
+    squares = {d: predicted_poses([_ideal(d)] * 3, 11.5, e_d, e_b) for d in ("cw", "ccw")}
+    turns = {d: predicted_poses([_ideal_turn(d)] * 4, 11.5, e_d, e_b)[:, 2] for d in ("cw", "ccw")}
+    u = Umbmark(
+        SIDE,
+        11.5,
+        tuple((float(x), float(y)) for x, y, _ in squares["cw"]),
+        tuple((float(x), float(y)) for x, y, _ in squares["ccw"]),
+        (_ideal("cw"),) * 3,
+        (_ideal("ccw"),) * 3,
+        tuple(float(t) for t in squares["cw"][:, 2]),
+        tuple(float(t) for t in squares["ccw"][:, 2]),
+        tuple(float(t) for t in turns["cw"]),
+        tuple(float(t) for t in turns["ccw"]),
+        (_ideal_turn("cw"),) * 4,
+        (_ideal_turn("ccw"),) * 4,
+    )
+    fit = exact_geometry(u)
+    assert (fit.e_d, fit.e_b) == pytest.approx((e_d, e_b), abs=1e-7)
+    assert fit.turn_scatter_deg == pytest.approx(0.0, abs=1e-5)
+
+
+def test_the_exact_fit_refuses_headings_that_do_not_match_the_runs() -> None:
+    u = Umbmark(SIDE, 10.0, ((1.0, 2.0),), ((0.0, 1.0),), (_ideal("cw"),), (_ideal("ccw"),), (1.0,), ())
+    with pytest.raises(ValueError, match="cw_theta"):
+        exact_geometry(u)
+
+
+def test_turn_runs_pin_the_axle_down_on_a_simulated_nxt() -> None:
+    # seed 1 (E_b − 1 −6.52‰ by the simulator's draws), 10 squares each way: the squares alone
+    # leave E_b ± ~2‰; 10 turn runs of 5 laps each way (~90 s of driving) bring it to ± ~0.2‰
+    profile = load_profile("nxt")
+    diameters, axle = RcxSimBatch(profile, [1]).geometry()
+    true_e_b = (axle[0] / profile.axle_cm) / (diameters[0].mean() / profile.wheel_diameter_cm)
+    u = simulate_umbmark(profile, 100.0, 10, seed=1, turns=10, laps=5)
+    assert len(u.turn_cw) == len(u.turn_ccw) == 10 and len(u.cw_theta) == 10
+    squares_only = exact_geometry(
+        dataclasses.replace(u, turn_cw=(), turn_ccw=(), turn_cw_figures=(), turn_ccw_figures=())
+    )
+    fit = exact_geometry(u)
+    assert fit.e_b_sd < squares_only.e_b_sd / 4
+    assert abs(fit.e_b - true_e_b) < 2.5 * fit.e_b_sd and fit.e_b - 1 == pytest.approx(true_e_b - 1, rel=0.2)
+    # each turn's heading error is about −(E_b − 1)·1800°: +11.7° clockwise, −11.7° counter-clockwise
+    assert np.mean(u.turn_cw) == pytest.approx(-1800.0 * (1 / true_e_b - 1), abs=1.5)
+    assert np.mean(u.turn_ccw) == pytest.approx(1800.0 * (1 / true_e_b - 1), abs=1.5)
+
+
+def test_a_heading_measured_modulo_360_is_unwrapped_by_the_ticks() -> None:
+    from services.cli.umbmark import _unwrapped_error
+
+    # 10 laps and 5° (odometry), 350° measured from the mark (= −10°): the robot turned 3590°
+    assert _unwrapped_error(350.0, 3595.0) == pytest.approx(-5.0)
+    assert _unwrapped_error(-2.0, -3600.0) == pytest.approx(-2.0)

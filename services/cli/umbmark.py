@@ -22,9 +22,10 @@ import json
 import math
 import sys
 from collections.abc import Awaitable, Callable, Sequence
+from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import msgspec
 
@@ -35,6 +36,7 @@ from lejon_bus.profile import parse_profile, profile_text
 from lejon_bus.session import BusOptions, add_bus_arguments
 from schemas.common import Pose
 from schemas.drive import MotionEvent, SubmitPath
+from schemas.figures import Figure
 from schemas.profile import DriveParameters
 from services.profile_patch import patch_profile
 from services.umbmark import (
@@ -49,8 +51,11 @@ from services.umbmark import (
     corrected_geometry,
     estimate,
     exact_geometry,
+    heading_error,
     return_error,
     square,
+    turn,
+    warm_up,
 )
 
 TRUTH_WAIT_S = 5.0
@@ -61,7 +66,18 @@ position by ~3.3 cm per run, so 80 runs bring E_max,syst down 13× (5 runs: 2.8�
 ASK_RUNS = 5
 """Runs per direction by default when a person measures each end with a tape: Borenstein and
 Feng's five (2 × 5 measurements; the printed standard errors say what they pin down)."""
+TURNS = 40
+"""Turn runs per direction by default with --measure truth: a turn in place measures E_b (the
+squares' weak side) ~50× more cheaply per second of driving; 40 × 10 laps give E_b − 1 ± 0.06‰
+on the simulated NXT (the squares' 80 runs: ± 0.59‰), ~11 min of driving more (DIDI ~16)."""
+ASK_TURNS = 5
+"""Turn runs per direction by default when a person measures the headings (a protractor against
+a line marked after the warm-up turn)."""
+LAPS = 10
+"""Whole rotations per turn run: the heading error grows with the laps, the slip's only as √laps."""
 Ask = Callable[[Direction, int], Awaitable[Point]]
+AskMark = Callable[[Direction], Awaitable[None]]
+AskHeading = Callable[[Direction, int], Awaitable[float]]
 
 
 class UmbmarkFailed(RuntimeError):
@@ -84,6 +100,17 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         metavar="N",
         help=f"runs in each direction (default {RUNS} with --measure truth: what 10× on the simulated"
         f" NXT needs; {ASK_RUNS} with --measure ask, as UMBmark does)",
+    )
+    p.add_argument(
+        "--turns",
+        type=int,
+        default=None,
+        metavar="N",
+        help=f"turn runs in each direction, for E_b (default {TURNS} with --measure truth, {ASK_TURNS} with"
+        " --measure ask: a person gives each heading; 0: squares only)",
+    )
+    p.add_argument(
+        "--laps", type=int, default=LAPS, metavar="K", help=f"whole rotations per turn run (default {LAPS})"
     )
     p.add_argument(
         "--power", type=int, default=None, metavar="P", help="power level (default: the profile's)"
@@ -114,6 +141,34 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.set_defaults(func=_umbmark)
 
 
+@dataclass(frozen=True)
+class _Planned:
+    """One run of the truth-measured sequence: a square, the warm-up turn, or a turn run."""
+
+    kind: Literal["square", "warm-up", "turn"]
+    direction: Direction
+    figures: list[Figure]
+
+
+def _plan(side_cm: float, runs: int, turns: int, laps: int, power: int | None) -> list[_Planned]:
+    """The runs in the order `simulate_umbmark` drives them."""
+    plan = [_Planned("square", d, square(side_cm, d, power)) for d in DIRECTIONS for _ in range(runs)]
+    for d in DIRECTIONS if turns else ():
+        plan.append(_Planned("warm-up", d, [warm_up(d, power)]))
+        plan += [_Planned("turn", d, [turn(laps, d, power)]) for _ in range(turns)]
+    return plan
+
+
+def _paths(plan: Sequence[_Planned], most: int) -> list[list[_Planned]]:
+    """Whole runs in paths of at most `most` figures (SubmitPath), in order."""
+    paths: list[list[_Planned]] = [[]]
+    for run in plan:
+        if paths[-1] and sum(len(r.figures) for r in paths[-1]) + len(run.figures) > most:
+            paths.append([])
+        paths[-1].append(run)
+    return paths
+
+
 async def run_umbmark(
     client: LejonClient,
     side_cm: float,
@@ -122,11 +177,22 @@ async def run_umbmark(
     *,
     power: int | None = None,
     ask: Ask | None = None,
+    turns: int = 0,
+    laps: int = 1,
+    ask_mark: AskMark | None = None,
+    ask_heading: AskHeading | None = None,
     timeout: float = 600.0,
     on_run: Callable[[Direction, int, Point], None] = lambda d, k, e: None,
+    on_turn: Callable[[Direction, int, float], None] = lambda d, k, e: None,
 ) -> Umbmark:
-    """Drive the runs through the daemon; `ask` gives the measured end position (relative to
-    the start mark) of a real robot, else the truth comes from `rcx/truth`."""
+    """Drive the runs through the daemon: `runs` squares each way, then (`turns` > 0) in each
+    direction a warm-up turn and `turns` turn runs of `laps` laps. With `ask` a person measures:
+    the end position of each square (relative to the start mark), and, for the turns, marks the
+    heading after the warm-up (`ask_mark`) and gives it after each turn run (`ask_heading`:
+    degrees from the mark, counter-clockwise positive); else the truth comes from `rcx/truth`
+    (positions and headings)."""
+    if ask is not None and turns and (ask_mark is None or ask_heading is None):
+        raise ValueError("turns with ask: ask_mark and ask_heading are needed")
     truth: dict[int, Pose] = {}
     arrived = asyncio.Event()
     follower = None
@@ -139,10 +205,12 @@ async def run_umbmark(
                 arrived.set()
 
         follower = client.bus.spawn(follow(), "umbmark truth")
+    errors: dict[Direction, list[Point]] = {"cw": [], "ccw": []}
+    thetas: dict[Direction, list[float]] = {"cw": [], "ccw": []}
+    figures: dict[Direction, list[Run]] = {"cw": [], "ccw": []}
+    turned: dict[Direction, list[float]] = {"cw": [], "ccw": []}
+    turn_figures: dict[Direction, list[Run]] = {"cw": [], "ccw": []}
     try:
-        errors: dict[Direction, list[Point]] = {"cw": [], "ccw": []}
-        figures: dict[Direction, list[Run]] = {"cw": [], "ccw": []}
-        runs_of = [d for d in DIRECTIONS for _ in range(runs)]
         if ask is None:
             # every run one after the other, as the harness drives them (simulate_umbmark), in
             # paths of at most a path's figures (SubmitPath), all queued at once so they run on;
@@ -150,30 +218,45 @@ async def run_umbmark(
             # the path brings (lockstep: the simulator steps only while a path runs)
             odometry_start = (await client.state()).pose
             truth_start = truth[max(truth)] if truth else None
-            chunk = max(1, _path_figures() // 8)
+            paths = _paths(_plan(side_cm, runs, turns, laps, power), _path_figures())
             handles = [
-                await client.submit(
-                    [f for d in runs_of[i : i + chunk] for f in square(side_cm, d, power)], frame=FRAME
-                )
-                for i in range(0, len(runs_of), chunk)
+                await client.submit([f for r in path for f in r.figures], frame=FRAME) for path in paths
             ]
-            ends = [e for h in handles for e in await h.finished(timeout=timeout * chunk)]
+            ends = [
+                e
+                for h, p in zip(handles, paths, strict=True)
+                for e in await h.finished(timeout=timeout * len(p))
+            ]
             if any(e.kind != "finished" for e in ends):
                 bad = next(e for e in ends if e.kind != "finished")
                 raise UmbmarkFailed(f"figure {bad.figure_index} of the path ended {bad.kind}")
-            for k, direction in enumerate(runs_of):
-                end = ends[8 * k + 7]
-                rest = (end.seq or 0) + 1
+            done = 0
+            counts: dict[tuple[str, Direction], int] = {}
+            for run in (r for path in paths for r in path):
+                mine = ends[done : done + len(run.figures)]
+                done += len(run.figures)
+                rest = (mine[-1].seq or 0) + 1
                 await _until(partial(truth.__contains__, rest), arrived, f"no truth of sample {rest}")
                 if truth_start is None:
                     truth_start = truth[min(truth)]
-                error = return_error(truth_start, truth[rest], odometry_start, end.global_pose)
-                figures[direction].append(_figures(odometry_start, ends[8 * k : 8 * k + 8]))
-                truth_start, odometry_start = truth[rest], end.global_pose
-                errors[direction].append(error)
-                on_run(direction, k % runs, error)
+                end = mine[-1].global_pose
+                k = counts.get((run.kind, run.direction), 0)
+                counts[(run.kind, run.direction)] = k + 1
+                theta = heading_error(truth_start, truth[rest], odometry_start, end)
+                if run.kind == "square":
+                    error = return_error(truth_start, truth[rest], odometry_start, end)
+                    errors[run.direction].append(error)
+                    thetas[run.direction].append(theta)
+                    figures[run.direction].append(_figures(odometry_start, mine))
+                    on_run(run.direction, k, error)
+                elif run.kind == "turn":
+                    turned[run.direction].append(theta)
+                    turn_figures[run.direction].append(_figures(odometry_start, mine))
+                    on_turn(run.direction, k, theta)
+                truth_start, odometry_start = truth[rest], end
         else:
-            for k, direction in enumerate(runs_of):  # one path per run: the robot goes back on its mark
+            for k, direction in enumerate(d for d in DIRECTIONS for _ in range(runs)):
+                # one path per run: the robot goes back on its mark
                 odometry_start = (await client.state()).pose
                 handle = await client.submit(square(side_cm, direction, power), frame=FRAME)
                 ends = await handle.finished(timeout=timeout)
@@ -184,9 +267,27 @@ async def run_umbmark(
                 figures[direction].append(_figures(odometry_start, ends))
                 errors[direction].append(error)
                 on_run(direction, k % runs, error)
+            for direction in DIRECTIONS if turns else ():
+                assert ask_mark is not None and ask_heading is not None
+                await _drive(client, [warm_up(direction, power)], timeout, f"{direction} warm-up")
+                await ask_mark(direction)
+                marked = 0.0
+                for k in range(turns):  # the robot stays where it turned: each run from the last
+                    odometry_start = (await client.state()).pose
+                    ends = await _drive(
+                        client, [turn(laps, direction, power)], timeout, f"{direction} turn {k + 1}"
+                    )
+                    end = ends[-1].global_pose
+                    heading = await ask_heading(direction, k)
+                    theta = _unwrapped_error(heading - marked, end.theta_deg - odometry_start.theta_deg)
+                    marked = heading
+                    turned[direction].append(theta)
+                    turn_figures[direction].append(_figures(odometry_start, ends))
+                    on_turn(direction, k, theta)
     finally:
         if follower is not None:
             follower.cancel()
+    heading = ask is None
     return Umbmark(
         side_cm,
         axle_cm,
@@ -194,7 +295,27 @@ async def run_umbmark(
         tuple(errors["ccw"]),
         tuple(figures["cw"]),
         tuple(figures["ccw"]),
+        tuple(thetas["cw"]) if heading else (),
+        tuple(thetas["ccw"]) if heading else (),
+        tuple(turned["cw"]),
+        tuple(turned["ccw"]),
+        tuple(turn_figures["cw"]),
+        tuple(turn_figures["ccw"]),
     )
+
+
+def _unwrapped_error(measured_deg: float, odometric_deg: float) -> float:
+    """ε_θ of a turn run whose heading a person measured modulo 360° (from the mark): the true
+    change nearest the odometric one (whole laps from the ticks), minus the odometric one."""
+    return (measured_deg - odometric_deg + 180.0) % 360.0 - 180.0
+
+
+async def _drive(client: LejonClient, path: list[Figure], timeout: float, what: str) -> list[MotionEvent]:
+    handle = await client.submit(path, frame=FRAME)
+    ends = await handle.finished(timeout=timeout)
+    if any(e.kind != "finished" for e in ends):
+        raise UmbmarkFailed(f"{what}: a figure ended {ends[-1].kind}")
+    return list(ends)
 
 
 def _path_figures() -> int:
@@ -239,6 +360,28 @@ async def _ask_user(direction: Direction, k: int) -> Point:
             return x, y
 
 
+async def _ask_mark(direction: Direction) -> None:
+    await asyncio.to_thread(
+        input,
+        f"{direction} turns: mark the robot's heading now (e.g. a line along its side) and press Enter: ",
+    )
+
+
+async def _ask_heading(direction: Direction, k: int) -> float:
+    """A turn run's end heading, typed in: degrees from the mark, counter-clockwise positive."""
+    while True:
+        text = await asyncio.to_thread(
+            input, f"{direction} turn {k + 1}: heading in degrees from the mark (counter-clockwise +): "
+        )
+        try:
+            value = float(text)
+        except ValueError:
+            print("  one number, e.g. `-2.5`", file=sys.stderr)
+            continue
+        if math.isfinite(value):
+            return value
+
+
 def report(result: Umbmark, profile: DriveParameters, method: Method = "exact") -> list[str]:
     """The return errors, the centres of gravity and what the formulas and the exact fit make of
     them; the correction is the `method`'s."""
@@ -248,6 +391,10 @@ def report(result: Umbmark, profile: DriveParameters, method: Method = "exact") 
     cw, ccw = result.cg_cw, result.cg_ccw
     geometry = corrected_geometry(profile, result, method)
     e_d, e_b = estimate(result, method)
+    if result.turn_cw or result.turn_ccw:
+        lines += ["", "| direction | turn run | ε θ (°) |", "| --- | --- | --- |"]
+        for direction, values in (("cw", result.turn_cw), ("ccw", result.turn_ccw)):
+            lines += [f"| {direction} | {k + 1} | {v:.2f} |" for k, v in enumerate(values)]
     lines += [
         "",
         f"centre of gravity: cw ({cw[0]:.2f}, {cw[1]:.2f}) cm, ccw ({ccw[0]:.2f}, {ccw[1]:.2f}) cm",
@@ -257,9 +404,14 @@ def report(result: Umbmark, profile: DriveParameters, method: Method = "exact") 
     ]
     if method == "exact":
         fit = exact_geometry(result)
+        spread = f"squares {fit.scatter_cm:.2f} cm rms"
+        if math.isfinite(fit.square_theta_scatter_deg):
+            spread += f", {fit.square_theta_scatter_deg:.2f}° rms"
+        if math.isfinite(fit.turn_scatter_deg):
+            spread += f"; turns {fit.turn_scatter_deg:.2f}° rms"
         lines.append(
             f"exact fit: E_d = {fit.e_d:.5f} ± {fit.e_d_sd:.5f}, E_b = {fit.e_b:.5f} ± {fit.e_b_sd:.5f} "
-            f"(standard errors from the runs' scatter about the fit, {fit.scatter_cm:.2f} cm rms)"
+            f"(standard errors from the runs' scatter about the fit: {spread})"
         )
     lines += [
         f"E_d = D_R/D_L = {e_d:.5f}, E_b = {e_b:.5f} ({method})",
@@ -282,6 +434,12 @@ def as_json(result: Umbmark, method: Method = "exact") -> dict[str, Any]:
         "ccw": [list(p) for p in result.ccw],
         "cw_figures": runs(result.cw_figures),
         "ccw_figures": runs(result.ccw_figures),
+        "cw_theta": list(result.cw_theta),
+        "ccw_theta": list(result.ccw_theta),
+        "turn_cw": list(result.turn_cw),
+        "turn_ccw": list(result.turn_ccw),
+        "turn_cw_figures": runs(result.turn_cw_figures),
+        "turn_ccw_figures": runs(result.turn_ccw_figures),
         "e_max_syst_cm": result.e_max_syst_cm,
         "method": method,
         "e_d": e_d,
@@ -299,6 +457,12 @@ def _from_json(path: Path) -> Umbmark:
             tuple((float(x), float(y)) for x, y in data["ccw"]),
             tuple(tuple(Pose(*map(float, p)) for p in run) for run in data.get("cw_figures", [])),
             tuple(tuple(Pose(*map(float, p)) for p in run) for run in data.get("ccw_figures", [])),
+            tuple(float(v) for v in data.get("cw_theta", [])),
+            tuple(float(v) for v in data.get("ccw_theta", [])),
+            tuple(float(v) for v in data.get("turn_cw", [])),
+            tuple(float(v) for v in data.get("turn_ccw", [])),
+            tuple(tuple(Pose(*map(float, p)) for p in run) for run in data.get("turn_cw_figures", [])),
+            tuple(tuple(Pose(*map(float, p)) for p in run) for run in data.get("turn_ccw_figures", [])),
         )
     except (OSError, ValueError, KeyError, TypeError) as error:
         raise InvalidInput("compare", f"is not a readable `lejon umbmark --json` file ({error})") from None
@@ -352,6 +516,12 @@ def _umbmark(args: argparse.Namespace) -> int:
         args.runs = RUNS if args.measure == "truth" else ASK_RUNS
     if args.runs < 1:
         raise InvalidInput("runs", f"must be at least 1, got {args.runs}")
+    if args.turns is None:
+        args.turns = TURNS if args.measure == "truth" else ASK_TURNS
+    if args.turns < 0:
+        raise InvalidInput("turns", f"must be 0 or more, got {args.turns}")
+    if args.laps < 1:
+        raise InvalidInput("laps", f"must be at least 1, got {args.laps}")
     text, source = profile_text(args.profile or args.robot)
     profile = parse_profile(text, source)
     compare = _from_json(args.compare) if args.compare is not None else None
@@ -360,6 +530,9 @@ def _umbmark(args: argparse.Namespace) -> int:
 
     def on_run(direction: Direction, k: int, e: Point) -> None:
         print(f"{direction} run {k + 1}: ε = ({e[0]:.2f}, {e[1]:.2f}) cm", file=sys.stderr, flush=True)
+
+    def on_turn(direction: Direction, k: int, e: float) -> None:
+        print(f"{direction} turn {k + 1}: ε θ = {e:.2f}°", file=sys.stderr, flush=True)
 
     async def main() -> Umbmark:
         async with LejonClient(args.robot, BusOptions.from_args(args, "client")) as client:
@@ -370,8 +543,13 @@ def _umbmark(args: argparse.Namespace) -> int:
                 axle,
                 power=args.power,
                 ask=ask,
+                turns=args.turns,
+                laps=args.laps,
+                ask_mark=_ask_mark,
+                ask_heading=_ask_heading,
                 timeout=args.timeout,
                 on_run=on_run,
+                on_turn=on_turn,
             )
 
     try:
@@ -385,7 +563,10 @@ def _umbmark(args: argparse.Namespace) -> int:
     except (UmbmarkFailed, TimeoutError) as error:
         print(f"lejon: umbmark: {error or 'a run timed out'}", file=sys.stderr)
         return 1
-    print(f"`lejon umbmark --side {args.side:g} --runs {args.runs}` on robot {args.robot} ({source})")
+    print(
+        f"`lejon umbmark --side {args.side:g} --runs {args.runs} --turns {args.turns} --laps {args.laps}`"
+        f" on robot {args.robot} ({source})"
+    )
     print()
     print("\n".join(report(result, profile, args.method)))
     if args.json is not None:

@@ -95,3 +95,59 @@ async def test_more_runs_than_a_path_holds_go_in_queued_paths(
     # the second path runs on from where the first ended, as one path would
     for got, want in zip(result.ccw, expected.ccw, strict=True):
         assert got == pytest.approx(want, abs=1e-6)
+
+
+@pytest.mark.asyncio
+async def test_turn_runs_over_the_bus_give_the_harness_numbers(daemon: BusOptions, seed: int) -> None:
+    async with LejonClient("didi", daemon) as client:
+        result = await run_umbmark(client, 20.0, 1, DIDI.axle_cm, turns=2, laps=2, timeout=60.0)
+    expected = simulate_umbmark(DIDI, 20.0, 1, seed=seed, turns=2, laps=2)
+    # after the squares, a warm-up and two turn runs of two laps each way, one after the other
+    assert len(result.turn_cw) == len(result.turn_ccw) == 2 and len(result.cw_theta) == 1
+    assert result.turn_cw == pytest.approx(expected.turn_cw, abs=1e-9)
+    assert result.turn_ccw == pytest.approx(expected.turn_ccw, abs=1e-9)
+    assert result.ccw_theta == pytest.approx(expected.ccw_theta, abs=1e-9)
+    assert result.turn_ccw_figures[0][0].theta_deg == pytest.approx(
+        expected.turn_ccw_figures[0][0].theta_deg, abs=1e-9
+    )
+    assert abs(result.turn_ccw_figures[0][0].theta_deg - 720.0) < 20.0  # unwrapped: two laps
+
+
+@pytest.mark.asyncio
+async def test_umbmark_asks_for_a_real_robots_turn_headings(daemon: BusOptions) -> None:
+    asked: list[tuple[str, str, int]] = []
+
+    async def ask(direction: str, k: int) -> tuple[float, float]:
+        return (0.0, 0.0)
+
+    async def mark(direction: str) -> None:
+        asked.append(("mark", direction, -1))
+
+    async def heading(direction: str, k: int) -> float:
+        asked.append(("heading", direction, k))
+        return 3.0 * (k + 1)  # from the mark: 3° after the first run, 6° after the second
+
+    async with LejonClient("didi", daemon) as client:
+        result = await run_umbmark(
+            client,
+            20.0,
+            1,
+            DIDI.axle_cm,
+            ask=ask,
+            turns=2,
+            laps=1,
+            ask_mark=mark,
+            ask_heading=heading,
+            timeout=60.0,
+        )
+    assert asked == [
+        (kind, d, k) for d in ("cw", "ccw") for kind, k in (("mark", -1), ("heading", 0), ("heading", 1))
+    ]
+    # each run's error: the measured change (3° each) minus the odometric one (−360° + a few)
+    for errors, runs in (
+        (result.turn_cw, result.turn_cw_figures),
+        (result.turn_ccw, result.turn_ccw_figures),
+    ):
+        for e, run in zip(errors, runs, strict=True):
+            assert e == pytest.approx((3.0 - run[0].theta_deg + 180.0) % 360.0 - 180.0, abs=1e-9)
+    assert result.cw_theta == () and len(result.cw) == 1  # a tape gives no square heading
