@@ -20,26 +20,26 @@ more than the 20 % of a typical |E_b − 1| of 3‰ (docs/calibration.md).
 The *exact* estimate (`exact_geometry`, the default): each run's figures as the odometry measured
 them (one arc per figure: its path length and heading change), each wheel's travel rescaled by a
 hypothesised E_d (mean diameter kept) and the heading by E_b, composed exactly: the predicted
-return error of every run, in x and y. E_d and E_b are the least-squares fit of these to the
+return error of every run, in x, y and θ. E_d and E_b are the least-squares fit of these to the
 measured ones (scipy's `least_squares`), which holds for any controller and any odometric path
 (turns that overshoot, legs that end a tick off) and for large errors alike.
 
 What the estimate uses (`exact_geometry`, a weighted fit): every quantity a run gives. The squares'
 return positions (x, y) and, where measured (`--measure truth`: `rcx/truth` has it), their return
 headings θ; and *turn runs*: `laps` whole point rotations in one figure (`turn`), each direction
-`turns` times, of which only the return heading counts. A turn in place is Borenstein & Feng's
-better instrument for E_b: its heading error is −(E_b − 1)·360°·laps whatever E_d (the mean
+`turns` times, of which only the return heading counts. A turn in place is the better-conditioned
+instrument for E_b: its heading error is −(E_b − 1)·360°·laps whatever E_d (the mean
 diameter kept, c_L + c_R = 2), while the slip only scatters it as √laps and each lap costs a
 fraction of a square (NXT: 0.9 s against 12.6 s); the square's corners are point turns too, so
 the turn sees the same E_b. Each group of runs (the squares; the turns) is weighted by the
-inverse of its own scatter about the fit, the covariance of (x, y[, θ]) with the counter-clockwise
-runs mirrored (y, θ → −y, −θ) and pooled with the clockwise ones, taken as the long-run
-covariance Γ0 + Γ1 + Γ1ᵀ of the chained runs (each run starts where the last ended, so an end's
+inverse of its own scatter about the fit, the variance of each of x, y[, θ] with the
+counter-clockwise runs mirrored (y, θ → −y, −θ) and pooled with the clockwise ones, taken as the
+long-run variance γ0 + 2·γ1 of the chained runs (each run starts where the last ended, so an end's
 tick quantisation is the next run's start and cancels in their sum: DIDI's 16-tick sensors make
 the turns' heading errors of consecutive runs correlate by −0.2…−0.6), refitted until the
 weights settle (feasible generalised least squares). The turns start after an unmeasured
 `WARM_UP_DEG` turn in their direction, which takes up the gear play (DIDI: 1.15 ticks of play on
-each reversing wheel turn the robot ~10° before the sensors count).
+each reversing wheel can turn the robot up to ~10° before the sensors count).
 
 The correction keeps the mean diameter: c_L = 2 / (E_d + 1), c_R = 2 / (1/E_d + 1), the axle
 becomes E_b · b. E_max,syst = max(|cg_cw|, |cg_ccw|) measures what is left. Pure: no I/O.
@@ -268,24 +268,29 @@ LONG_RUN_MIN_RUNS = 10
 
 
 def scatter(residuals: FloatArray, blocks: Sequence[tuple[int, int]]) -> FloatArray:
-    """The long-run covariance (d, d) of a group's (mirrored) residuals about the fit: Γ0 + Γ1 +
-    Γ1ᵀ, Γ1 the lag-1 covariance of consecutive runs within each chained block, each over the
-    R − 1 runs; Γ0 alone where that is not positive definite or the group has fewer than
-    LONG_RUN_MIN_RUNS runs, diagonal where it has fewer than 4·d. The variance of a sum of
-    chained runs' errors is n·(Γ0 + Γ1 + Γ1ᵀ): what weighs a group's mean."""
+    """The variances (a diagonal (d, d)) of a group's (mirrored) residuals about the fit, each
+    coordinate's long-run variance γ0 + 2·γ1: γ1 the lag-1 covariance of consecutive runs within
+    each chained block, both over the R − 1 runs; γ0 alone where that is not positive or the
+    group has fewer than LONG_RUN_MIN_RUNS runs. The variance of a sum of n chained runs' errors
+    is n·(γ0 + 2·γ1): what weighs a group's mean. No correlations between x, y and θ: weighted by
+    the full covariance, the fit leaned on combinations of them the model gets less right, and its
+    E_b was further off the simulator's (docs/calibration.md)."""
     r = residuals
     n, d = r.shape
     dof = max(n - 1, 1)
-    gamma0 = r.T @ r / dof
-    floor = VARIANCE_FLOOR * np.eye(d)
-    if n < 4 * d:
-        return np.diag(np.diag(gamma0)) + floor
+    gamma0 = np.einsum("ij,ij->j", r, r) / dof
+    variance = gamma0
     if n >= LONG_RUN_MIN_RUNS:
-        gamma1 = sum((r[a : b - 1].T @ r[a + 1 : b] for a, b in blocks if b - a > 1), np.zeros((d, d))) / dof
-        long_run = gamma0 + gamma1 + gamma1.T + floor
-        if np.all(np.linalg.eigvalsh(long_run) > VARIANCE_FLOOR / 2):
-            return np.asarray(long_run, dtype=np.float64)
-    return np.asarray(gamma0 + floor, dtype=np.float64)
+        gamma1 = (
+            sum(
+                (np.einsum("ij,ij->j", r[a : b - 1], r[a + 1 : b]) for a, b in blocks if b - a > 1),
+                np.zeros(d),
+            )
+            / dof
+        )
+        long_run = gamma0 + 2.0 * gamma1
+        variance = np.where(long_run > VARIANCE_FLOOR, long_run, gamma0)
+    return np.diag(variance + VARIANCE_FLOOR)
 
 
 def _groups(result: Umbmark) -> list[_Group]:

@@ -273,18 +273,21 @@ def test_a_turn_in_place_measures_e_b_whatever_e_d_by_hand() -> None:
 
 
 def test_the_long_run_scatter_by_hand() -> None:
-    # ten chained runs, one coordinate: Γ0 = Σr²/9 = 10/9, Γ1 = Σ r_k·r_k+1 / 9 = (4 − 1 + 4)/9 = 7/9,
-    # the long-run variance Γ0 + 2·Γ1 = 24/9: a block's errors that persist weigh more
+    # ten chained runs, one coordinate: γ0 = Σr²/9 = 10/9, γ1 = Σ r_k·r_k+1 / 9 = (4 − 1 + 4)/9 = 7/9,
+    # the long-run variance γ0 + 2·γ1 = 24/9: a block's errors that persist weigh more
     r = np.array([1.0] * 5 + [-1.0] * 5)[:, None]
     assert scatter(r, [(0, 10)])[0, 0] == pytest.approx(24.0 / 9.0, abs=1e-6)
-    # alternating (an end's quantisation, the next run's start): Γ0 + 2·Γ1 = 10/9 − 2 < 0 is no
-    # variance: Γ0 alone; two blocks of five cut the lag-1 sum at the block boundary
+    # alternating (an end's quantisation, the next run's start): γ0 + 2·γ1 = 10/9 − 2 < 0 is no
+    # variance: γ0 alone; two blocks of five cut the lag-1 sum at the block boundary
     alternating = np.array([1.0, -1.0] * 5)[:, None]
     assert scatter(alternating, [(0, 10)])[0, 0] == pytest.approx(10.0 / 9.0, abs=1e-6)
     assert scatter(r, [(0, 5), (5, 10)])[0, 0] == pytest.approx((10.0 + 16.0) / 9.0, abs=1e-6)
-    # few runs: the diagonal of Γ0 (three runs of (x, y): Σx² = 5, Σy² = 2, over 2)
+    # few runs: γ0 (three runs of (x, y): Σx² = 5, Σy² = 2, over 2), no correlation between them
     few = np.array([[1.0, 1.0], [2.0, -1.0], [0.0, 0.0]])
     assert scatter(few, [(0, 3)]) == pytest.approx(np.diag([2.5, 1.0]), abs=1e-6)
+    # per coordinate: x persists (24/9), y alternates (10/9, γ0 alone)
+    both = np.hstack([r, alternating])
+    assert scatter(both, [(0, 10)]) == pytest.approx(np.diag([24.0 / 9.0, 10.0 / 9.0]), abs=1e-6)
 
 
 def _ideal_turn(direction: str, laps: int = 5) -> Run:
