@@ -334,12 +334,52 @@ FGLS_ROUNDS = 3
 """Fits, each weighted by the scatter about the last (the first unweighted): enough to settle."""
 
 
+def long_run_covariance(z: FloatArray, blocks: Sequence[tuple[int, int]]) -> FloatArray:
+    """The full long-run covariance Γ0 + Γ1 + Γ1ᵀ (d, d) of a group's runs (R, d), Γ1 of
+    consecutive runs within each chained block, both over R − 1; Γ0 alone where that is not
+    positive definite or the group has fewer than LONG_RUN_MIN_RUNS runs."""
+    n, d = z.shape
+    dof = max(n - 1, 1)
+    gamma0 = z.T @ z / dof
+    if n >= LONG_RUN_MIN_RUNS:
+        gamma1 = sum((z[a : b - 1].T @ z[a + 1 : b] for a, b in blocks if b - a > 1), np.zeros((d, d))) / dof
+        long_run = gamma0 + gamma1 + gamma1.T
+        if np.all(np.linalg.eigvalsh(long_run) > 0):
+            return np.asarray(long_run, dtype=np.float64)
+    return np.asarray(gamma0, dtype=np.float64)
+
+
+def sandwich(
+    jac: FloatArray,
+    whiten: Sequence[FloatArray],
+    raw: Sequence[FloatArray],
+    blocks: Sequence[Sequence[tuple[int, int]]],
+) -> FloatArray:
+    """The covariance (2, 2) of the weighted estimate, A⁻¹·B·A⁻¹ with A = JᵀJ (J whitened, rows
+    group by group, coordinate-major) and B = Σ_runs J_kᵀ·C·J_k, C the full long-run covariance of
+    the group's whitened residuals: the weights leave out the correlations of x, y and θ, the
+    standard errors must not (the same as (JᵀJ)⁻¹ when there are none)."""
+    a_inv = np.linalg.inv(jac.T @ jac)
+    b = np.zeros((2, 2))
+    offset = 0
+    for w, r, blk in zip(whiten, raw, blocks, strict=True):
+        n, d = r.shape
+        z = np.asarray(np.linalg.solve(w, r.T).T, dtype=np.float64)
+        rows = jac[offset : offset + n * d].reshape(d, n, 2)
+        c = long_run_covariance(z, blk)
+        for k in range(n):  # J_kᵀ·C·J_k, J_k (d, 2) the run's rows
+            b += rows[:, k, :].T @ c @ rows[:, k, :]
+        offset += n * d
+    return np.asarray(a_inv @ b @ a_inv, dtype=np.float64)
+
+
 def exact_geometry(result: Umbmark, *, weighted: bool = True) -> ExactFit:
     """(E_d, E_b) whose `predicted_poses` fit the measured errors of all runs (the squares' x, y
     and θ where measured, the turns' θ) in the weighted least-squares sense, each group whitened
-    by the Cholesky factor of its `scatter` (nearly linear near (1, 1), where it starts).
-    `weighted=False`: one unweighted fit, its standard errors s²·(JᵀJ)⁻¹ (the estimate before
-    the weights, for the squares' x, y alone: kept to compare)."""
+    by the Cholesky factor of its `scatter` (nearly linear near (1, 1), where it starts); the
+    standard errors from the `sandwich`. `weighted=False`: one unweighted fit, its standard
+    errors s²·(JᵀJ)⁻¹ (the estimate before the weights, for the squares' x, y alone: kept to
+    compare)."""
     from scipy.optimize import least_squares  # 0.3 s to import: only an estimate pays it
 
     groups = _groups(result)
@@ -364,13 +404,16 @@ def exact_geometry(result: Umbmark, *, weighted: bool = True) -> ExactFit:
         ]
     fit = least_squares(residuals, x, x_scale=1e-3, xtol=1e-12, ftol=1e-12, gtol=1e-12)
     jac = np.asarray(fit.jac, dtype=np.float64)  # dense: the default '2-point' Jacobian
+    raw = [g.residuals(axle, float(fit.x[0]), float(fit.x[1])) for g in groups]
     dof = fit.fun.size - 2
-    variance = 1.0 if weighted else (float(fit.fun @ fit.fun) / dof if dof > 0 else math.nan)
     try:
-        sd = np.sqrt(np.diag(np.linalg.inv(jac.T @ jac)) * variance)
+        if weighted:
+            sd = np.sqrt(np.diag(sandwich(jac, whiten, raw, [g.blocks for g in groups])))
+        else:
+            variance = float(fit.fun @ fit.fun) / dof if dof > 0 else math.nan
+            sd = np.sqrt(np.diag(np.linalg.inv(jac.T @ jac)) * variance)
     except np.linalg.LinAlgError:
         sd = np.full(2, math.nan)
-    raw = [g.residuals(axle, float(fit.x[0]), float(fit.x[1])) for g in groups]
     square = raw[0]
     return ExactFit(
         float(fit.x[0]),

@@ -27,6 +27,7 @@ from services.umbmark import (
     predicted_errors,
     predicted_poses,
     return_error,
+    sandwich,
     scatter,
     simulate_umbmark,
     square,
@@ -349,3 +350,18 @@ def test_a_heading_measured_modulo_360_is_unwrapped_by_the_ticks() -> None:
     # 10 laps and 5° (odometry), 350° measured from the mark (= −10°): the robot turned 3590°
     assert _unwrapped_error(350.0, 3595.0) == pytest.approx(-5.0)
     assert _unwrapped_error(-2.0, -3600.0) == pytest.approx(-2.0)
+
+
+def test_the_sandwich_keeps_the_correlations_the_weights_leave_out_by_hand() -> None:
+    # one group of two runs of (x, y), whitened by I, J coordinate-major: x of runs 0, 1, y of
+    # runs 0, 1, each coordinate moved by its own parameter: A = JᵀJ = 2·I, every run's J_k = I.
+    # The residuals (1, 1), (−1, −1): x and y fully correlated, Γ0 = [[2, 2], [2, 2]] (over R − 1
+    # = 1); B = Σ J_kᵀ·Γ0·J_k = [[4, 4], [4, 4]], A⁻¹·B·A⁻¹ = [[1, 1], [1, 1]]: standard errors 1,
+    # where (JᵀJ)⁻¹ alone would say 0.71
+    jac = np.array([[1.0, 0.0], [1.0, 0.0], [0.0, 1.0], [0.0, 1.0]])
+    raw = [np.array([[1.0, 1.0], [-1.0, -1.0]])]
+    cov = sandwich(jac, [np.eye(2)], raw, [[(0, 2)]])
+    assert cov == pytest.approx(np.array([[1.0, 1.0], [1.0, 1.0]]), abs=1e-12)
+    # uncorrelated and unit: the sandwich is (JᵀJ)⁻¹
+    raw = [np.array([[1.0, 1.0], [-1.0, 1.0]])]
+    assert sandwich(jac, [np.eye(2)], raw, [[(0, 2)]]) == pytest.approx(np.eye(2), abs=1e-12)
