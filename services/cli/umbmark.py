@@ -68,8 +68,8 @@ ASK_RUNS = 5
 Feng's five (2 × 5 measurements; the printed standard errors say what they pin down)."""
 TURNS = 40
 """Turn runs per direction by default with --measure truth: a turn in place measures E_b (the
-squares' weak side) ~50× more cheaply per second of driving; 40 × 10 laps give E_b − 1 ± 0.06‰
-on the simulated NXT (the squares' 80 runs: ± 0.59‰), ~11 min of driving more (DIDI ~16)."""
+squares' weak side) ~160× more cheaply per second of driving; 40 × 10 laps give E_b − 1 ± 0.08‰
+on the simulated NXT (the squares' 80 runs: ± 0.59‰), 11 min of driving more (DIDI 14)."""
 ASK_TURNS = 5
 """Turn runs per direction by default when a person measures the headings (a protractor against
 a line marked after the warm-up turn)."""

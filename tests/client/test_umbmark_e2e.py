@@ -63,7 +63,19 @@ def test_the_cli_writes_the_corrected_profile_the_json_and_the_plot(
     async def scenario() -> int:
         options = BusOptions.for_daemon(listen=(endpoint,))
         async with running_services("didi", "didi", mode="lockstep", seed=3, bus=options):
-            argv = ["umbmark", "--side", "20", "--runs", "1", "--connect", endpoint]
+            argv = [
+                "umbmark",
+                "--side",
+                "20",
+                "--runs",
+                "1",
+                "--turns",
+                "1",
+                "--laps",
+                "1",
+                "--connect",
+                endpoint,
+            ]
             return await asyncio.to_thread(
                 main, [*argv, "--out", str(out), "--json", str(data), "--plot", str(png)]
             )
@@ -71,6 +83,8 @@ def test_the_cli_writes_the_corrected_profile_the_json_and_the_plot(
     assert asyncio.run(scenario()) == 0
     printed = capsys.readouterr().out
     assert "E_max,syst = " in printed and "E_d = D_R/D_L = " in printed and "| cw | 1 |" in printed
+    assert "| ccw | 1 | " in printed and "turns " in printed  # the turn run's row and its scatter
+    assert len(json.loads(data.read_text())["turn_ccw"]) == 1
     fixed = load_profile(str(out))
     recorded = json.loads(data.read_text())
     assert fixed.axle_effective_cm == pytest.approx(DIDI.axle_cm * recorded["e_b"], rel=1e-4)
@@ -78,6 +92,7 @@ def test_the_cli_writes_the_corrected_profile_the_json_and_the_plot(
     assert left is not None and right is not None and right / left == pytest.approx(recorded["e_d"], rel=1e-4)
     assert fixed.sim == DIDI.sim and png.read_bytes()[:4] == b"\x89PNG"
     assert main(["umbmark", "--runs", "0"]) == 2
+    assert main(["umbmark", "--turns", "-1"]) == 2 and main(["umbmark", "--laps", "0"]) == 2
 
 
 @pytest.mark.asyncio
