@@ -1,8 +1,9 @@
 """Combinations of the 2006 Steerer's readings (`[steerer2006]`, issue 10): the setpoint from the
 set-up levels, the figure ended on the reference wheel, the clamp and the LeJOS timer overhead,
-each combination on didi2006 (tie `highest`, odometry `seed`) through `services.calibration.calibrate`.
+each combination on didi2006 (tie `highest`, odometry `seed`; or `--profile`, e.g. a refit)
+through `services.calibration.calibrate`.
 
-    .venv/bin/python benchmarks/curves_2006_combos.py [--seeds 20] [--first-seed 0]
+    .venv/bin/python benchmarks/curves_2006_combos.py [--profile didi2006] [--seeds 20] [--first-seed 0]
         [--setpoint ideal levels] [--figure-end first reference each] [--below clamp float]
         [--overhead 0 20 40]
 
@@ -27,6 +28,7 @@ from services.calibration import CURVE_COUNTED, calibrate
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--profile", default="didi2006", help="NAME|PATH whose [steerer2006] is varied")
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--setpoint", nargs="+", default=["ideal", "levels"])
@@ -35,7 +37,7 @@ def main() -> None:
     parser.add_argument("--overhead", nargs="+", type=int, default=[0, 20, 40])
     parser.add_argument("--tie", nargs="+", default=["highest"])
     args = parser.parse_args()
-    base = load_profile("didi2006")
+    base = load_profile(args.profile)
     print(
         "| setpoint | figure_end | below_power_min | level_tie | overhead ms | 4.5 within (P2–P7) "
         "| which (45° / 180°, P2..P7) | 4.5 mean abs M x, y, θ | B x, y, θ | P0 M θ 45°, 180° "

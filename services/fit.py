@@ -4,10 +4,10 @@ Every cell of the table is driven on the batch simulation, each on as many robot
 scatter asks (`runs_for_noise`; seeds 0..n−1, the same robots at every evaluation: common
 random numbers, so the objective is deterministic), and the simulated means of M and B are set
 against the measured ones. The loss is what the calibration is judged by: the cells expected
-outside their tolerance (±3 cm, ±10°), each a smoothed hinge capped at one cell, so a cell no
-model meets (table 4.1 at P0) cannot dominate (`score`). The optimiser is scipy's differential
-evolution within physical bounds, started with the profile's own values in its population, so
-the result is never worse than the start. Pure: the clock comes in as `out_of_time`."""
+outside their tolerance (±3 cm, ±10°; a CURVE ±6 cm, ±12°), each a smoothed hinge capped at one
+cell, so a cell no model meets (table 4.1 at P0) cannot dominate (`score`). The optimiser is
+scipy's differential evolution within physical bounds, started with the profile's own values in
+its population, so the result is never worse than the start. Pure: the clock comes in as `out_of_time`."""
 
 from __future__ import annotations
 
@@ -23,9 +23,14 @@ import numpy.typing as npt
 from lejon_bus.errors import InvalidInput
 from lejon_bus.figures import plan, velocity
 from lejon_bus.kinematics import Constants
-from schemas.figures import Figure, Translate
+from schemas.figures import Curve, Figure, Translate
 from schemas.profile import ControllerName, DriveParameters, SimParameters
-from services.calibration import NAVIGATOR_WHEEL_DIAMETER_CM, navigator_setup
+from services.calibration import (
+    CURVE_TOLERANCE_CM,
+    CURVE_TOLERANCE_DEG,
+    NAVIGATOR_WHEEL_DIAMETER_CM,
+    navigator_setup,
+)
 from services.harness import SimulationStuck, simulate_batch
 from services.measurements import POSE, Measurement
 
@@ -52,6 +57,17 @@ the scatter more than the means, so they are not fitted by default."""
 
 TOLERANCE = {"x_cm": 3.0, "y_cm": 3.0, "theta_deg": 10.0}
 """A cell's value is met within ±this: the calibration targets (±3 cm, ±10°)."""
+
+CURVE_TOLERANCE = {"x_cm": CURVE_TOLERANCE_CM, "y_cm": CURVE_TOLERANCE_CM, "theta_deg": CURVE_TOLERANCE_DEG}
+"""A CURVE's values are met within ±this (±6 cm, ±12°): the target of table 4.5 in issue 10,
+as `lejon calibrate` counts it; a curve's end pose scatters more than a line's."""
+
+
+def tolerance_of(figure: Figure, quantity: str) -> float:
+    """The tolerance of one value (`M x_cm`, ...) of a cell driving `figure`."""
+    table = CURVE_TOLERANCE if isinstance(figure, Curve) else TOLERANCE
+    return table[quantity.split()[1]]
+
 
 SMOOTH_WIDTH = 0.25
 """The count's edge is blurred over about ±this share of the tolerance (`p_within`)."""
@@ -107,6 +123,8 @@ class Residual:
     simulated: float
     se: float = 0.0
     """Standard error of the simulated mean: the seeds' noise."""
+    limit: float | None = None
+    """The value's tolerance (`tolerance_of` its row's figure); None: TOLERANCE's."""
 
     @property
     def residual(self) -> float:
@@ -114,7 +132,7 @@ class Residual:
 
     @property
     def tolerance(self) -> float:
-        return TOLERANCE[self.quantity.split()[1]]
+        return TOLERANCE[self.quantity.split()[1]] if self.limit is None else self.limit
 
     @property
     def within(self) -> bool:
@@ -189,7 +207,8 @@ def residuals(rows: Sequence[Measurement], simulated: Sequence[Simulated]) -> li
         for which, measured, values, errors in (("M", row.m, sim.m, sim.m_se), ("B", row.b, sim.b, sim.b_se)):
             for q, value, s, se in zip(POSE, measured, values, errors, strict=True):
                 if value is not None:
-                    out.append(Residual(i, f"{which} {q}", value, s, se))
+                    quantity = f"{which} {q}"
+                    out.append(Residual(i, quantity, value, s, se, tolerance_of(row.figure, quantity)))
     return out
 
 
@@ -258,6 +277,7 @@ def group_residuals(rows: Sequence[Measurement], res: Sequence[Residual]) -> lis
                 float(np.mean([r.measured for r in rs])),
                 float(np.mean([r.simulated for r in rs])),
                 se,
+                rs[0].limit,
             )
             out.append(mean)
     return out

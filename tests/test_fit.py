@@ -161,6 +161,30 @@ def test_the_loss_counts_cells_or_means_over_the_power_levels_by_hand() -> None:
     assert inside == sorted(inside) and inside[0] < inside[1]  # a slope inside the tolerance
 
 
+def test_a_curve_cell_is_judged_within_six_cm_and_twelve_degrees() -> None:
+    # table 4.5's target (issue 10), as `lejon calibrate` counts it; a line keeps ±3 cm, ±10°
+    seed_m, seed_b = (41.2, 17.8, 48.4), (38.0, 20.8, 42.8)
+    curve = Measurement(Curve(50, 45, power=4), "lejon2006", "sample", seed_m, seed_b, 5)
+    line_m, line_b = (106.4, None, None), (105.4, None, None)
+    line = Measurement(Translate(100, power=4), "lejon2006", "sample", line_m, line_b, 5)
+    sims = [Simulated((46.2, 17.8, 59.4), (38, 20.8, 42.8)), Simulated((110.4, 0, 0), (105.4, 0, 0))]
+    res = residuals([curve, line], sims)
+    assert [(r.quantity, r.tolerance, r.within) for r in res[:3]] == [
+        ("M x_cm", 6.0, True),  # 5 cm off: within 6
+        ("M y_cm", 6.0, True),
+        ("M theta_deg", 12.0, True),  # 11° off: within 12
+    ]
+    assert [(r.tolerance, r.within) for r in res[6:]] == [(3.0, False), (3.0, True)]  # 4 cm off: out
+    got = score([curve, line], res)
+    assert (got.cells_within, got.cells) == (1, 2)
+    # by hand: a curve's σ = 0.25 t = 1.5 cm, 3°; M x r = 5: Φ(0.667) − Φ(−7.33), M θ r = 11:
+    # Φ(0.333) − Φ(−7.67), the four values met exactly Φ(4) − Φ(−4) = 0.9999367 each; the line's
+    # M x r = 4 at σ = 0.75: Φ(−1.333) − Φ(−9.33), its B x exact
+    p_curve = 0.7475075 * 0.6305587 * 0.9999367**4
+    p_line = 0.0912112 * 0.9999367
+    assert got.expected_misses == pytest.approx((1 - p_curve) + (1 - p_line), abs=1e-6)
+
+
 def test_runs_for_noise_asks_a_third_of_the_tolerance_of_the_seeds() -> None:
     rows, _ = _two_cells(0.0)
     rows = [*rows, rows[0]]

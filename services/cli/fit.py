@@ -176,8 +176,8 @@ def _fit(args: argparse.Namespace) -> int:
     print()
     print(
         f"Loss {result.start_loss:.4f} → {result.best_loss:.4f}; cells with every value within ±3 cm / "
-        f"±10°: {s0.cells_within} → {s1.cells_within} of {s1.cells}; means over the power levels "
-        f"within: {s0.groups_within} → {s1.groups_within} of {s1.groups}; values within: "
+        f"±10° (a curve ±6 cm / ±12°): {s0.cells_within} → {s1.cells_within} of {s1.cells}; means over the "
+        f"power levels within: {s0.groups_within} → {s1.groups_within} of {s1.groups}; values within: "
         f"{sum(r.within for r in before)} → {sum(r.within for r in after)} of {len(after)}."
     )
     print()
