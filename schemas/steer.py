@@ -85,6 +85,12 @@ class SteerOdometry(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """Signed travel ticks of each wheel since the figure started."""
     drift_error: float
     """e(k) of eq. 1.3.2."""
+    counts: WheelPair | None = None
+    """The raw cumulative counts of sample `seq` (left, right) as the RCX gave them: where the
+    drive-model counts a coast from if the steerer is lost after this odometry (None: unknown,
+    nothing is counted)."""
+    epoch: NonNegativeInt = 0
+    """The boot epoch of sample `seq` (SensorSample.epoch): counts of another epoch say nothing."""
 
 
 class SteeringFinished(msgspec.Struct, frozen=True, forbid_unknown_fields=True):

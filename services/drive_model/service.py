@@ -3,7 +3,8 @@
 Queryables `drive/submit` (SubmitPath → Accepted | Rejected), `drive/control` (ControlRequest →
 Done | Rejected), `drive/state` ([StateRequest] → DriveState) and `drive/status` (StatusRequest →
 PathStatus | Rejected); it follows the steerer on `steer/odometry` and
-`steer/finished` and the services' liveliness tokens on `alive/*`, and publishes every effect of
+`steer/finished`, the services' liveliness tokens on `alive/*` and, only while it accounts the
+coast of a lost steerer (`coast.py`), the RCX's samples on `rcx/sensors`; it publishes every effect of
 the core in order: MotionEvents on `drive/event/<kind>`, MotionReports on `drive/report`,
 SteerCommands on `steer/command`. A request that does not decode is refused with the field and
 the rule and never reaches the core. Everything runs on the loop, so the core needs no lock.
@@ -15,7 +16,7 @@ import asyncio
 import collections
 import logging
 
-from lejon_bus.bridge import Bus, PresenceChange
+from lejon_bus.bridge import Bus, PresenceChange, Subscription
 from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import Keys
 from schemas.drive import (
@@ -68,9 +69,11 @@ class DriveModelService:
         self.keys = keys
         self.core = DriveModelCore(profile, controller, id_prefix, queue_limit)
         self.journal = journal
+        """None: nothing outlives the process (tests, `lejon demo`)."""
         self._stall = StallWatch(profile)
         self._coast = Coast(profile)
-        """None: nothing outlives the process (tests, `lejon demo`)."""
+        self._samples: Subscription[SensorSample] | None = None
+        """`rcx/sensors`, declared only while the coast is accounted (`_follow_samples`)."""
         self.alive: set[str] = set()
         self.stall_timeout_s = stall_timeout_s
         self._heard = 0.0
@@ -79,6 +82,11 @@ class DriveModelService:
         self._outbox: collections.deque[Effect] = collections.deque()
         """Effects of a control request, published after its reply (`publish_after_reply`)."""
         self._flush_scheduled = False
+
+    @property
+    def following_samples(self) -> bool:
+        """Subscribed to `rcx/sensors` (only while a lost steerer's coast is accounted)."""
+        return self._samples is not None
 
     def start(self) -> None:
         """Declare the queryables, the subscriptions and the watcher, then the token."""
@@ -92,7 +100,6 @@ class DriveModelService:
             bus.subscribe(keys.steer_finished, SteeringFinished), self._finished, "drive-model finished"
         )
         bus.handle(bus.watch_alive(keys.alive_all), self._presence, "drive-model presence")
-        bus.handle(bus.subscribe(keys.sensors, SensorSample), self._sample, "drive-model samples")
         if self.journal is not None:
             recovered = self.journal.load()
             effects = self.core.restore(recovered.issued, recovered.pose, recovered.paths)
@@ -148,6 +155,19 @@ class DriveModelService:
         increment = self._coast.sample(sample)
         if increment is not None and self.core.account(increment):
             log.info("after the steerer's last odometry the robot drove %s: taken into the pose", increment)
+        self._follow_samples()
+
+    def _follow_samples(self) -> None:
+        """Subscribe to `rcx/sensors` while the coast is accounted, undeclare once it is not: a
+        sample per time base cost the drive-model more than half its CPU (docs/benchmarks.md)."""
+        wanted = self._coast.accounting and not self.bus.closed
+        if wanted and self._samples is None:
+            self._samples = self.bus.subscribe(self.keys.sensors, SensorSample)
+            self.bus.handle(self._samples, self._sample, "drive-model samples")
+            log.info("following the RCX's samples to account the coast")
+        elif not wanted and self._samples is not None:
+            samples, self._samples = self._samples, None
+            self.bus.spawn(samples.close(), "drive-model samples undeclared")
 
     def _send(self, effects: list[Effect]) -> None:
         for effect in effects:
@@ -165,6 +185,7 @@ class DriveModelService:
                 self._coast.lost()
             else:
                 self.bus.publish(self.keys.steer_command, effect)
+        self._follow_samples()
 
     def _submit(self, request: SubmitPath) -> SubmitReply:
         reply, effects = self.core.submit(request)

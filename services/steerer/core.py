@@ -159,7 +159,11 @@ class SteererCore:
         )
         ticks = WheelPair(int(engine.travel[0, 0]), int(engine.travel[0, 1]))
         time_base = int(engine.time_base[0])
-        odometry = SteerOdometry(sample.seq, command_id, index, time_base, pose, ticks, float(out.error[0]))
+        counts = WheelPair(sample.ticks_left, sample.ticks_right)
+        error = float(out.error[0])
+        odometry = SteerOdometry(
+            sample.seq, command_id, index, time_base, pose, ticks, error, counts, sample.epoch
+        )
         finished = None
         if out.finished[0]:
             finished = SteeringFinished(sample.seq, command_id, index, time_base, pose, ticks)

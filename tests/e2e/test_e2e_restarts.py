@@ -65,17 +65,22 @@ async def test_a_restarted_rcx_sim_runs_the_next_figure(
 
 
 @pytest.mark.asyncio
+@pytest.mark.parametrize("rcx_apart", [False, True], ids=["rcx-beside-drive-model", "three-processes"])
 async def test_killing_the_steerer_at_full_speed_brakes_within_the_loss_bound(
-    daemon: Any, client_at: Any, endpoint_factory: Any, tmp_path: Path
+    daemon: Any, client_at: Any, endpoint_factory: Any, tmp_path: Path, rcx_apart: bool
 ) -> None:
     """Finding 6: the drive-model tells the RCX to brake as soon as the steerer's token goes (it
     used to float after the deadman's 5 time bases and coast about 48 cm), and the ticks driven
     after the last odometry are counted from the RCX's cumulative counts into the pose (it used to
-    stay at the last odometry without any sign that it was wrong)."""
+    stay at the last odometry without any sign that it was wrong). The drive-model subscribes to
+    the samples only then: in the RCX's process (delivered on the loop) or across processes."""
     endpoint = endpoint_factory()
     common = ("--mode", "realtime", "--robot", "e2", "--seed", "1")
-    daemon.start("services", tmp_path, "--services", "drive-model,rcx-sim", "--listen", endpoint, *common)
+    services = "drive-model" if rcx_apart else "drive-model,rcx-sim"
+    daemon.start("services", tmp_path, "--services", services, "--listen", endpoint, *common)
     await listening(endpoint)
+    if rcx_apart:
+        daemon.start("rcx-sim", tmp_path, "--services", "rcx-sim", "--connect", endpoint, *common)
     steerer = daemon.start("steerer", tmp_path, "--services", "steerer", "--connect", endpoint, *common)
     async with client_at("e2", endpoint) as rig:
         await rig.ready()
@@ -107,3 +112,4 @@ async def test_killing_the_steerer_at_full_speed_brakes_within_the_loss_bound(
         assert accounted == pytest.approx(travelled, abs=1.5)  # a tick is 0.8 cm; slip and play
     log = daemon.log("services")
     assert "the RCX is told to brake" in log and "taken into the pose" in log
+    assert "following the RCX's samples to account the coast" in log
