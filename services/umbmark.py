@@ -49,8 +49,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Literal
+from dataclasses import dataclass, field
+from typing import Any, Literal
 
 import msgspec
 import numpy as np
@@ -184,6 +184,40 @@ class Umbmark:
         """Effective axle / the axle the odometry computed with."""
         alpha_deg = math.degrees(self.alpha_rad)
         return 90.0 / (90.0 - alpha_deg)
+
+
+def _both() -> dict[Direction, list[Any]]:
+    return {"cw": [], "ccw": []}
+
+
+@dataclass
+class Collected:
+    """Both directions' runs as they come in, the harness's (`simulate_umbmark`) and the daemon's
+    (`lejon umbmark`) alike; `result` makes the `Umbmark` of them."""
+
+    errors: dict[Direction, list[Point]] = field(default_factory=_both)
+    thetas: dict[Direction, list[float]] = field(default_factory=_both)
+    figures: dict[Direction, list[Run]] = field(default_factory=_both)
+    turned: dict[Direction, list[float]] = field(default_factory=_both)
+    turn_figures: dict[Direction, list[Run]] = field(default_factory=_both)
+
+    def result(self, side_cm: float, axle_cm: float, heading: bool) -> Umbmark:
+        """`heading` False: the squares' return headings were not measured."""
+        e, f, t, u, g = self.errors, self.figures, self.thetas, self.turned, self.turn_figures
+        return Umbmark(
+            side_cm,
+            axle_cm,
+            tuple(e["cw"]),
+            tuple(e["ccw"]),
+            tuple(f["cw"]),
+            tuple(f["ccw"]),
+            tuple(t["cw"]) if heading else (),
+            tuple(t["ccw"]) if heading else (),
+            tuple(u["cw"]),
+            tuple(u["ccw"]),
+            tuple(g["cw"]),
+            tuple(g["ccw"]),
+        )
 
 
 def _arcs(runs: Sequence[Run]) -> tuple[FloatArray, FloatArray]:
@@ -481,9 +515,8 @@ def simulate_umbmark(
     result = simulate(
         profile, path, seed=seed, noise=noise, controller=controller, frame=FRAME, stream=stream
     )
-    errors: dict[Direction, list[Point]] = {"cw": [], "ccw": []}
-    thetas: dict[Direction, list[float]] = {"cw": [], "ccw": []}
-    figures: dict[Direction, list[Run]] = {"cw": [], "ccw": []}
+    collected = Collected()
+    errors, thetas, figures = collected.errors, collected.thetas, collected.figures
     for k, direction in enumerate(runs_of):
         truth = odometry = Pose()
         run = result.figures[8 * k : 8 * (k + 1)]
@@ -492,8 +525,7 @@ def simulate_umbmark(
         errors[direction].append(return_error(Pose(), truth, Pose(), odometry))
         thetas[direction].append(heading_error(Pose(), truth, Pose(), odometry))
         figures[direction].append(tuple(fig.odometry for fig in run))
-    turned: dict[Direction, list[float]] = {"cw": [], "ccw": []}
-    turn_figures: dict[Direction, list[Run]] = {"cw": [], "ccw": []}
+    turned, turn_figures = collected.turned, collected.turn_figures
     done = 8 * len(runs_of)
     for d in DIRECTIONS if turns else ():
         for fig in result.figures[done + 1 : done + 1 + turns]:  # after the warm-up
@@ -501,17 +533,4 @@ def simulate_umbmark(
             turn_figures[d].append((fig.odometry,))
         done += 1 + turns
     axle = profile.axle_effective_cm or profile.axle_cm
-    return Umbmark(
-        side_cm,
-        axle,
-        tuple(errors["cw"]),
-        tuple(errors["ccw"]),
-        tuple(figures["cw"]),
-        tuple(figures["ccw"]),
-        tuple(thetas["cw"]) if heading else (),
-        tuple(thetas["ccw"]) if heading else (),
-        tuple(turned["cw"]),
-        tuple(turned["ccw"]),
-        tuple(turn_figures["cw"]),
-        tuple(turn_figures["ccw"]),
-    )
+    return collected.result(side_cm, axle, heading)

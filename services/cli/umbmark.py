@@ -43,6 +43,7 @@ from services.umbmark import (
     DIRECTIONS,
     FRAME,
     METHODS,
+    Collected,
     Direction,
     Method,
     Point,
@@ -205,11 +206,9 @@ async def run_umbmark(
                 arrived.set()
 
         follower = client.bus.spawn(follow(), "umbmark truth")
-    errors: dict[Direction, list[Point]] = {"cw": [], "ccw": []}
-    thetas: dict[Direction, list[float]] = {"cw": [], "ccw": []}
-    figures: dict[Direction, list[Run]] = {"cw": [], "ccw": []}
-    turned: dict[Direction, list[float]] = {"cw": [], "ccw": []}
-    turn_figures: dict[Direction, list[Run]] = {"cw": [], "ccw": []}
+    collected = Collected()
+    errors, thetas, figures = collected.errors, collected.thetas, collected.figures
+    turned, turn_figures = collected.turned, collected.turn_figures
     try:
         if ask is None:
             # every run one after the other, as the harness drives them (simulate_umbmark), in
@@ -287,21 +286,7 @@ async def run_umbmark(
     finally:
         if follower is not None:
             follower.cancel()
-    heading = ask is None
-    return Umbmark(
-        side_cm,
-        axle_cm,
-        tuple(errors["cw"]),
-        tuple(errors["ccw"]),
-        tuple(figures["cw"]),
-        tuple(figures["ccw"]),
-        tuple(thetas["cw"]) if heading else (),
-        tuple(thetas["ccw"]) if heading else (),
-        tuple(turned["cw"]),
-        tuple(turned["ccw"]),
-        tuple(turn_figures["cw"]),
-        tuple(turn_figures["ccw"]),
-    )
+    return collected.result(side_cm, axle_cm, heading=ask is None)
 
 
 def _unwrapped_error(measured_deg: float, odometric_deg: float) -> float:
