@@ -327,18 +327,20 @@ class DriveModelCore:
     def _pause(self) -> tuple[ControlReply, list[Effect]]:
         self._state = next_state(self._state, Action.PAUSE)
         path = self._running_path()
+        figure, where = self._figure_and_global()
         effects: list[Effect] = [
             SteerPause(path.command_id, self._index),
-            self._event("paused", path.command_id, self._index, self._figure_pose()),
+            self._event("paused", path.command_id, self._index, figure, global_pose=where),
         ]
         return self._done([path.command_id]), effects
 
     def _resume(self) -> tuple[ControlReply, list[Effect]]:
         self._state = next_state(self._state, Action.RESUME)
         path = self._running_path()
+        figure, where = self._figure_and_global()
         effects: list[Effect] = [
             SteerMove(path.command_id, self._index),
-            self._event("resumed", path.command_id, self._index, self._figure_pose()),
+            self._event("resumed", path.command_id, self._index, figure, global_pose=where),
         ]
         return self._done([path.command_id]), effects
 
@@ -406,13 +408,13 @@ class DriveModelCore:
 
     def _abort(self, kind: EventKind, reason: str) -> list[Effect]:
         """End the figure on the steerer (state already IDLE): its terminal event, then its path's rest."""
-        path, index, local = self._running_path(), self._index, self._local
-        where = compose(self._base, local)  # the robot did move
+        path, index = self._running_path(), self._index
+        figure, where = self._figure_and_global()
         effects: list[Effect] = [
             SteerCancel(path.command_id, index),
-            self._event(kind, path.command_id, index, self._figure_pose(), reason, global_pose=where),
+            self._event(kind, path.command_id, index, figure, reason, global_pose=where),
         ]
-        self._base, self._local = where, Pose()
+        self._base, self._local = where, Pose()  # the robot did move
         path.figure_local, path.figure_time_base = ORIGIN, 0
         self._next_figure()
         rest = reason if kind == "cancelled" else f"figure {index} failed: {reason}"
@@ -472,6 +474,10 @@ class DriveModelCore:
         """The running figure's pose from its start: its ended legs (MoveMentor's moves among
         them) composed with the running leg's odometry."""
         return compose(self._running_path().figure_local, self._local)
+
+    def _figure_and_global(self) -> tuple[Pose, Pose]:
+        """(the figure's pose, the global pose): the base holds the figure's ended legs already."""
+        return self._figure_pose(), compose(self._base, self._local)
 
     def _running_path(self) -> _Path:
         assert self._current is not None, "a figure runs in SETUP, MOVING and PAUSED"
