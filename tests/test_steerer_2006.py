@@ -160,6 +160,15 @@ def test_the_reference_wheel_ends_the_figure() -> None:
     assert _step(right, 20, 13)[0] == [STOP, STOP]
 
 
+def _tick_stop_after(reading: Steerer2006, params: SteeringParameters) -> list[int]:
+    """The brick's limits of each wheel on the first sample under the tick stop rule."""
+    tick = SteererEngine(msgspec.structs.replace(DIDI, stop="tick"), 1)
+    tick.start(FigureArrays.of([params]), Lejon2006(DIDI.pid, linear_gain(DIDI), reading))
+    out = tick.step(np.zeros((1, 2), dtype=np.int64), np.ones(1, dtype=np.bool_))
+    stop_after: list[int] = out.stop_after[0].tolist()
+    return stop_after
+
+
 def test_a_translate_ends_on_the_right_wheel_under_the_reference_rule() -> None:
     # v_d* = 0: Algorithm 1 regulates the left; the right's 100 ends the figure. Under the tick
     # rule the brick brakes the right on its tick, the left gets no limit
@@ -169,10 +178,7 @@ def test_a_translate_ends_on_the_right_wheel_under_the_reference_rule() -> None:
     _step(engine, 0, 0)
     assert _step(engine, 100, 98)[0] == [FORWARD, FORWARD]
     assert _step(engine, 102, 100)[0] == [STOP, STOP]
-    tick = SteererEngine(msgspec.structs.replace(DIDI, stop="tick"), 1)
-    tick.start(FigureArrays.of([params]), Lejon2006(DIDI.pid, linear_gain(DIDI), reading))
-    out = tick.step(np.zeros((1, 2), dtype=np.int64), np.ones(1, dtype=np.bool_))
-    assert out.stop_after[0].tolist() == [-1, 100]
+    assert _tick_stop_after(reading, params) == [-1, 100]
 
 
 def test_the_summed_ticks_end_the_figure_under_the_sum_rule() -> None:
@@ -184,7 +190,4 @@ def test_the_summed_ticks_end_the_figure_under_the_sum_rule() -> None:
     _step(engine, 0, 0)
     assert _step(engine, 11, 17)[0] == [FORWARD, FORWARD]
     assert _step(engine, 13, 19) == ([STOP, STOP], [0, 0], False)
-    tick = SteererEngine(msgspec.structs.replace(DIDI, stop="tick"), 1)
-    tick.start(FigureArrays.of([params]), Lejon2006(DIDI.pid, linear_gain(DIDI), reading))
-    out = tick.step(np.zeros((1, 2), dtype=np.int64), np.ones(1, dtype=np.bool_))
-    assert out.stop_after[0].tolist() == [-1, -1]
+    assert _tick_stop_after(reading, params) == [-1, -1]
