@@ -30,9 +30,10 @@ import numba
 from lejon_bus import navigation
 from lejon_bus.profile import load_profile
 from schemas.figures import Translate
-from services import harness
+from services.harness import lockstep as harness
 from services.rcx_sim import kernel, physics
-from services.steerer import engine, lejon_kernel
+from services.steerer import engine
+from services.steerer.controllers import lejon_kernel
 
 WALL: defaultdict[str, float] = defaultdict(float)
 CPU: defaultdict[str, float] = defaultdict(float)

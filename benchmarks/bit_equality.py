@@ -29,7 +29,7 @@ from lejon_bus.profile import load_profile
 from schemas.common import Pose
 from schemas.figures import Curve, Figure, Goto, Rotate, Translate
 from schemas.profile import ControllerName, DriveParameters
-from services import harness
+from services.harness import lockstep as harness
 
 FIGURES: list[Figure] = [
     Translate(100.0, power=7),

@@ -19,7 +19,7 @@ import numpy as np
 
 from lejon_bus.profile import load_profile
 from schemas.profile import DriveParameters
-from services.calibration import CURVE_COUNTED, calibrate
+from services.calibration.calibrate import CURVE_COUNTED, calibrate
 
 
 def _variant(base: DriveParameters, **reading: Any) -> DriveParameters:

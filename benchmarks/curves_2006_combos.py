@@ -23,7 +23,7 @@ import msgspec
 import numpy as np
 
 from lejon_bus.profile import load_profile
-from services.calibration import CURVE_COUNTED, calibrate
+from services.calibration.calibrate import CURVE_COUNTED, calibrate
 
 
 def main() -> None:

@@ -18,9 +18,9 @@ import time
 from lejon_bus.navigation import Frame
 from lejon_bus.profile import load_profile
 from schemas.common import Pose
-from services.demo import COURSE
-from services.evaluation import CONTROLLERS, cells, evaluate, figure_path
-from services.harness import simulate, simulate_paths
+from services.evaluation.run import CONTROLLERS, cells, evaluate, figure_path
+from services.harness.demo import COURSE
+from services.harness.lockstep import simulate, simulate_paths
 
 SMALL_SIZES = {"translate": [100.0], "rotate": [90.0], "curve": [90.0], "course": [0.0]}
 

@@ -18,8 +18,8 @@ import numpy as np
 
 from lejon_bus.profile import load_profile
 from schemas.profile import DriveParameters
-from services.demo import COURSE
-from services.evaluation import Row, evaluate
+from services.evaluation.run import Row, evaluate
+from services.harness.demo import COURSE
 
 
 def variants(base: DriveParameters) -> dict[str, tuple[DriveParameters, bool]]:

@@ -1,5 +1,6 @@
 """UMBmark on simulated robots of seeds 0..N-1 (each its own E_d, E_b), truth as measurement, in
-process (services.umbmark.simulate_umbmark: the loop `lejon umbmark` drives through the daemon).
+process (services.calibration.umbmark.core.simulate_umbmark: the loop `lejon umbmark` drives
+through the daemon).
 
     .venv/bin/python benchmarks/umbmark.py [--profile nxt] [--seeds 20] [--side 100] [--runs 80]
         [--turns 40] [--laps 10] [--no-heading] [--stream 0] [--method exact|formulas]
@@ -16,7 +17,7 @@ of a TRANSLATE 400 cm before and after (both on one more stream of their own: a 
 comparison). `--iterations k`: k corrections, each from a UMBmark on the last corrected profile
 (each on a stream of its own). Only what a user could measure enters the estimate (the return
 errors and the odometry's own figures); the simulator's draws are read here, to check it.
-`--turns N --laps K`: the turn runs for E_b (services.umbmark.turn; `--turns 0`: squares only, as
+`--turns N --laps K`: the turn runs for E_b (umbmark.core.turn; `--turns 0`: squares only, as
 before); `--no-heading`: the squares' return positions only (as before: the truth's heading left
 out); the after-check and the floor drive squares only (E_max,syst is theirs). `--stream S`: the
 estimate's UMBmark on noise stream S (0: the seed's own), the after-check and the floor on S + 1…
@@ -37,10 +38,7 @@ import numpy as np
 from lejon_bus.profile import load_profile
 from schemas.figures import Translate
 from schemas.profile import DriveParameters
-from services.cli.umbmark import LAPS, RUNS, TURNS
-from services.harness import simulate
-from services.rcx_sim.physics import RcxSimBatch
-from services.umbmark import (
+from services.calibration.umbmark.core import (
     METHODS,
     Umbmark,
     corrected_geometry,
@@ -48,6 +46,9 @@ from services.umbmark import (
     simulate_umbmark,
     with_geometry,
 )
+from services.cli.umbmark import LAPS, RUNS, TURNS
+from services.harness.lockstep import simulate
+from services.rcx_sim.physics import RcxSimBatch
 
 T400_STREAM = 1000
 """The slip noise of the TRANSLATE 400 cm check, apart from every UMBmark's."""

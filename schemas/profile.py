@@ -41,7 +41,7 @@ class Ports(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 
 
 class Control(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    """The `lejon` controller's model of its robot and its gains (`services/steerer/lejon.py`).
+    """The `lejon` controller's model of its robot and its gains (`services/steerer/controllers/lejon.py`).
 
     Every model value is measurable with the robot's own rotation sensors, no ground truth needed:
     the controller must not know the simulator's `[sim]` table, only what a real robot can tell it.

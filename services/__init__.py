@@ -1,1 +1,2 @@
-"""The services of lejON on a bus (drive-model, steerer, rcx-sim), the runner and the CLI."""
+"""The daemons of lejON on a bus (drive-model, steerer, rcx-sim, web; `daemon` runs them) and the
+lab tools beside them (harness, evaluation, calibration, bench), and the `lejon` CLI."""

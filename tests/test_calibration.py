@@ -9,7 +9,7 @@ import pytest
 from lejon_bus.figures import plan
 from lejon_bus.profile import load_profile
 from schemas.figures import Rotate
-from services.calibration import ANGLES, DISTANCES, POWERS, calibrate, seed_table
+from services.calibration.calibrate import ANGLES, DISTANCES, POWERS, calibrate, seed_table
 from services.cli.main import main
 from services.rcx_sim.core import RcxSimCore
 from services.steerer.core import SteererCore

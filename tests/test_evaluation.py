@@ -14,11 +14,11 @@ from hypothesis import strategies as st
 
 from lejon_bus.profile import load_profile
 from schemas.common import Pose
-from services import eval_report
 from services.cli.evaluate import parse_powers, parse_sizes
 from services.cli.main import main
-from services.eval_plot import pooled, trimmed
-from services.evaluation import Errors, Row, pose_errors, summarise
+from services.evaluation import report as eval_report
+from services.evaluation.plot import pooled, trimmed
+from services.evaluation.run import Errors, Row, pose_errors, summarise
 
 TINY = ["eval", "--runs", "2", "--powers", "7", "--figures", "rotate", "--sizes", "90"]
 TINY += ["--controllers", "lejon,lejon2006"]

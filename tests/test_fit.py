@@ -10,9 +10,8 @@ import pytest
 from lejon_bus.errors import InvalidInput
 from lejon_bus.profile import load_profile, parse_profile, profile_text
 from schemas.figures import Curve, Rotate, Translate
-from services.calibration import calibrate
-from services.cli.main import main
-from services.fit import (
+from services.calibration.calibrate import calibrate
+from services.calibration.fit import (
     Residual,
     Search,
     Simulated,
@@ -26,8 +25,9 @@ from services.fit import (
     simulate_table,
     with_parameters,
 )
-from services.measurements import COLUMNS, Measurement, parse_table, read_table, read_tables
-from services.profile_patch import patch_profile
+from services.calibration.measurement_csv import COLUMNS, Measurement, parse_table, read_table, read_tables
+from services.calibration.profile_patch import patch_profile
+from services.cli.main import main
 
 HEADER = ",".join(COLUMNS)
 

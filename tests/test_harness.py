@@ -19,9 +19,10 @@ from lejon_bus.profile import load_profile
 from schemas.common import Pose
 from schemas.figures import Curve, Figure, Goto, Rotate, Translate
 from schemas.profile import ControllerName, DriveParameters
-from services import compiled, harness
+from services import kernel_threads
 from services.cli.main import main
-from services.harness import SimulationStuck, simulate, simulate_batch, simulate_paths
+from services.harness import lockstep as harness
+from services.harness.lockstep import SimulationStuck, simulate, simulate_batch, simulate_paths
 
 DIDI = load_profile("didi")
 
@@ -224,7 +225,7 @@ def test_that_a_batch_leaves_the_garbage_collector_as_it_found_it() -> None:
 def test_leg_ends_beside_the_physics_give_the_results_of_running_them_in_line(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    """From compiled.PARALLEL_ROBOTS robots a sample's leg ends run on a thread beside the
+    """From kernel_threads.PARALLEL_ROBOTS robots a sample's leg ends run on a thread beside the
     physics (`harness._Beside`); below, in line. The same robots either way, to the bit, and robot
     i of the batch is its lone run: multi-leg paths, MoveMentor's moves, figure ends at many
     samples, the tracks."""
@@ -233,10 +234,10 @@ def test_leg_ends_beside_the_physics_give_the_results_of_running_them_in_line(
         [Goto(20.0, 10.0, 0.0)],
         [Curve(25.0, 60.0, power=6), Translate(-10.0, power=2)],
     ]
-    robots = [paths[i % 3] for i in range(compiled.PARALLEL_ROBOTS)]
+    robots = [paths[i % 3] for i in range(kernel_threads.PARALLEL_ROBOTS)]
     seeds = list(range(len(robots)))
     beside = simulate_paths(DIDI, robots, seeds, track=(1, 500))
-    monkeypatch.setattr(compiled, "PARALLEL_ROBOTS", 10**9)  # everything in line, on one thread
+    monkeypatch.setattr(kernel_threads, "PARALLEL_ROBOTS", 10**9)  # everything in line, on one thread
     in_line = simulate_paths(DIDI, robots, seeds, track=(1, 500))
     assert beside == in_line
     assert sum(map(sum, beside.corrections)) > 0  # MoveMentor moved

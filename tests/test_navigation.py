@@ -27,8 +27,8 @@ from lejon_bus.profile import load_profile
 from schemas.common import Pose
 from schemas.figures import Curve, Goto, Rotate, Translate
 from schemas.profile import MoveMentorSettings
-from services.demo import COURSE
-from services.harness import simulate
+from services.harness.demo import COURSE
+from services.harness.lockstep import simulate
 
 DIDI = load_profile("didi")
 K = Constants.of(DIDI)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lejon_bus.profile import load_profile
-from services import compiled
+from services import kernel_threads
 from services.rcx_sim import normals
 from services.rcx_sim.physics import FORWARD, RcxSimBatch
 
@@ -54,8 +54,8 @@ def test_that_robot_i_of_a_threaded_batch_is_the_lone_robot(monkeypatch: pytest.
     mode = np.full((40, 2), FORWARD, dtype=np.int64)
     power = np.tile(np.array([[5, 4], [7, 7], [2, 3], [6, 1]], dtype=np.int64), (10, 1))
     threaded = RcxSimBatch(profile, seeds)
-    assert threaded.n < compiled.PARALLEL_ROBOTS
-    monkeypatch.setattr(compiled, "PARALLEL_ROBOTS", 1)  # the threaded kernel from one robot on
+    assert threaded.n < kernel_threads.PARALLEL_ROBOTS
+    monkeypatch.setattr(kernel_threads, "PARALLEL_ROBOTS", 1)  # the threaded kernel from one robot on
     for _ in range(15):
         threaded.step(mode, power)
     monkeypatch.undo()
@@ -116,7 +116,7 @@ def test_that_a_robot_not_moving_stands_and_the_others_do_not_notice() -> None:
 
 def test_that_the_threaded_kernels_are_cached_apart_from_the_plain_ones() -> None:
     from services.rcx_sim import kernel
-    from services.steerer import lejon_kernel
+    from services.steerer.controllers import lejon_kernel
 
     for plain, threaded in (
         (kernel.substeps, kernel.substeps_parallel),

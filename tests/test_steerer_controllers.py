@@ -22,7 +22,7 @@ from services.steerer.actuation import (
     ddd_secondary,
     signed_to_outputs,
 )
-from services.steerer.controllers import (
+from services.steerer.controllers.drift import (
     CONCEPT_PID,
     Lejon2006,
     OpenLoop,

@@ -17,9 +17,7 @@ from lejon_bus.profile import load_profile
 from schemas.common import Pose
 from schemas.figures import Rotate, Translate
 from schemas.profile import DriveParameters
-from services.harness import simulate
-from services.rcx_sim.physics import RcxSimBatch
-from services.umbmark import (
+from services.calibration.umbmark.core import (
     Run,
     Umbmark,
     corrected_geometry,
@@ -35,6 +33,8 @@ from services.umbmark import (
     warm_up,
     with_geometry,
 )
+from services.harness.lockstep import simulate
+from services.rcx_sim.physics import RcxSimBatch
 
 
 def test_the_formulas_against_a_hand_computed_example() -> None:

@@ -16,8 +16,8 @@ import msgspec
 
 from lejon_bus.profile import load_profile
 from schemas.figures import Translate
-from services import compiled
-from services.harness import simulate_batch
+from services import kernel_threads
+from services.harness.lockstep import simulate_batch
 
 DEFAULT_ROBOTS = (1, 100, 10_000, 100_000)
 MIN_SECONDS = 0.5
@@ -44,6 +44,6 @@ def run(sizes: Sequence[int] = ()) -> list[BatchFigure]:
     """`sizes` = the batch sizes (robots)."""
     profile = load_profile("didi")
     simulate_batch(profile, [Translate(1.0)], [0])  # load the compiled kernels, outside the timing
-    threaded = compiled.PARALLEL_ROBOTS  # and their threaded versions
+    threaded = kernel_threads.PARALLEL_ROBOTS  # and their threaded versions
     simulate_batch(profile, [Translate(1.0)] * threaded, list(range(threaded)))
     return [measure(n) for n in (sizes or DEFAULT_ROBOTS)]

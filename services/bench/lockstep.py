@@ -32,8 +32,8 @@ from schemas.figures import Translate
 from schemas.profile import DriveParameters
 from services.bench import pong
 from services.bench.common import free_endpoint, processes
-from services.harness import simulate
-from services.runner import running_services
+from services.daemon import running_services
+from services.harness.lockstep import simulate
 
 Topology = Literal[
     "in-process",

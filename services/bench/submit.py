@@ -16,7 +16,7 @@ from lejon_bus.client import LejonClient
 from lejon_bus.session import BusOptions
 from schemas.figures import Translate
 from services.bench.common import Spread, free_endpoint
-from services.runner import running_services
+from services.daemon import running_services
 
 DEFAULT_COMMANDS = 1000
 FIGURE_TIMEOUT_S = 10.0

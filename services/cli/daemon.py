@@ -24,10 +24,10 @@ from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import SERVICES
 from lejon_bus.session import BusOptions, add_bus_arguments
 from schemas.profile import ControllerName
+from services.daemon import STOP_REASON, RobotOptions, parse_robots, parse_services, running_fleet
 from services.drive_model.core import QUEUE_LIMIT
 from services.drive_model.journal import default_state_dir
 from services.rcx_sim.service import LOCKSTEP_TIMEOUT_S
-from services.runner import STOP_REASON, RobotOptions, parse_robots, parse_services, running_fleet
 
 log = logging.getLogger("lejon.daemon")
 

@@ -10,8 +10,8 @@ from pathlib import Path
 from typing import get_args
 
 from schemas.profile import ControllerName
-from services import demo
 from services.cli.client import event_line
+from services.harness import demo
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

@@ -14,11 +14,11 @@ from typing import cast
 from lejon_bus.errors import InvalidInput
 from lejon_bus.profile import load_profile
 from schemas.profile import ControllerName, DriveParameters
-from services import eval_report
-from services.demo import COURSE
-from services.eval_plot import write_plots
-from services.evaluation import CONTROLLERS, FIGURES, SIZES, evaluate
-from services.harness import SimulationStuck
+from services.evaluation import report as eval_report
+from services.evaluation.plot import write_plots
+from services.evaluation.run import CONTROLLERS, FIGURES, SIZES, evaluate
+from services.harness.demo import COURSE
+from services.harness.lockstep import SimulationStuck
 
 PLOT_TRACKS = 3
 """Runs per figure and size whose tracks `--plot` draws."""

@@ -11,7 +11,7 @@ from typing import TextIO, get_args
 
 from lejon_bus.errors import InvalidInput
 from lejon_bus.profile import parse_profile, profile_text
-from services.fit import (
+from services.calibration.fit import (
     BOUNDS,
     MAX_RUNS,
     Progress,
@@ -24,8 +24,8 @@ from services.fit import (
     simulate_table,
     with_parameters,
 )
-from services.measurements import SHIPPED, Measurement, read_tables
-from services.profile_patch import patch_profile
+from services.calibration.measurement_csv import SHIPPED, Measurement, read_tables
+from services.calibration.profile_patch import patch_profile
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

@@ -16,9 +16,9 @@ from lejon_bus.profile import load_profile
 from schemas.common import WheelPair
 from schemas.figures import Figure, FigurePath
 from schemas.profile import ControllerName, StopRule
-from services.calibration import calibrate, markdown
+from services.calibration.calibrate import calibrate, markdown
 from services.cli.inspect import add_figure_arguments, figure_from_args, pose_dict
-from services.harness import FigureResult, SimulationResult, SimulationStuck, simulate
+from services.harness.lockstep import FigureResult, SimulationResult, SimulationStuck, simulate
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

@@ -4,13 +4,13 @@ A client of the daemon (lejon_bus.client): a run is four legs and four 90° turn
 clockwise then `--runs` counter-clockwise; with the truth the runs go one after the other (as the
 in-process harness drives them), in paths of at most SubmitPath's 1000 figures queued at once;
 asking the user each run is a path of its own. E_d and E_b come from the exact fit of every
-run (`--method exact`, services/umbmark.py) or the paper's formulas (`--method formulas`). The return
+run (`--method exact`, calibration/umbmark/core.py) or the paper's formulas (`--method formulas`). The return
 error of a run is the true end position minus the odometric one, both relative to the run's
 start: the truth from
 the simulator's `rcx/truth` (the sample after the last figure's finished one: the robot has come
 to rest), or typed in by the user for a real robot (`--measure ask`: put the robot on the start
 mark facing +x before each run, and measure where it stopped). The formulas are in
-services/umbmark.py; `--out` writes the profile with the corrected wheel diameters and axle.
+services/calibration/umbmark/core.py; `--out` writes the profile with the corrected wheel diameters and axle.
 """
 
 from __future__ import annotations
@@ -38,8 +38,8 @@ from schemas.common import Pose
 from schemas.drive import MotionEvent, SubmitPath
 from schemas.figures import Figure
 from schemas.profile import DriveParameters
-from services.profile_patch import patch_profile
-from services.umbmark import (
+from services.calibration.profile_patch import patch_profile
+from services.calibration.umbmark.core import (
     DIRECTIONS,
     FRAME,
     METHODS,

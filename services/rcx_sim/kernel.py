@@ -22,7 +22,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from services.compiled import threaded
+from services.kernel_threads import threaded
 from services.rcx_sim.normals import standard_normal
 
 EPS = float(np.finfo(np.float64).eps)

@@ -29,8 +29,8 @@ import numpy.typing as npt
 from lejon_bus.kinematics import Constants, FloatArray
 from schemas.profile import DriveParameters
 from schemas.rcx import MotorMode
-from services import compiled
-from services.compiled import chunked
+from services import kernel_threads
+from services.kernel_threads import chunked
 
 IntArray = npt.NDArray[np.int64]
 
@@ -213,7 +213,7 @@ class RcxSimBatch:
         start = np.floor(self.counted)
         braked = armed & (limit <= 0)
         pose = np.stack([self.x, self.y, self.theta])
-        threads = self.n >= compiled.PARALLEL_ROBOTS
+        threads = self.n >= kernel_threads.PARALLEL_ROBOTS
         with chunked() if threads else contextlib.nullcontext():
             (self._kernel.substeps_parallel if threads else self._kernel.substeps)(
                 self.speed,

@@ -18,9 +18,9 @@ from schemas.profile import ControllerName, DriveParameters
 from schemas.rcx import MotorCommand, MotorOutput, SensorSample
 from schemas.steer import SteeringFinished, SteeringParameters, SteerOdometry
 from services.steerer.actuation import MODES, IntArray
-from services.steerer.controllers import make_controller
+from services.steerer.controllers.drift import make_controller
+from services.steerer.controllers.lejon import LejonController
 from services.steerer.engine import FigureArrays, SteererEngine
-from services.steerer.lejon import LejonController
 
 
 class SteererStateError(RuntimeError):

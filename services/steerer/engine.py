@@ -49,8 +49,8 @@ from services.steerer.actuation import (
     drive_mode,
     signed_to_outputs,
 )
-from services.steerer.controllers import Controller, Lejon2006, PidState
-from services.steerer.lejon import BoolArray, LegArrays, LejonController, LejonState
+from services.steerer.controllers.drift import Controller, Lejon2006, PidState
+from services.steerer.controllers.lejon import BoolArray, LegArrays, LejonController, LejonState
 
 
 @dataclass(frozen=True)

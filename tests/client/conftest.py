@@ -9,7 +9,7 @@ import pytest
 import pytest_asyncio
 
 from lejon_bus.session import BusOptions
-from services.runner import running_services
+from services.daemon import running_services
 
 
 def _free_endpoint() -> str:

@@ -12,7 +12,7 @@ from lejon_bus.profile import load_profile
 from lejon_bus.session import BusOptions
 from schemas.figures import Translate
 from services.cli.main import main
-from services.harness import simulate
+from services.harness.lockstep import simulate
 
 DIDI = load_profile("didi")
 WAIT_S = 20.0

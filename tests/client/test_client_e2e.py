@@ -9,7 +9,7 @@ from lejon_bus.profile import load_profile
 from lejon_bus.session import BusOptions
 from schemas.drive import Done, MotionEvent
 from schemas.figures import Curve, Figure, Rotate, Translate
-from services.harness import simulate
+from services.harness.lockstep import simulate
 
 DIDI = load_profile("didi")
 WAIT_S = 20.0

@@ -13,9 +13,10 @@ from lejon_bus.navigation import path_target_poses
 from lejon_bus.profile import load_profile
 from schemas.common import Pose
 from schemas.drive import MotionEvent
-from services import demo, runner
+from services import daemon
 from services.cli.main import main
-from services.harness import simulate
+from services.harness import demo
+from services.harness.lockstep import simulate
 from services.rcx_sim.service import LockstepTimeout
 
 DIDI = load_profile("didi")
@@ -89,10 +90,10 @@ def test_lejon_demo_prints_events_table_and_writes_the_png(
 @pytest.mark.asyncio
 async def test_a_failing_daemon_ends_the_demo_with_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
     """A service that dies (e.g. the RCX's lockstep timeout) ends the demo at once, not at its timeout."""
-    real = runner.running_services
+    real = daemon.running_services
 
     @contextlib.asynccontextmanager
-    async def dying(*args: Any, **kwargs: Any) -> AsyncIterator[runner.Running]:
+    async def dying(*args: Any, **kwargs: Any) -> AsyncIterator[daemon.Running]:
         kwargs["services"] = "drive-model,rcx-sim"  # no steerer: no figure can run
         async with real(*args, **kwargs) as running:
 

@@ -23,7 +23,7 @@ from schemas.drive import DriveState, MotionEvent, MotionReport
 from schemas.figures import Translate
 from schemas.rcx import MotorCommand, MotorOutput, TruthPose
 from services.cli.main import main
-from services.runner import running_services
+from services.daemon import running_services
 
 K = Keys("didi")
 WAIT_S = 20.0

@@ -8,7 +8,7 @@ from lejon_bus.client import LejonClient
 from lejon_bus.keys import Keys
 from lejon_bus.session import BusOptions
 from schemas.figures import Translate
-from services.runner import running_services
+from services.daemon import running_services
 
 
 @pytest.mark.asyncio

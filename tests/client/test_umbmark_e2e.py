@@ -11,9 +11,9 @@ import pytest
 from lejon_bus.client import LejonClient
 from lejon_bus.profile import load_profile
 from lejon_bus.session import BusOptions
+from services.calibration.umbmark.core import simulate_umbmark
 from services.cli.main import main
 from services.cli.umbmark import run_umbmark
-from services.umbmark import simulate_umbmark
 
 DIDI = load_profile("didi")
 
@@ -56,7 +56,7 @@ async def test_umbmark_asks_for_a_real_robots_end_position(daemon: BusOptions) -
 def test_the_cli_writes_the_corrected_profile_the_json_and_the_plot(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], endpoint: str
 ) -> None:
-    from services.runner import running_services
+    from services.daemon import running_services
 
     out, data, png = tmp_path / "didi-umb.toml", tmp_path / "umb.json", tmp_path / "umb.png"
 

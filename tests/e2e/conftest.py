@@ -41,7 +41,7 @@ from schemas.drive import (
 from schemas.export import JSON_DIR
 from schemas.figures import Figure
 from schemas.rcx import RcxEvent, TruthPose
-from services.runner import Running, running_services
+from services.daemon import Running, running_services
 
 ROOT = Path(__file__).resolve().parents[2]
 _VALIDATORS: dict[str, jsonschema.Draft202012Validator] = {}

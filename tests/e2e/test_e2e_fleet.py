@@ -15,8 +15,8 @@ from lejon_bus.session import BusOptions
 from schemas.drive import Accepted, MotionEvent, SubmitPath, SubmitReply
 from schemas.figures import Curve, Figure, Rotate, Translate
 from schemas.rcx import TruthPose
-from services.harness import simulate
-from services.runner import RobotOptions, parse_robots, running_fleet
+from services.daemon import RobotOptions, parse_robots, running_fleet
+from services.harness.lockstep import simulate
 
 DIDI = load_profile("didi")
 PATH: list[Figure] = [Translate(40.0), Rotate(90.0), Curve(30.0, -60.0, power=5)]

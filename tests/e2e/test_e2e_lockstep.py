@@ -13,7 +13,7 @@ from lejon_bus.profile import load_profile
 from schemas.common import Pose
 from schemas.drive import Accepted, Cancel, Clear, Done, Pause, Rejected, ResetPose, Resume
 from schemas.figures import Curve, Figure, Rotate, Translate
-from services.harness import simulate
+from services.harness.lockstep import simulate
 
 DIDI = load_profile("didi")
 

@@ -13,7 +13,7 @@ import pytest
 from lejon_bus.profile import load_profile
 from schemas.drive import Accepted
 from schemas.figures import Curve, Figure, Rotate, Translate
-from services.harness import simulate
+from services.harness.lockstep import simulate
 
 DIDI = load_profile("didi")
 PATH: list[Figure] = [Translate(30.0), Curve(25.0, 90.0), Rotate(-45.0)]

@@ -12,8 +12,8 @@ from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import Keys
 from lejon_bus.session import BusOptions
 from schemas.rcx import MotorCommand, MotorOutput, RcxEvent, SensorSample
+from services.daemon import parse_services, running_services
 from services.rcx_sim.service import LockstepTimeout
-from services.runner import parse_services, running_services
 
 
 def test_services_start_in_dependency_order_and_unknown_names_are_refused() -> None:

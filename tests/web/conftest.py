@@ -11,7 +11,7 @@ import pytest_asyncio
 
 from lejon_bus.bridge import Bus
 from lejon_bus.session import BusOptions
-from services.runner import running_services
+from services.daemon import running_services
 from services.web.server import WebServer
 
 TOKEN = "s3cret-for-tests"

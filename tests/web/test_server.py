@@ -12,7 +12,7 @@ import aiohttp
 import pytest
 
 from lejon_bus.bridge import Bus
-from services.runner import running_services
+from services.daemon import running_services
 from services.web.server import WebServer
 
 DEPLOY = Path(__file__).resolve().parents[2] / "deploy" / "zenoh"

@@ -3,7 +3,7 @@
 `SteererEngine.step` hands the engine's arrays (raw counts, the pose, the figure's state) and the
 controller's to `step` (through `LejonController.step`), one loop over robots in plain scalar
 arithmetic: the counts, the odometry (seed 1.3.2), the controller's rules
-(services/steerer/lejon.py says why each is there) and the engine's (a stopped wheel stays
+(services/steerer/controllers/lejon.py says why each is there) and the engine's (a stopped wheel stays
 braked, when a figure is finished). It is the only implementation of that sample: one robot (the
 services) and a batch (the harness, the evaluation) run the same compiled code. Why compiled:
 through numpy the controller was a hundred small array operations, about 110 µs for one robot,
@@ -25,9 +25,9 @@ from typing import Any
 import numba
 import numpy as np
 
-from services.compiled import threaded
+from services.kernel_threads import threaded
 from services.steerer.actuation import BACKWARD, FLOAT, FORWARD, STOP
-from services.steerer.lejon import CURVE, ROTATE
+from services.steerer.controllers.lejon import CURVE, ROTATE
 
 EPS = float(np.finfo(np.float64).eps)
 

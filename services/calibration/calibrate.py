@@ -22,8 +22,8 @@ import numpy as np
 from lejon_bus.kinematics import Constants, FloatArray
 from schemas.figures import Curve, Figure, Rotate, Translate
 from schemas.profile import ControllerName, DriveParameters
-from services.harness import BatchResult, simulate_batch
-from services.measurements import Measurement, read_table
+from services.calibration.measurement_csv import Measurement, read_table
+from services.harness.lockstep import BatchResult, simulate_batch
 
 POWERS = tuple(range(8))
 DISTANCES = (50, 100, 200, 400)
@@ -35,7 +35,7 @@ SeedCell = tuple[int, float, float | None, float | None]
 
 @cache
 def seed_table(name: str) -> tuple[Measurement, ...]:
-    """A seed table shipped as package data (services/data/NAME.csv)."""
+    """A seed table shipped as package data (services/calibration/tables_2006/NAME.csv)."""
     return tuple(read_table(name))
 
 
@@ -231,7 +231,7 @@ def navigator_estimate(
 
 
 def calibrate(profile: DriveParameters, seeds: int = 10, first_seed: int = 0) -> Calibration:
-    """Every cell of tables 4.1–4.4 and the published ones of 4.5 (services/data) on `seeds`
+    """Every cell of tables 4.1–4.4 and the published ones of 4.5 (tables_2006/) on `seeds`
     robots (seeds first_seed..first_seed + seeds − 1) each: other seeds are a held-out check."""
     translate = [(r.power, r.size, r.m[0], r.b[0]) for r in seed_table("table_4_1")]
     rotate = [(r.power, r.size, r.m[2], r.b[2]) for r in seed_table("table_4_3")]

@@ -2,7 +2,7 @@
 
 The seed set, per figure and size, one line per power level: M, the measured (here the true) end
 pose, beside B, the pose the drive computed (here the odometric one). We keep that layout, one line
-per controller and power level, and add the three errors of `services.evaluation` (truth,
+per controller and power level, and add the three errors of `services.evaluation.run` (truth,
 odometry, control: position cm and heading °) and the figure's time and correction moves. Pure:
 strings and dicts from rows, no I/O.
 """
@@ -13,7 +13,7 @@ import math
 from collections.abc import Callable, Sequence
 
 from schemas.common import Pose
-from services.evaluation import CONTROLLERS, CURVE_RADIUS_CM, FIGURES, Row, summary
+from services.evaluation.run import CONTROLLERS, CURVE_RADIUS_CM, FIGURES, Row, summary
 
 HEADER = (
     f"{'controller':<10} {'P':>2} | {'M x':>7} {'M y':>7} {'M θ':>7} | {'B x':>7} {'B y':>7} {'B θ':>7} | "

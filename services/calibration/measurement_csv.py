@@ -5,7 +5,7 @@ One row per cell: the figure (`translate`, `rotate`, `curve`), its size (cm, deg
 or `rotation-navigator`, the LeJOS baseline of the seed's tables 4.2/4.4), the stop rule, the
 measured (M) and the drive's computed (B) end pose x/y/θ relative to the start (empty: not
 measured), and the number of runs averaged. Lines starting with `#` are comments. The seed's
-tables ship as package data (`services/data/table_4_N.csv`). Parsing is pure; `read_table`
+tables ship as package data (`services/calibration/tables_2006/table_4_N.csv`). Parsing is pure; `read_table`
 reads a file or a shipped table.
 """
 
@@ -45,7 +45,7 @@ SHIPPED = ("table_4_1", "table_4_2", "table_4_3", "table_4_4", "table_4_5")
 SEED_TABLES = SHIPPED[:4]
 """`--measurements seed`: the seed's tables 4.1-4.4 (4.5 is the curve, part 1 of issue 10)."""
 
-_DATA = resources.files("services") / "data"
+_DATA = resources.files("services.calibration") / "tables_2006"
 _SOFTWARE: tuple[str, ...] = (*get_args(ControllerName), "rotation-navigator")
 
 Triple = tuple[float | None, float | None, float | None]

@@ -25,14 +25,14 @@ from lejon_bus.figures import plan, velocity
 from lejon_bus.kinematics import Constants
 from schemas.figures import Curve, Figure, Translate
 from schemas.profile import ControllerName, DriveParameters, SimParameters
-from services.calibration import (
+from services.calibration.calibrate import (
     CURVE_TOLERANCE_CM,
     CURVE_TOLERANCE_DEG,
     NAVIGATOR_WHEEL_DIAMETER_CM,
     navigator_setup,
 )
-from services.harness import SimulationStuck, simulate_batch
-from services.measurements import POSE, Measurement
+from services.calibration.measurement_csv import POSE, Measurement
+from services.harness.lockstep import SimulationStuck, simulate_batch
 
 if TYPE_CHECKING:
     from scipy.optimize import OptimizeResult

@@ -28,8 +28,8 @@ from schemas.common import Pose
 from schemas.drive import MotionEvent
 from schemas.figures import Curve, Figure, Goto, Rotate, Translate
 from schemas.profile import ControllerName
+from services.daemon import running_services
 from services.rcx_sim.service import Mode
-from services.runner import running_services
 
 COURSE: tuple[Figure, ...] = (
     Translate(100.0),  # bottom straight, (0, 0) → (100, 0)

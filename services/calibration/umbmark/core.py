@@ -61,7 +61,7 @@ from lejon_bus.navigation import Frame
 from schemas.common import Pose
 from schemas.figures import Figure, Rotate, Translate
 from schemas.profile import ControllerName, DriveParameters
-from services.harness import simulate
+from services.harness.lockstep import simulate
 
 Direction = Literal["cw", "ccw"]
 DIRECTIONS: tuple[Direction, Direction] = ("cw", "ccw")

@@ -14,8 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from schemas.common import Pose
-from services.eval_report import figure_label
-from services.evaluation import CONTROLLERS, FIGURES, Evaluation, Row
+from services.evaluation.report import figure_label
+from services.evaluation.run import CONTROLLERS, FIGURES, Evaluation, Row
 
 
 def pooled(

@@ -41,8 +41,8 @@ from lejon_bus.kinematics import Constants, FloatArray
 from lejon_bus.odometry import PoseArrays
 from schemas.profile import ControllerName, DriveParameters
 from schemas.steer import SteeringParameters
-from services import compiled
-from services.compiled import chunked
+from services import kernel_threads
+from services.kernel_threads import chunked
 from services.steerer.actuation import IntArray
 
 BoolArray = npt.NDArray[np.bool_]
@@ -121,7 +121,9 @@ class LejonController:
     _kernel: Any = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        from services.steerer import lejon_kernel  # numba takes 0.4 s to import: only a steerer pays it
+        from services.steerer.controllers import (
+            lejon_kernel,  # numba takes 0.4 s to import: only a steerer pays it
+        )
 
         p, c = self.profile, self.profile.control
         levels = np.arange(p.power_min, p.power_max + 1, dtype=np.float64)
@@ -178,7 +180,7 @@ class LejonController:
         odometry = np.array(
             [constants.left_scale, constants.right_scale, constants.tpc, constants.axle_cm], dtype=np.float64
         )
-        threads = len(fresh) >= compiled.PARALLEL_ROBOTS
+        threads = len(fresh) >= kernel_threads.PARALLEL_ROBOTS
         with chunked() if threads else contextlib.nullcontext():
             (self._kernel.step_parallel if threads else self._kernel.step)(
                 raw, mask, sign, odometry, seed_odometry, done, started, last, travel,

@@ -29,10 +29,10 @@ from schemas.common import Pose, WheelPair
 from schemas.figures import Figure
 from schemas.profile import ControllerName, DriveParameters
 from schemas.steer import SteeringParameters
-from services import compiled
+from services import kernel_threads
 from services.rcx_sim.core import RcxSimCore
 from services.rcx_sim.physics import IntArray, RcxSimBatch
-from services.steerer.controllers import make_controller
+from services.steerer.controllers.drift import make_controller
 from services.steerer.core import SteererCore
 from services.steerer.engine import FigureArrays, SteererEngine
 
@@ -395,7 +395,7 @@ def _simulate_paths(
     idle = np.zeros(n, dtype=np.int64)
     still = np.empty(n, dtype=np.bool_)
     raw = sim.raw()
-    with _Beside(n >= compiled.PARALLEL_ROBOTS) as beside:
+    with _Beside(n >= kernel_threads.PARALLEL_ROBOTS) as beside:
         while active.any():
             out = engine.step(raw, active)
             ended = np.flatnonzero(out.finished)
