@@ -30,7 +30,7 @@ import numba
 from lejon_bus import navigation
 from lejon_bus.profile import load_profile
 from schemas.figures import Translate
-from services.harness import lockstep as harness
+from services.harness import batch as harness
 from services.rcx_sim import kernel, physics
 from services.steerer import engine
 from services.steerer.controllers import lejon_kernel

@@ -29,7 +29,8 @@ from lejon_bus.profile import load_profile
 from schemas.common import Pose
 from schemas.figures import Curve, Figure, Goto, Rotate, Translate
 from schemas.profile import ControllerName, DriveParameters
-from services.harness import lockstep as harness
+from services.harness import batch as harness_batch
+from services.harness import lockstep
 
 FIGURES: list[Figure] = [
     Translate(100.0, power=7),
@@ -81,11 +82,11 @@ def _guarded(
         out[f"{key}-{name}"] = array
 
 
-def _batch(result: harness.BatchResult) -> dict[str, np.ndarray]:
-    return {name: getattr(result, name) for name in harness.BatchResult.__dataclass_fields__}
+def _batch(result: harness_batch.BatchResult) -> dict[str, np.ndarray]:
+    return {name: getattr(result, name) for name in harness_batch.BatchResult.__dataclass_fields__}
 
 
-def _paths(runs: harness.PathRuns) -> dict[str, np.ndarray]:
+def _paths(runs: harness_batch.PathRuns) -> dict[str, np.ndarray]:
     out: dict[str, np.ndarray] = {}
     for name in ("target", "truth", "odometry"):
         out[name] = np.concatenate([_poses(r) for r in getattr(runs, name)])
@@ -100,7 +101,7 @@ def _paths(runs: harness.PathRuns) -> dict[str, np.ndarray]:
     return out
 
 
-def _single(result: harness.SimulationResult) -> dict[str, np.ndarray]:
+def _single(result: lockstep.SimulationResult) -> dict[str, np.ndarray]:
     rows = [
         [getattr(f.truth, a) for a in ("x_cm", "y_cm", "theta_deg")]
         + [getattr(f.odometry, a) for a in ("x_cm", "y_cm", "theta_deg")]
@@ -114,7 +115,7 @@ def _single(result: harness.SimulationResult) -> dict[str, np.ndarray]:
 
 def save(path: str) -> None:
     out: dict[str, np.ndarray] = {}
-    batch, paths, single = harness.simulate_batch, harness.simulate_paths, harness.simulate
+    batch, paths, single = harness_batch.simulate_batch, harness_batch.simulate_paths, lockstep.simulate
     for name in PROFILES:
         profile = load_profile(name)
         for stop in ("tick", "sample"):

@@ -19,8 +19,9 @@ from lejon_bus.navigation import Frame
 from lejon_bus.profile import load_profile
 from schemas.common import Pose
 from services.evaluation.run import CONTROLLERS, cells, evaluate, figure_path
-from services.harness.demo import COURSE
-from services.harness.lockstep import simulate, simulate_paths
+from services.harness.batch import simulate_paths
+from services.harness.course import COURSE
+from services.harness.lockstep import simulate
 
 SMALL_SIZES = {"translate": [100.0], "rotate": [90.0], "curve": [90.0], "course": [0.0]}
 

@@ -19,7 +19,7 @@ import numpy as np
 from lejon_bus.profile import load_profile
 from schemas.profile import DriveParameters
 from services.evaluation.run import Row, evaluate
-from services.harness.demo import COURSE
+from services.harness.course import COURSE
 
 
 def variants(base: DriveParameters) -> dict[str, tuple[DriveParameters, bool]]:

@@ -18,7 +18,7 @@ from collections.abc import Callable
 from types import ModuleType
 from typing import Any
 
-import services.harness.lockstep as harness
+import services.harness.batch as harness
 import services.rcx_sim.core as core
 from lejon_bus.profile import load_profile
 from schemas.figures import Translate

@@ -18,7 +18,7 @@ import numpy as np
 from lejon_bus.figures import plan
 from lejon_bus.profile import load_profile
 from schemas.figures import Figure, Rotate, Translate
-from services.harness.lockstep import simulate_batch
+from services.harness.batch import simulate_batch
 
 
 def main() -> None:

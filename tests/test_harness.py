@@ -21,8 +21,9 @@ from schemas.figures import Curve, Figure, Goto, Rotate, Translate
 from schemas.profile import ControllerName, DriveParameters
 from services import kernel_threads
 from services.cli.main import main
-from services.harness import lockstep as harness
-from services.harness.lockstep import SimulationStuck, simulate, simulate_batch, simulate_paths
+from services.harness import batch as harness_batch
+from services.harness.batch import simulate_batch, simulate_paths
+from services.harness.lockstep import SimulationStuck, simulate
 
 DIDI = load_profile("didi")
 
@@ -226,7 +227,7 @@ def test_leg_ends_beside_the_physics_give_the_results_of_running_them_in_line(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """From kernel_threads.PARALLEL_ROBOTS robots a sample's leg ends run on a thread beside the
-    physics (`harness._Beside`); below, in line. The same robots either way, to the bit, and robot
+    physics (`harness_batch._Beside`); below, in line. The same robots either way, to the bit, and robot
     i of the batch is its lone run: multi-leg paths, MoveMentor's moves, figure ends at many
     samples, the tracks."""
     paths: list[list[Figure]] = [
@@ -273,11 +274,11 @@ def test_leg_ends_raise_the_error_one_thread_would_raise_first() -> None:
         _FailingNavigator(ValueError("finished of robot 2"), None),
         _FailingNavigator(ValueError("finished of robot 3"), None),
     ]
-    work = harness._Work(navigators, [0, 1, 2, 3], [(0.0, 0.0, 0.0)] * 4, {})
+    work = harness_batch._Work(navigators, [0, 1, 2, 3], [(0.0, 0.0, 0.0)] * 4, {})
     work.run()
     with pytest.raises(ValueError, match="finished of robot 2"):
         work.result()
-    work = harness._Work(navigators[:2], [0, 1], [(0.0, 0.0, 0.0)] * 2, {})
+    work = harness_batch._Work(navigators[:2], [0, 1], [(0.0, 0.0, 0.0)] * 2, {})
     work.run()
     with pytest.raises(ValueError, match="params of robot 0"):
         work.result()

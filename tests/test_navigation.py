@@ -27,7 +27,7 @@ from lejon_bus.profile import load_profile
 from schemas.common import Pose
 from schemas.figures import Curve, Goto, Rotate, Translate
 from schemas.profile import MoveMentorSettings
-from services.harness.demo import COURSE
+from services.harness.course import COURSE
 from services.harness.lockstep import simulate
 
 DIDI = load_profile("didi")

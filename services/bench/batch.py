@@ -17,7 +17,7 @@ import msgspec
 from lejon_bus.profile import load_profile
 from schemas.figures import Translate
 from services import kernel_threads
-from services.harness.lockstep import simulate_batch
+from services.harness.batch import simulate_batch
 
 DEFAULT_ROBOTS = (1, 100, 10_000, 100_000)
 MIN_SECONDS = 0.5

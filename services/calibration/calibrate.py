@@ -23,7 +23,7 @@ from lejon_bus.kinematics import Constants, FloatArray
 from schemas.figures import Curve, Figure, Rotate, Translate
 from schemas.profile import ControllerName, DriveParameters
 from services.calibration.measurement_csv import Measurement, read_table
-from services.harness.lockstep import BatchResult, simulate_batch
+from services.harness.batch import BatchResult, simulate_batch
 
 POWERS = tuple(range(8))
 DISTANCES = (50, 100, 200, 400)

@@ -32,7 +32,8 @@ from services.calibration.calibrate import (
     navigator_setup,
 )
 from services.calibration.measurement_csv import POSE, Measurement
-from services.harness.lockstep import SimulationStuck, simulate_batch
+from services.harness.batch import simulate_batch
+from services.harness.lockstep import SimulationStuck
 
 if TYPE_CHECKING:
     from scipy.optimize import OptimizeResult

@@ -12,6 +12,7 @@ from typing import get_args
 from schemas.profile import ControllerName
 from services.cli.client import event_line
 from services.harness import demo
+from services.harness.course import COURSE
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -32,7 +33,7 @@ def _demo(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(name)s: %(message)s", stream=sys.stderr)
     mode = "lockstep" if args.lockstep else "realtime"
     print(f"lejon demo: robot {args.robot} ({args.profile}, {mode}, seed {args.seed}), "
-          f"{len(demo.COURSE)} figures of the seed 4.3 test course")  # fmt: skip
+          f"{len(COURSE)} figures of the seed 4.3 test course")  # fmt: skip
     try:
         run = asyncio.run(
             demo.run_demo(
@@ -50,5 +51,5 @@ def _demo(args: argparse.Namespace) -> int:
     print()
     print(demo.table(run.rows))
     print(demo.closure(run.rows))
-    print(f"plot: {demo.plot(run, demo.COURSE, args.out)}")
+    print(f"plot: {demo.plot(run, COURSE, args.out)}")
     return 0 if run.rows and all(row.end == "finished" for row in run.rows) else 1

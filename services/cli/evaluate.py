@@ -17,7 +17,7 @@ from schemas.profile import ControllerName, DriveParameters
 from services.evaluation import report as eval_report
 from services.evaluation.plot import write_plots
 from services.evaluation.run import CONTROLLERS, FIGURES, SIZES, evaluate
-from services.harness.demo import COURSE
+from services.harness.course import COURSE
 from services.harness.lockstep import SimulationStuck
 
 PLOT_TRACKS = 3

@@ -29,7 +29,7 @@ from lejon_bus.kinematics import FloatArray
 from schemas.common import Pose
 from schemas.figures import Curve, Figure, Rotate, Translate
 from schemas.profile import ControllerName, DriveParameters
-from services.harness.lockstep import PathRuns, simulate_paths
+from services.harness.batch import PathRuns, simulate_paths
 
 FigureName = str
 CONTROLLERS: tuple[ControllerName, ...] = ("lejon", "lejon2006", "ppt1", "open-loop")

@@ -1,10 +1,8 @@
-"""`lejon demo`: the embedded daemon and a client driving a closed test course (seed 4.3, fig. 4.2).
+"""`lejon demo`: the embedded daemon and a client driving the closed test course (`course`).
 
-The course is a rounded rectangle driven counter-clockwise: four straights, three quarter curves
-and, at the last corner, a point rotation, so it holds every figure of the lejON API and ends where
-it started. The client subscribes to the events, the reports and the simulator's ground truth
-(`rcx/truth`) before it submits, then prints one line per event, a table of commanded vs odometric
-vs true end pose per figure, and plots both tracks to a PNG.
+The client subscribes to the events, the reports and the simulator's ground truth (`rcx/truth`)
+before it submits, then prints one line per event, a table of commanded vs odometric vs true end
+pose per figure, and plots both tracks to a PNG.
 
 The true end pose of a figure is the truth of the sample after the steerer's finished one (`seq +
 1`): the motors stopped on that sample, so the robot has coasted for one time base, as the seed's
@@ -29,19 +27,8 @@ from schemas.drive import MotionEvent
 from schemas.figures import Curve, Figure, Goto, Rotate, Translate
 from schemas.profile import ControllerName
 from services.daemon import running_services
+from services.harness.course import COURSE
 from services.rcx_sim.service import Mode
-
-COURSE: tuple[Figure, ...] = (
-    Translate(100.0),  # bottom straight, (0, 0) → (100, 0)
-    Curve(30.0, 90.0),  # → (130, 30), heading 90°
-    Translate(40.0),  # → (130, 70)
-    Curve(30.0, 90.0),  # → (100, 100), heading 180°
-    Translate(70.0),  # → (30, 100)
-    Curve(30.0, 90.0),  # → (0, 70), heading 270°
-    Translate(70.0),  # → (0, 0)
-    Rotate(90.0),  # heading 360°: back at the start, facing as at the start
-)
-"""A closed 130 × 100 cm course of TRANSLATE, CURVE and ROTATE figures."""
 
 COURSE_ID = "demo-course"
 TRUTH_WAIT_S = 2.0

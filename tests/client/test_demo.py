@@ -16,6 +16,7 @@ from schemas.drive import MotionEvent
 from services import daemon
 from services.cli.main import main
 from services.harness import demo
+from services.harness.course import COURSE
 from services.harness.lockstep import simulate
 from services.rcx_sim.service import LockstepTimeout
 
@@ -24,19 +25,19 @@ SEED = 5
 
 
 def test_the_course_is_closed_and_holds_every_figure() -> None:
-    end = path_target_poses(demo.COURSE)[-1]
+    end = path_target_poses(COURSE)[-1]
     assert (end.x_cm, end.y_cm, end.theta_deg) == pytest.approx((0.0, 0.0, 360.0), abs=1e-9)
-    assert {type(f).__name__ for f in demo.COURSE} == {"Translate", "Rotate", "Curve"}
+    assert {type(f).__name__ for f in COURSE} == {"Translate", "Rotate", "Curve"}
 
 
 @pytest.mark.asyncio
 async def test_lockstep_demo_matches_the_harness_and_plots(tmp_path: Path) -> None:
     events: list[MotionEvent] = []
     run = await demo.run_demo(lockstep=True, seed=SEED, on_event=events.append, timeout=60.0)
-    expected = simulate(DIDI, demo.COURSE, seed=SEED)
-    n = len(demo.COURSE)
+    expected = simulate(DIDI, COURSE, seed=SEED)
+    n = len(COURSE)
     assert [row.end for row in run.rows] == ["finished"] * n
-    assert [row.commanded for row in run.rows] == path_target_poses(demo.COURSE)
+    assert [row.commanded for row in run.rows] == path_target_poses(COURSE)
     assert run.rows[-1].odometric == expected.odometry  # bit for bit over the bus
     assert run.rows[-1].true == expected.truth
     truth = Pose()
@@ -51,7 +52,7 @@ async def test_lockstep_demo_matches_the_harness_and_plots(tmp_path: Path) -> No
         )
     assert [e.kind for e in events] == ["accepted"] + ["started", "finished"] * n
     assert len(run.truth_track) > n and len(run.odometry_track) > n
-    png = demo.plot(run, demo.COURSE, tmp_path / "course.png")
+    png = demo.plot(run, COURSE, tmp_path / "course.png")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
 
 
@@ -61,13 +62,13 @@ def test_lejon_demo_prints_events_table_and_writes_the_png(
     out = tmp_path / "demo.png"
     assert main(["demo", "--lockstep", "--seed", str(SEED), "--out", str(out)]) == 0
     text = capsys.readouterr().out.splitlines()
-    assert sum(line.startswith("finished  demo-course #") for line in text) == len(demo.COURSE)
+    assert sum(line.startswith("finished  demo-course #") for line in text) == len(COURSE)
     header = next(i for i, line in enumerate(text) if line.lstrip().startswith("#  figure"))
-    rows = text[header + 2 : header + 2 + len(demo.COURSE)]
+    rows = text[header + 2 : header + 2 + len(COURSE)]
     assert [row.split()[1] for row in rows] == [
         "translate", "curve", "translate", "curve", "translate", "curve", "translate", "rotate",
     ]  # fmt: skip
-    expected = simulate(DIDI, demo.COURSE, seed=SEED)
+    expected = simulate(DIDI, COURSE, seed=SEED)
     last = rows[-1].split()  # 7 rotate 90 finished, then commanded, odometric, true (x y θ), error
     assert last[:4] == ["7", "rotate", "90", "finished"]
     assert [float(v) for v in last[4:7]] == [0.0, 0.0, 360.0]

@@ -17,7 +17,7 @@ from typing import Any
 import msgspec
 import pytest
 
-from services.harness.demo import COURSE
+from services.harness.course import COURSE
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 CHROMEDRIVER = shutil.which("chromedriver")
