@@ -14,7 +14,7 @@ from services.cli.main import main
 from services.rcx_sim.core import RcxSimCore
 from services.steerer.core import SteererCore
 
-PAGE = Path(__file__).resolve().parents[1] / "docs" / "calibration.md"
+PAGE = Path(__file__).resolve().parents[2] / "docs" / "calibration.md"
 
 
 def test_seed_tables_are_complete() -> None:

@@ -7,7 +7,7 @@ import pytest
 from lejon_bus.errors import InvalidInput
 from lejon_bus.profile import load_profile, parse_profile, shipped_profiles
 
-DIDI_TOML = (Path(__file__).parents[1] / "lejon_bus" / "profiles" / "didi.toml").read_text()
+DIDI_TOML = (Path(__file__).parents[2] / "lejon_bus" / "profiles" / "didi.toml").read_text()
 
 
 def test_shipped_profiles() -> None:
