@@ -46,7 +46,7 @@ from services.calibration.umbmark.core import (
     simulate_umbmark,
     with_geometry,
 )
-from services.cli.umbmark import LAPS, RUNS, TURNS
+from services.calibration.umbmark.procedure import LAPS, RUNS, TURNS
 from services.harness.lockstep import simulate
 from services.rcx_sim.physics import RcxSimBatch
 
@@ -265,7 +265,7 @@ def variants(u: Umbmark) -> dict[str, tuple[Umbmark, bool]]:
 
 
 def plot_pair(before: Umbmark, after: Umbmark, out: Path, label: str) -> None:
-    from services.cli.umbmark import plot
+    from services.calibration.umbmark.report import plot
 
     plot(after, out, compare=before, labels=("before", "after"))
     print(f"plot ({label}): {out}")

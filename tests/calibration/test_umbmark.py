@@ -345,7 +345,7 @@ def test_turn_runs_pin_the_axle_down_on_a_simulated_nxt() -> None:
 
 
 def test_a_heading_measured_modulo_360_is_unwrapped_by_the_ticks() -> None:
-    from services.cli.umbmark import _unwrapped_error
+    from services.calibration.umbmark.procedure import _unwrapped_error
 
     # 10 laps and 5° (odometry), 350° measured from the mark (= −10°): the robot turned 3590°
     assert _unwrapped_error(350.0, 3595.0) == pytest.approx(-5.0)

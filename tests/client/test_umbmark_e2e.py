@@ -12,8 +12,8 @@ from lejon_bus.client import LejonClient
 from lejon_bus.profile import load_profile
 from lejon_bus.session import BusOptions
 from services.calibration.umbmark.core import simulate_umbmark
+from services.calibration.umbmark.procedure import run_umbmark
 from services.cli.main import main
-from services.cli.umbmark import run_umbmark
 
 DIDI = load_profile("didi")
 
@@ -99,10 +99,10 @@ def test_the_cli_writes_the_corrected_profile_the_json_and_the_plot(
 async def test_more_runs_than_a_path_holds_go_in_queued_paths(
     daemon: BusOptions, seed: int, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from services.cli import umbmark
+    from services.calibration.umbmark import procedure
 
-    assert umbmark._path_figures() == 1000  # SubmitPath.figures' limit: 125 runs per path
-    monkeypatch.setattr(umbmark, "_path_figures", lambda: 16)  # two runs per path here
+    assert procedure._path_figures() == 1000  # SubmitPath.figures' limit: 125 runs per path
+    monkeypatch.setattr(procedure, "_path_figures", lambda: 16)  # two runs per path here
     async with LejonClient("didi", daemon) as client:
         result = await run_umbmark(client, 20.0, 2, DIDI.axle_cm, timeout=60.0)
     expected = simulate_umbmark(DIDI, 20.0, 2, seed=seed)
