@@ -1,4 +1,4 @@
-"""The calibration against the seed's tables: docs/calibration.md shows what `lejon calibrate` prints."""
+"""The calibration against the seed's tables: docs/tools/calibrate.md shows what `lejon calibrate` prints."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from services.cli.main import main
 from services.rcx_sim.core import RcxSimCore
 from services.steerer.core import SteererCore
 
-PAGE = Path(__file__).resolve().parents[1] / "docs" / "calibration.md"
+PAGE = Path(__file__).resolve().parents[1] / "docs" / "tools" / "calibrate.md"
 
 
 def test_seed_tables_are_complete() -> None:

@@ -237,7 +237,7 @@ def test_that_a_track_ends_at_the_robots_last_move() -> None:
 
 
 def test_that_the_docs_show_the_header_and_every_json_key() -> None:
-    page = (Path(__file__).resolve().parents[1] / "docs" / "eval.md").read_text(encoding="utf-8")
+    page = (Path(__file__).resolve().parents[1] / "docs" / "tools" / "eval.md").read_text(encoding="utf-8")
     assert HEADER in page.splitlines()
     assert "<!-- eval: results -->" in page
     assert [k for k in sorted(ROW_KEYS | ERROR_KEYS | POSE_KEYS) if f"`{k}`" not in page] == []

@@ -1,4 +1,4 @@
-"""The client-library example of docs/client.md runs, against the embedded daemon instead of port 7447."""
+"""The client-library example of docs/guide/client.md runs, against the embedded daemon, not port 7447."""
 
 import asyncio
 import re
@@ -8,7 +8,7 @@ import pytest
 
 from lejon_bus.session import BusOptions
 
-PAGE = Path(__file__).resolve().parents[2] / "docs" / "client.md"
+PAGE = Path(__file__).resolve().parents[2] / "docs" / "guide" / "client.md"
 
 
 def example() -> str:
@@ -16,7 +16,7 @@ def example() -> str:
     block = re.search(
         r"<!-- example: client -->\n```python\n(.*?)```\n<!-- end example: client -->", text, re.S
     )
-    assert block is not None, "docs/client.md lost its client example"
+    assert block is not None, "docs/guide/client.md lost its client example"
     return block.group(1)
 
 
@@ -26,7 +26,7 @@ async def test_the_client_page_example_runs(daemon: BusOptions, capsys: pytest.C
     assert code.count("BusOptions.for_client()") == 1
     code = code.replace("BusOptions.for_client()", f"BusOptions.for_client(connect={daemon.connect!r})")
     await asyncio.wait_for(
-        asyncio.to_thread(exec, compile(code, "docs/client.md", "exec"), {"__name__": "x"}), 30.0
+        asyncio.to_thread(exec, compile(code, "docs/guide/client.md", "exec"), {"__name__": "x"}), 30.0
     )
     out = capsys.readouterr().out.splitlines()
     assert out[0] == "accepted cmd-1 at queue position 0"

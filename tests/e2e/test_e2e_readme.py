@@ -1,4 +1,4 @@
-"""The zenoh-only example of docs/bus.md runs as written against a daemon (only the port differs)."""
+"""The zenoh-only example of docs/reference/keys.md runs as written against a daemon (but for the port)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from typing import Any
 
 import pytest
 
-PAGE = Path(__file__).resolve().parents[2] / "docs" / "bus.md"
+PAGE = Path(__file__).resolve().parents[2] / "docs" / "reference" / "keys.md"
 
 
 def example() -> str:
@@ -18,7 +18,7 @@ def example() -> str:
     block = re.search(
         r"<!-- example: zenoh-only -->\n```python\n(.*?)```\n<!-- end example: zenoh-only -->", text, re.S
     )
-    assert block, "the zenoh-only example is missing from docs/bus.md"
+    assert block, "the zenoh-only example is missing from docs/reference/keys.md"
     return block.group(1)
 
 
