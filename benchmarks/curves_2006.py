@@ -1,4 +1,4 @@
-"""Which part of the 2006 Steerer's reading (`[steerer2006]`, issue 10) does what to the seed's
+"""Which part of the 2006 Steerer's reading (`[steerer2006]`) does what to the 2006 report's
 tables: didi (today's reading), didi2006, and didi2006 with one rule reverted or another LeJOS
 timer overhead, each through `services.calibration.calibrate` (tables 4.1, 4.3, 4.5).
 
@@ -6,7 +6,7 @@ timer overhead, each through `services.calibration.calibrate` (tables 4.1, 4.3, 
 
 Prints one markdown row per variant: table 4.5's cells within ±6 cm / ±12° at P2–P7 and the mean
 |sim − seed| of its M and B x, y, θ there, table 4.1's cells within ±3 cm, and table 4.3's mean
-overshoot minus the seed's per angle (target ±10°). Asserts nothing.
+overshoot minus the 2006 report's per angle (target ±10°). Asserts nothing.
 """
 
 from __future__ import annotations

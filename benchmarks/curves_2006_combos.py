@@ -1,4 +1,4 @@
-"""Combinations of the 2006 Steerer's readings (`[steerer2006]`, issue 10): the setpoint from the
+"""Combinations of the 2006 Steerer's readings (`[steerer2006]`): the setpoint from the
 set-up levels, the figure ended on the reference wheel, the clamp and the LeJOS timer overhead,
 each combination on didi2006 (tie `highest`, odometry `seed`; or `--profile`, e.g. a refit)
 through `services.calibration.calibrate`.
@@ -10,7 +10,7 @@ through `services.calibration.calibrate`.
 Prints one markdown row per combination: table 4.5's cells within ±6 cm / ±12° at P2–P7, which
 ones (45°/180° at P2..P7), the mean |sim − seed| of M and B x, y, θ there, the P0 headings (M θ at
 45° and 180°), table 4.1's cells within ±3 cm and whether table 4.3's mean overshoot is within
-±10° of the seed's at every angle. Asserts nothing.
+±10° of the 2006 report's at every angle. Asserts nothing.
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ process; then the default matrix (every figure, size and power level, 20 runs, f
     .venv/bin/python benchmarks/eval_speed.py [--runs 5] [--powers 4,7] [--no-default]
 
 Prints both times, their ratio, the largest end-pose difference between the two (0: one
-implementation) and the load average; asserts nothing. The target of issue 8: the default matrix
+implementation) and the load average; asserts nothing. The target: the default matrix
 under 60 s on the 2-core machine.
 """
 

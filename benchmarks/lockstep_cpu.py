@@ -1,7 +1,7 @@
-"""CPU per time base of a three-process lockstep, per process and per thread (issue 11).
+"""CPU per time base of a three-process lockstep, per process and per thread.
 
 On a shared machine the time bases per second of `lejon bench lockstep` swing with the other
-engineers' load; the CPU time each process spends per time base swings much less, and it says
+other jobs' load; the CPU time each process spends per time base swings much less, and it says
 where a time base goes: `lejon run --services rcx-sim`, `... steerer`, `... drive-model`, each
 its own process, peers over TCP loopback, as `three-processes` in `lejon bench lockstep`. Each
 run drives the bench's TRANSLATE (~N time bases at P5) and reads `/proc/PID/stat` and

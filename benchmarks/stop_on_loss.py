@@ -1,4 +1,4 @@
-"""Distance the robot travels after a `kill -9` of the steerer at full speed (issue 9, finding 6).
+"""Distance the robot travels after a `kill -9` of the steerer at full speed.
 
 Realtime, DIDI, the services as processes: `lejon run --services drive-model,rcx-sim` and
 `lejon run --services steerer`. Each run drives a long TRANSLATE at power 7, kills the steerer

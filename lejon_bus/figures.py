@@ -1,4 +1,4 @@
-"""Figures → steering parameters (seed tables 1.3–1.5, eq. 1.3.1) and target poses."""
+"""Figures → steering parameters (the report's tables 1.3–1.5, eq. 1.3.1) and target poses."""
 
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ def velocity(profile: DriveParameters, power: int) -> float:
 
 
 def nearest_power(profile: DriveParameters, v: float) -> int:
-    """P = argmin_P |v(P) − v| (seed 1.3.3); the lowest such level on a tie."""
+    """P = argmin_P |v(P) − v| (report 1.3.3); the lowest such level on a tie."""
     levels = range(profile.power_min, profile.power_max + 1)
     return min(levels, key=lambda p: abs(velocity(profile, p) - v))
 
@@ -76,7 +76,7 @@ def reference(figure: Primitive, start: Pose = ORIGIN) -> LegReference:
 
 
 def plan(figure: Primitive, profile: DriveParameters, field: str = "figure") -> SteeringParameters:
-    """The steering parameters of one figure (seed table 1.2, set in state SETUP), with its ideal
+    """The steering parameters of one figure (the report's tables 1.2, set in state SETUP), with its ideal
     path from where it starts (`reference`)."""
     return msgspec.structs.replace(_plan(figure, profile, field), reference=reference(figure))
 
@@ -127,7 +127,7 @@ def _plan(figure: Primitive, profile: DriveParameters, field: str) -> SteeringPa
 def target_pose(figure: Primitive) -> Pose:
     """The pose the figure should end at, relative to its start (tables 1.3–1.5).
 
-    For a right curve the seed's (R sin θ, R(1 − cos θ), θ) is mirrored: (R sin|θ|, −R(1 − cos θ), θ).
+    For a right curve the 2006 report's (R sin θ, R(1 − cos θ), θ) is mirrored: (R sin|θ|, −R(1 − cos θ), θ).
     """
     if isinstance(figure, Translate):
         return Pose(figure.distance_cm, 0.0, 0.0)

@@ -42,7 +42,7 @@ def ticks_per_degree(axle_cm: float, tpc: float) -> float:
 
 @dataclass(frozen=True)
 class Constants:
-    """The derived odometric constants of one profile (seed 1.2.2, 1.2.3)."""
+    """The derived odometric constants of one profile (report 1.2.2, 1.2.3)."""
 
     axle_cm: float
     """The axle the navigator computes with: the profile's effective axle, or the nominal one."""

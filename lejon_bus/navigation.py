@@ -1,17 +1,17 @@
 """Paths in their own frame, goto, and MoveMentor: what to steer next, from where the robot is.
 
-The seed's figures are relative to their start (1.3.3), so an error of one figure carries into
+The 2006 report's figures are relative to their start (1.3.3), so an error of one figure carries into
 every later one: the closed course of `lejon demo` ended 48 cm from its start. Here a path is
 relative to *its* start: figure k is steered to its commanded end pose, the composition of the
 commanded figures 0..k from the path's start, from wherever the robot really is (`Leg.start`, the
-odometric pose in the leg's commanded start frame). A path may keep the seed's rule
+odometric pose in the leg's commanded start frame). A path may keep the 2006 report's rule
 (`frame = "figure"`): each figure then starts as if the robot were where it stopped.
 
 A `goto` figure is planned from TRANSLATE, ROTATE and CURVE as the leJOS NXJ Navigator's goTo:
 turn to face the target, drive to it, turn to the commanded heading (when one is given), each
 leg from the commanded pose the previous one ends at.
 
-MoveMentor (seed 3.3.1): after a figure, while its odometric end pose is off the commanded one by
+MoveMentor (report 3.3.1): after a figure, while its odometric end pose is off the commanded one by
 more than the tolerance (by default the quantisation limits q_s and q_θ, eq. 1.2.9–1.2.10),
 small correction moves, at most `max_moves`. Pure: no I/O, no clock.
 """
@@ -300,7 +300,7 @@ class PathNavigator:
         end = FigureEnd(self.index, self.pose, self._moves, error, move is None)
         self.index += 1
         if not self.done:
-            if self.frame == "figure":  # the seed's rule: from where the robot stopped
+            if self.frame == "figure":  # the 2006 report's rule: from where the robot stopped
                 self._legs = legs_of(self.figures[self.index], self.pose)
             elif self._planned is not None:
                 self._legs = self._planned[self.index]

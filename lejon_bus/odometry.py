@@ -1,4 +1,4 @@
-"""Odometric pose from wheel tick increments (seed 1.3.2), for one robot or a batch of N.
+"""Odometric pose from wheel tick increments (report 1.3.2), for one robot or a batch of N.
 
 Ticks here are signed travel ticks of each wheel (forward positive), after the rotation
 sensors' counting direction has been applied.
@@ -16,7 +16,7 @@ from lejon_bus.kinematics import Constants, FloatArray, arc_step
 
 class OdometryMethod(StrEnum):
     SEED = "seed"
-    """Exactly as the seed writes 1.3.2: x(n) = Σ ds(i) cos θ(i), with the heading after the step."""
+    """Exactly as the 2006 report writes 1.3.2: x(n) = Σ ds(i) cos θ(i), with the heading after the step."""
     ARC = "arc"
     """Exact arc per sample (constant v, ω in between): the better default."""
 
@@ -38,7 +38,7 @@ class PoseArrays:
 def increments(
     d_left: FloatArray | float, d_right: FloatArray | float, constants: Constants
 ) -> tuple[FloatArray, FloatArray]:
-    """ds = (dT_r + dT_l)/(2 TPC), dθ = (dT_r − dT_l)/(l · TPC) (seed 1.3.2); each wheel's ticks
+    """ds = (dT_r + dT_l)/(2 TPC), dθ = (dT_r − dT_l)/(l · TPC) (report 1.3.2); each wheel's ticks
     weighted by its diameter / the nominal one (per-wheel TPC, UMBmark; 1.0 by default)."""
     left = np.asarray(d_left, dtype=np.float64) * constants.left_scale
     right = np.asarray(d_right, dtype=np.float64) * constants.right_scale

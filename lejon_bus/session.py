@@ -18,7 +18,7 @@ the file is the base and only the options given explicitly override it.
 
 zenoh's low-latency unicast transport is not offered: it has no fragmentation (a SubmitPath of
 ~1000 figures cannot be sent) and a three-process lockstep on it hung in 1 of 6 runs here
-(docs/benchmarks.md); a `--zenoh-config` file can still turn it on, at the user's risk.
+(docs/tools/bench.md); a `--zenoh-config` file can still turn it on, at the user's risk.
 """
 
 from __future__ import annotations

@@ -22,7 +22,7 @@ def require_finite(**values: float) -> None:
 
 
 class Pose(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    """A pose (x, y, θ) in cm and degrees; θ unwrapped, positive = counter-clockwise (seed 1.2.1)."""
+    """A pose (x, y, θ) in cm and degrees; θ unwrapped, positive = counter-clockwise (report 1.2.1)."""
 
     x_cm: float = 0.0
     y_cm: float = 0.0

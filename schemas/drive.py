@@ -1,4 +1,4 @@
-"""Clients ↔ drive-model: submit, control, state, reports and events (seed 3.1, 3.3.1)."""
+"""Clients ↔ drive-model: submit, control, state, reports and events (report 3.1, 3.3.1)."""
 
 from __future__ import annotations
 
@@ -150,7 +150,7 @@ class DriveState(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 
 
 class MotionReport(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    """Published every time base while a figure runs (seed 3.3.1)."""
+    """Published every time base while a figure runs (report 3.3.1)."""
 
     command_id: str
     figure_index: NonNegativeInt
@@ -170,7 +170,7 @@ TERMINAL_EVENTS: frozenset[str] = frozenset({"finished", "cancelled", "failed"})
 
 
 class MotionEvent(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    """On `.../drive/event/<kind>`; `finished` is the seed's MotionFinishedEvent."""
+    """On `.../drive/event/<kind>`; `finished` is the 2006 report's MotionFinishedEvent."""
 
     kind: EventKind
     command_id: str
@@ -183,7 +183,7 @@ class MotionEvent(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """`finished`: the RCX sample at which the steerer saw the target ticks (the `seq` of
     `rcx/truth`, to compare the odometric with the true end pose); None for the other kinds."""
     corrections: NonNegativeInt = 0
-    """`finished`: MoveMentor's correction moves driven after the figure (seed 3.3.1)."""
+    """`finished`: MoveMentor's correction moves driven after the figure (report 3.3.1)."""
     residual: Pose | None = None
     """`finished`: the odometric end pose against the commanded one, in the commanded end's
     frame (along, across, heading); when it is outside MoveMentor's tolerance the reason says so."""

@@ -1,4 +1,4 @@
-"""Figures (seed 1.3.3, tables 1.3–1.5): what a client asks the robot to drive.
+"""Figures (report 1.3.3, tables 1.3–1.5): what a client asks the robot to drive.
 
 Profile-independent rules (finite, non-zero, power not negative) are checked here, when a
 figure is built or decoded; the rules that depend on the robot (radius >= l/2, power within the
@@ -13,7 +13,7 @@ from schemas.common import NonNegativeInt, require_finite
 
 
 class Translate(msgspec.Struct, frozen=True, tag="translate", tag_field="type", forbid_unknown_fields=True):
-    """Drive straight; a negative distance drives backwards (beyond the seed)."""
+    """Drive straight; a negative distance drives backwards (beyond the 2006 report)."""
 
     distance_cm: float
     power: NonNegativeInt | None = None
@@ -27,7 +27,7 @@ class Translate(msgspec.Struct, frozen=True, tag="translate", tag_field="type", 
 
 
 class Rotate(msgspec.Struct, frozen=True, tag="rotate", tag_field="type", forbid_unknown_fields=True):
-    """Point rotation; positive = left (counter-clockwise), as the seed's θ."""
+    """Point rotation; positive = left (counter-clockwise), as the 2006 report's θ."""
 
     angle_deg: float
     power: NonNegativeInt | None = None

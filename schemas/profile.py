@@ -1,4 +1,4 @@
-"""The robot profile (seed 3.3.1 `DriveParameters`, appendix A), as shipped in TOML files."""
+"""The robot profile (report 3.3.1 `DriveParameters`, appendix A), as shipped in TOML files."""
 
 from __future__ import annotations
 
@@ -78,7 +78,7 @@ class Control(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 
 
 class MoveMentorSettings(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    """MoveMentor (seed 3.3.1): correction moves after a figure until its odometric end pose is
+    """MoveMentor (report 3.3.1): correction moves after a figure until its odometric end pose is
     within tolerance; None tolerances are the quantisation limits q_s and q_θ (eq. 1.2.9–1.2.10)."""
 
     enabled: bool = True
@@ -163,7 +163,7 @@ Setpoint2006 = Literal["ideal", "levels"]
 
 class Steerer2006(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """How the 2006 Steerer set up, steered and ended a figure where the report leaves it open:
-    read by the `lejon2006` controller only (issue 10, docs/calibration.md). The defaults are this
+    read by the `lejon2006` controller only (docs/tools/calibrate.md). The defaults are this
     project's first reading; the reading that drives curves like table 4.5 is
     `lejon_bus/profiles/didi2006.toml`. The figure end, the levels and the tie apply to a DD (a
     DDD steers its secondary motor and brakes both at the summed targets)."""
@@ -207,7 +207,7 @@ class DriveParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     name: str
     drive: DriveType
     ticks_nominal: PositiveInt
-    """TICKS nominal of the rotation sensor per turn of its shaft (seed 1.2.2)."""
+    """TICKS nominal of the rotation sensor per turn of its shaft (report 1.2.2)."""
     axle_cm: PositiveFloat
     """l: distance between the wheels' contact points."""
     wheel_diameter_cm: PositiveFloat
@@ -221,7 +221,7 @@ class DriveParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     power_min: NonNegativeInt
     power_max: PositiveInt
     velocity_vector: list[NonNegativeFloat]
-    """Ticks per time base at each power level power_min..power_max (seed 4.1, listing A.1)."""
+    """Ticks per time base at each power level power_min..power_max (report 4.1, listing A.1)."""
     pid: Pid
     ppt1: Ppt1
     controller: ControllerName = "lejon"

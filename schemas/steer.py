@@ -1,4 +1,4 @@
-"""drive-model ↔ steerer (seed 3.3.4): steering parameters, setup/move/pause/cancel, finished."""
+"""drive-model ↔ steerer (report 3.3.4): steering parameters, setup/move/pause/cancel, finished."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ class LegReference(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """The ideal path of a leg, for a controller that steers on the pose (`lejon`).
 
     Given in the leg's commanded start frame: the commanded figure starts at the origin heading
-    along x (seed 1.3.3) and `start` is where the robot really is in that frame, so the figure
+    along x (report 1.3.3) and `start` is where the robot really is in that frame, so the figure
     is steered to its commanded end pose in the path's frame, not relative to where it began.
     """
 
@@ -29,7 +29,7 @@ class LegReference(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 
 
 class SteeringParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    """What the steerer needs to drive one figure (seed table 1.2)."""
+    """What the steerer needs to drive one figure (the report's tables 1.2)."""
 
     target_ticks: WheelPair
     """G_l, G_r >= 0: ticks each wheel must travel."""
@@ -94,7 +94,7 @@ class SteerOdometry(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 
 
 class SteeringFinished(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    """SteeringFinishedEvent (seed 3.3.4): the target ticks are reached and the motors stopped."""
+    """SteeringFinishedEvent (report 3.3.4): the target ticks are reached and the motors stopped."""
 
     seq: NonNegativeInt
     command_id: str

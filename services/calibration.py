@@ -3,7 +3,7 @@
 Runs every cell of tables 4.1 (TRANSLATE, lejon2006) and 4.3 (ROTATE, lejon2006), the published
 columns of table 4.5 (CURVE R = 50 cm, 45° and 180°, lejon2006) and the RotationNavigator
 baseline of tables 4.2/4.4 (open-loop) on a batch of robots, many seeds per
-cell, and sets the simulator's means beside the seed's: M is the measured (here: ground truth)
+cell, and sets the simulator's means beside the 2006 report's: M is the measured (here: ground truth)
 value, B the value the drive computed (here: the steerer's odometry, or the navigator's own
 estimate). Each table runs the stop rule of its 2006 software: lejON's Steerer checked the
 target ticks in its timer (`stop = "sample"`), the RotationNavigator polled the sensors in a
@@ -30,12 +30,12 @@ DISTANCES = (50, 100, 200, 400)
 ANGLES = (45, 90, 180, 360)
 
 SeedCell = tuple[int, float, float | None, float | None]
-"""(power, target, seed M, seed B) of one cell of a seed table."""
+"""(power, target, 2006 M, 2006 B) of one cell of a the report's tables."""
 
 
 @cache
 def seed_table(name: str) -> tuple[Measurement, ...]:
-    """A seed table shipped as package data (services/data/NAME.csv)."""
+    """A the report's tables shipped as package data (services/data/NAME.csv)."""
     return tuple(read_table(name))
 
 
@@ -51,14 +51,14 @@ ROTATE_TOLERANCE_DEG = 10.0
 CURVE_TOLERANCE_CM = 6.0
 CURVE_TOLERANCE_DEG = 12.0
 CURVE_COUNTED = range(2, 8)
-"""Table 4.5's cells counted against the tolerance (issue 10); P0–P1 are shown for their character."""
+"""Table 4.5's cells counted against the tolerance; P0–P1 are shown for their character."""
 
 Pose3 = tuple[float, float, float]
 
 
 @dataclass(frozen=True)
 class CurveCell:
-    """One CURVE of table 4.5: the seed's M and B poses (x cm, y cm, θ °) against the simulator's
+    """One CURVE of table 4.5: the 2006 report's M and B poses (x cm, y cm, θ °) against the simulator's
     means over the seeds."""
 
     power: int
@@ -69,7 +69,7 @@ class CurveCell:
     sim_b: Pose3
 
     def within(self) -> bool:
-        """Every x, y, θ of M and B within ±6 cm / ±12° of the seed's."""
+        """Every x, y, θ of M and B within ±6 cm / ±12° of the 2006 report's."""
         limits = (CURVE_TOLERANCE_CM, CURVE_TOLERANCE_CM, CURVE_TOLERANCE_DEG)
         pairs = zip((*self.sim_m, *self.sim_b), (*self.seed_m, *self.seed_b), limits * 2, strict=True)
         return all(abs(sim - seed) <= limit for sim, seed, limit in pairs)
@@ -77,7 +77,7 @@ class CurveCell:
 
 @dataclass(frozen=True)
 class Cell:
-    """One figure at one power level: simulator means over the seeds against the seed's values."""
+    """One figure at one power level: simulator means over the seeds against the 2006 report's values."""
 
     power: int
     target: float
@@ -103,7 +103,7 @@ class Calibration:
         return max(max(abs(c.sim_m - _f(c.seed_m)), abs(c.sim_b - _f(c.seed_b))) for c in self.translate)
 
     def translate_within(self) -> int:
-        """TRANSLATE cells of table 4.1 whose M and B are both within the target of the seed's."""
+        """TRANSLATE cells of table 4.1 whose M and B are both within the target of the 2006 report's."""
         return sum(
             abs(c.sim_m - _f(c.seed_m)) <= TRANSLATE_TOLERANCE_CM
             and abs(c.sim_b - _f(c.seed_b)) <= TRANSLATE_TOLERANCE_CM
@@ -116,7 +116,7 @@ class Calibration:
         return sum(c.within() for c in counted), len(counted)
 
     def rotate_overshoot(self) -> dict[float, tuple[float, float, float, float]]:
-        """Per angle: mean overshoot over the power levels, (seed M, sim M, seed B, sim B)."""
+        """Per angle: mean overshoot over the power levels, (2006 M, sim M, 2006 B, sim B)."""
         out = {}
         for angle in ANGLES:
             cells = [c for c in self.rotate if c.target == angle]
@@ -236,7 +236,7 @@ def calibrate(profile: DriveParameters, seeds: int = 10, first_seed: int = 0) ->
     translate = [(r.power, r.size, r.m[0], r.b[0]) for r in seed_table("table_4_1")]
     rotate = [(r.power, r.size, r.m[2], r.b[2]) for r in seed_table("table_4_3")]
     open_translate = [(r.power, r.size, r.m[0], r.b[0]) for r in seed_table("table_4_2")]
-    # the navigator's B is the commanded angle, also where the seed did not evaluate M (n.e.)
+    # the navigator's B is the commanded angle, also where the 2006 report did not evaluate M (n.e.)
     open_rotate = [(r.power, r.size, r.m[2], r.size) for r in seed_table("table_4_4")]
     lejon = msgspec.structs.replace(profile, stop="sample")  # the 2006 Steerer's timer (3.3.4)
     nav = navigator_setup(profile, NAVIGATOR_WHEEL_DIAMETER_CM)  # a polling loop: the tick
@@ -255,7 +255,7 @@ def _num(value: float | None) -> str:
 
 
 def markdown(cal: Calibration, command: str = "lejon calibrate") -> str:
-    """The side-by-side tables (seed vs simulator) of docs/calibration.md."""
+    """The side-by-side tables (the 2006 report vs the simulator) of docs/tools/calibrate.md."""
     lines = [
         f"`{command}` — means over {cal.seeds} seeds per cell; "
         "M: measured (here the ground truth), B: computed by the drive (here the odometry).",
@@ -298,7 +298,7 @@ def _pose(p: Pose3) -> str:
 
 
 def _curve_table(cal: Calibration) -> list[str]:
-    """Table 4.5's published columns: seed M/B beside sim M/B (x cm, y cm, θ °), ✓/✗ per cell."""
+    """Table 4.5's published columns: 2006 M/B beside sim M/B (x cm, y cm, θ °), ✓/✗ per cell."""
     angles = sorted({c.angle for c in cal.curve})
     head = "| P | " + " | ".join(f"{a:g}° seed M | sim M | seed B | sim B | within" for a in angles)
     lines = [

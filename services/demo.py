@@ -1,4 +1,4 @@
-"""`lejon demo`: the embedded daemon and a client driving a closed test course (seed 4.3, fig. 4.2).
+"""`lejon demo`: the embedded daemon and a client driving a closed test course (report 4.3, fig. 4.2).
 
 The course is a rounded rectangle driven counter-clockwise: four straights, three quarter curves
 and, at the last corner, a point rotation, so it holds every figure of the lejON API and ends where
@@ -7,7 +7,7 @@ it started. The client subscribes to the events, the reports and the simulator's
 vs true end pose per figure, and plots both tracks to a PNG.
 
 The true end pose of a figure is the truth of the sample after the steerer's finished one (`seq +
-1`): the motors stopped on that sample, so the robot has coasted for one time base, as the seed's
+1`): the motors stopped on that sample, so the robot has coasted for one time base, as the 2006 report's
 measurements take the pose where the robot came to rest (and as the in-process harness does).
 """
 

@@ -1,6 +1,6 @@
-"""What `lejon eval` prints: the seed's tables (chapter 4.2), the JSON document, the README table.
+"""What `lejon eval` prints: the 2006 report's tables (chapter 4.2), the JSON document, the README table.
 
-The seed set, per figure and size, one line per power level: M, the measured (here the true) end
+The 2006 report set out, per figure and size, one line per power level: M, the measured (here the true) end
 pose, beside B, the pose the drive computed (here the odometric one). We keep that layout, one line
 per controller and power level, and add the three errors of `services.evaluation` (truth,
 odometry, control: position cm and heading °) and the figure's time and correction moves. Pure:
@@ -30,7 +30,7 @@ SUMMARY_HEADER = (
 
 
 def figure_label(figure: str, size: float) -> str:
-    """The figure as the seed names it: TRANSLATE 100 cm, ROTATE 90°, CURVE R = 50 cm, 90°."""
+    """The figure as the 2006 report names it: TRANSLATE 100 cm, ROTATE 90°, CURVE R = 50 cm, 90°."""
     if figure == "translate":
         return f"TRANSLATE {size:g} cm"
     if figure == "rotate":
@@ -64,7 +64,7 @@ def _order(rows: Sequence[Row]) -> list[Row]:
 
 
 def tables(rows: Sequence[Row]) -> list[str]:
-    """The seed's layout: a table per figure and size, one line per controller and power level."""
+    """The 2006 report's layout: a table per figure and size, one line per controller and power level."""
     lines: list[str] = []
     ordered = _order(rows)
     groups: list[list[Row]] = []

@@ -1,4 +1,4 @@
-"""`lejon eval`: the seed's evaluation (chapter 4.2) as a product feature.
+"""`lejon eval`: the 2006 report's evaluation (chapter 4.2) as a product feature.
 
 Every cell (controller × figure × size × power level) drives `runs` simulated robots (seeds
 S..S+runs−1, each robot its own E_d, E_b and motor spread) through the same engine, controllers
@@ -41,7 +41,7 @@ SIZES: dict[FigureName, tuple[float, ...]] = {
     "course": (0.0,),
 }
 CURVE_RADIUS_CM = 50.0
-"""The seed's curve table 4.5 drives R = 50 cm."""
+"""The 2006 report's curve table 4.5 drives R = 50 cm."""
 
 
 @dataclass(frozen=True)
@@ -89,9 +89,9 @@ class Row:
     runs: int
     target: Pose
     truth: Pose
-    """Mean true end pose (the seed's M)."""
+    """Mean true end pose (the 2006 report's M)."""
     odometry: Pose
-    """Mean odometric end pose (the seed's B)."""
+    """Mean odometric end pose (the 2006 report's B)."""
     truth_error: Errors
     odometry_error: Errors
     control_error: Errors

@@ -59,7 +59,7 @@ TOLERANCE = {"x_cm": 3.0, "y_cm": 3.0, "theta_deg": 10.0}
 """A cell's value is met within ±this: the calibration targets (±3 cm, ±10°)."""
 
 CURVE_TOLERANCE = {"x_cm": CURVE_TOLERANCE_CM, "y_cm": CURVE_TOLERANCE_CM, "theta_deg": CURVE_TOLERANCE_DEG}
-"""A CURVE's values are met within ±this (±6 cm, ±12°): the target of table 4.5 in issue 10,
+"""A CURVE's values are met within ±this (±6 cm, ±12°): the target of table 4.5,
 as `lejon calibrate` counts it; a curve's end pose scatters more than a line's."""
 
 

@@ -1,10 +1,10 @@
-"""Measurement tables: end poses of figures driven by a robot, as CSV (docs/calibration.md).
+"""Measurement tables: end poses of figures driven by a robot, as CSV (docs/reference/measurements.md).
 
 One row per cell: the figure (`translate`, `rotate`, `curve`), its size (cm, degrees, or
 "RADIUS ANGLE" for a curve), the power level, the software that drove it (a steerer controller
-or `rotation-navigator`, the LeJOS baseline of the seed's tables 4.2/4.4), the stop rule, the
+or `rotation-navigator`, the LeJOS baseline of the 2006 report's tables 4.2/4.4), the stop rule, the
 measured (M) and the drive's computed (B) end pose x/y/θ relative to the start (empty: not
-measured), and the number of runs averaged. Lines starting with `#` are comments. The seed's
+measured), and the number of runs averaged. Lines starting with `#` are comments. The 2006 report's
 tables ship as package data (`services/data/table_4_N.csv`). Parsing is pure; `read_table`
 reads a file or a shipped table.
 """
@@ -23,7 +23,7 @@ from schemas.figures import Curve, Rotate, Translate
 from schemas.profile import ControllerName, StopRule
 
 Software = ControllerName | Literal["rotation-navigator"]
-"""A steerer controller, or the LeJOS RotationNavigator of the seed's baseline (open loop, its
+"""A steerer controller, or the LeJOS RotationNavigator of the 2006 report's baseline (open loop, its
 own wheel diameter and estimate: services.calibration.navigator_setup)."""
 
 COLUMNS = (
@@ -43,7 +43,7 @@ COLUMNS = (
 POSE = ("x_cm", "y_cm", "theta_deg")
 SHIPPED = ("table_4_1", "table_4_2", "table_4_3", "table_4_4", "table_4_5")
 SEED_TABLES = SHIPPED[:4]
-"""`--measurements seed`: the seed's tables 4.1-4.4 (4.5 is the curve, part 1 of issue 10)."""
+"""`--measurements seed`: the 2006 report's tables 4.1-4.4 (4.5 is the curve table)."""
 
 _DATA = resources.files("services") / "data"
 _SOFTWARE: tuple[str, ...] = (*get_args(ControllerName), "rotation-navigator")
@@ -172,6 +172,6 @@ def read_table(name_or_path: str) -> list[Measurement]:
 
 
 def read_tables(names: list[str]) -> list[Measurement]:
-    """Several tables in order; `seed` stands for the seed's tables 4.1-4.4."""
+    """Several tables in order; `seed` stands for the 2006 report's tables 4.1-4.4."""
     expanded = [t for n in names for t in (SEED_TABLES if n == "seed" else (n,))]
     return [row for name in expanded for row in read_table(name)]

@@ -15,7 +15,7 @@ of gravity x_cw, x_ccw of the n return errors of each direction, α = (x_cw + x_
 β = (x_cw − x_ccw) / (−4L) (radians), R = (L/2) / sin(β/2), E_d = (R + b/2) / (R − b/2),
 E_b = 90° / (90° − α). It is first order, uses x only, and assumes the odometry drove a perfect
 square; on the simulated robots without slip it misses E_b by up to 1.5‰ (NXT) and 11‰ (DIDI),
-more than the 20 % of a typical |E_b − 1| of 3‰ (docs/calibration.md).
+more than the 20 % of a typical |E_b − 1| of 3‰ (docs/tools/umbmark.md).
 
 The *exact* estimate (`exact_geometry`, the default): each run's figures as the odometry measured
 them (one arc per figure: its path length and heading change), each wheel's travel rescaled by a
@@ -308,7 +308,7 @@ def scatter(residuals: FloatArray, blocks: Sequence[tuple[int, int]]) -> FloatAr
     group has fewer than LONG_RUN_MIN_RUNS runs. The variance of a sum of n chained runs' errors
     is n·(γ0 + 2·γ1): what weighs a group's mean. No correlations between x, y and θ: weighted by
     the full covariance, the fit leaned on combinations of them the model gets less right, and its
-    E_b was further off the simulator's (docs/calibration.md)."""
+    E_b was further off the simulator's (docs/tools/umbmark.md)."""
     r = residuals
     n, d = r.shape
     dof = max(n - 1, 1)

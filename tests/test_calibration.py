@@ -1,4 +1,4 @@
-"""The calibration against the seed's tables: docs/tools/calibrate.md shows what `lejon calibrate` prints."""
+"""Calibration against the 2006 report's tables: docs/tools/calibrate.md shows what `lejon calibrate` says."""
 
 from __future__ import annotations
 

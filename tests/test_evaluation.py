@@ -1,4 +1,4 @@
-"""`lejon eval`: the evaluation maths against hand-computed cases, the seed's table layout, the JSON
+"""`lejon eval`: the evaluation maths against hand-computed cases, the 2006 report's table layout, the JSON
 keys and the plots of the command at a tiny size."""
 
 from __future__ import annotations

@@ -35,7 +35,7 @@ HEADER = ",".join(COLUMNS)
 def test_the_shipped_seed_tables_hold_every_cell() -> None:
     t41, t42, t43, t44, t45 = (read_table(f"table_4_{n}") for n in range(1, 6))
     assert (len(t41), len(t42), len(t43), len(t44), len(t45)) == (32, 16, 32, 32, 16)
-    # spot checks against the printed tables (seed 4.2) and issue 10's curve columns
+    # spot checks against the printed tables (report 4.2) and table 4.5's published columns
     cell = next(r for r in t41 if r.power == 2 and r.size == 50)
     assert (cell.m, cell.b, cell.controller, cell.stop, cell.runs) == (
         (58.6, None, None),
@@ -162,7 +162,7 @@ def test_the_loss_counts_cells_or_means_over_the_power_levels_by_hand() -> None:
 
 
 def test_a_curve_cell_is_judged_within_six_cm_and_twelve_degrees() -> None:
-    # table 4.5's target (issue 10), as `lejon calibrate` counts it; a line keeps ±3 cm, ±10°
+    # table 4.5's target, as `lejon calibrate` counts it; a line keeps ±3 cm, ±10°
     seed_m, seed_b = (41.2, 17.8, 48.4), (38.0, 20.8, 42.8)
     curve = Measurement(Curve(50, 45, power=4), "lejon2006", "sample", seed_m, seed_b, 5)
     line_m, line_b = (106.4, None, None), (105.4, None, None)

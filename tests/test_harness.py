@@ -140,7 +140,7 @@ def test_cli_simulate_json(capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_cli_simulate_stop_rule(capsys: pytest.CaptureFixture[str]) -> None:
     args = ["simulate", "rotate", "90", "--power", "7", "--no-noise", "--no-correct"]
-    args += ["--controller", "lejon2006", "--json"]  # the seed's Steerer: stop on the target tick
+    args += ["--controller", "lejon2006", "--json"]  # the 2006 report's Steerer: stop on the target tick
     tick = json.loads(run_cli([*args, "--stop", "tick"], capsys)[1])
     sample = json.loads(run_cli([*args, "--stop", "sample"], capsys)[1])
     assert tick == json.loads(run_cli(args, capsys)[1])  # tick is DIDI's own

@@ -1,4 +1,4 @@
-"""The seed's odometric constants (1.2.5–1.2.10) for DIDI, computed by hand from appendix A."""
+"""The 2006 report's odometric constants (1.2.5–1.2.10) for DIDI, computed by hand from appendix A."""
 
 import math
 

@@ -168,7 +168,7 @@ def test_without_noise_the_closed_course_closes_in_odometry_within_the_quantisat
 
 
 def test_the_seed_frame_lets_errors_carry_into_the_next_figure() -> None:
-    # frame = "figure" (seed 1.3.3): each figure from where the last ended; the course then does
+    # frame = "figure" (report 1.3.3): each figure from where the last ended; the course then does
     # not close, in odometry either, where the path frame closes it (test above)
     seed_rule = simulate(DIDI, COURSE, noise=False, controller="lejon2006", correct=False, frame="figure")
     path_rule = simulate(DIDI, COURSE, noise=False, controller="lejon2006", correct=False, frame="path")

@@ -1,4 +1,4 @@
-"""Odometry of seed 1.3.2, both the seed's sum and the exact arc, with property tests."""
+"""The odometry of the 2006 report's 1.3.2, both its sum and the exact arc, with property tests."""
 
 import math
 from collections.abc import Sequence

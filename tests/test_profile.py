@@ -1,4 +1,4 @@
-"""Robot profiles: the shipped ones carry the seed's values; bad values name field and rule."""
+"""Robot profiles: the shipped ones carry the 2006 report's values; bad values name field and rule."""
 
 from pathlib import Path
 

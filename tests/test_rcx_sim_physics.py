@@ -257,7 +257,7 @@ def test_a_negative_stop_after_is_refused_and_changes_nothing() -> None:
 
 
 def test_a_stalled_motor_stops_its_wheel_and_the_robot_pivots_about_it() -> None:
-    # fault injection (issue 9): the left motor jams mid-run; the right wheel drives on, the left
+    # fault injection: the left motor jams mid-run; the right wheel drives on, the left
     # sensor stops counting, and the axle midpoint moves on a circle of radius l/2 about the left wheel
     sim = RcxSimBatch(DIDI, [0], noise=False)
     drive = np.full((1, 2), FORWARD, dtype=np.int64)

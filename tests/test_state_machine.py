@@ -1,4 +1,4 @@
-"""The DriveModel's motion state machine against the seed's use cases (3.1) and states (3.3.3)."""
+"""The DriveModel's motion state machine against the 2006 report's use cases (3.1) and states (3.3.3)."""
 
 import pytest
 from hypothesis import given
@@ -6,7 +6,7 @@ from hypothesis import strategies as st
 
 from services.drive_model.state_machine import Action, State, TransitionError, next_state
 
-# The seed's pre- and postconditions, written out once more by hand from chapter 3.1.
+# The 2006 report's pre- and postconditions, written out once more by hand from chapter 3.1.
 EXPECTED = {
     (State.IDLE, Action.SETUP): State.SETUP,  # set up a motion: nothing running, paused or set up
     (State.SETUP, Action.START): State.MOVING,  # start a motion: a command was set up

@@ -1,4 +1,4 @@
-"""The 2006 Steerer's reading (`[steerer2006]`, issue 10): hand-computed cases of each rule."""
+"""The 2006 Steerer's reading (`[steerer2006]`): hand-computed cases of each rule."""
 
 from __future__ import annotations
 

@@ -19,7 +19,7 @@ from services.rcx_sim.core import RcxSimCore
 from services.steerer.core import Phase, SteererBusy, SteererCore, SteererStateError, SteerStep
 
 DIDI = msgspec.structs.replace(load_profile("didi"), controller="lejon2006")
-"""These tests pin the seed's Steerer (3.3.2): its target-tick stop and its drift PID; the lejon
+"""These tests pin the 2006 report's Steerer (3.3.2): its target-tick stop and its drift PID; the lejon
 controller has its own tests (tests/test_lejon_controller.py)."""
 
 
@@ -229,7 +229,7 @@ def test_pause_then_resume_ends_where_the_uninterrupted_figure_ends(
 
 @pytest.mark.parametrize(("when", "float_steps"), PAUSES)
 def test_a_paused_curve_ends_on_its_target_ticks(when: float, float_steps: int) -> None:
-    # Both wheels end within one tick; the path between does not: the seed's controller holds a
+    # Both wheels end within one tick; the path between does not: the 2006 report's controller holds a
     # drift *per time base*, and while the motors float the wheels coast off the curve's ratio.
     ends_within_one_tick(Curve(40, 120, power=6), when, float_steps)
 

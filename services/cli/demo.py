@@ -1,4 +1,4 @@
-"""`lejon demo`: the README's main command (the embedded daemon drives the seed 4.3 test course)."""
+"""`lejon demo`: the README's main command (the embedded daemon drives the 2006 report's 4.3 test course)."""
 
 from __future__ import annotations
 

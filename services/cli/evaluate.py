@@ -1,4 +1,4 @@
-"""`lejon eval`: the seed's evaluation (4.2) on batches of simulated robots, in process, no bus."""
+"""`lejon eval`: the 2006 report's evaluation (4.2) on batches of simulated robots, in process, no bus."""
 
 from __future__ import annotations
 

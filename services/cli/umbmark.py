@@ -63,7 +63,7 @@ TRUTH_WAIT_S = 5.0
 RUNS = 80
 """Runs per direction by default: the simulated NXT's slip scatters a 100 cm square's return
 position by ~3.3 cm per run, so 80 runs bring E_max,syst down 13× (5 runs: 2.8×), E_d within
-20 % on all of 20 robots (docs/calibration.md); ~34 min of driving for an NXT, 41 for DIDI."""
+20 % on all of 20 robots (docs/tools/umbmark.md); ~34 min of driving for an NXT, 41 for DIDI."""
 ASK_RUNS = 5
 """Runs per direction by default when a person measures each end with a tape: Borenstein and
 Feng's five (2 × 5 measurements; the printed standard errors say what they pin down)."""

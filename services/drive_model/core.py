@@ -1,4 +1,4 @@
-"""The drive-model core (seed 3.1 use cases, 3.3.3 states): a FIFO of figure paths, one figure at a time.
+"""The drive-model core (report 3.1 use cases, 3.3.3 states): a FIFO of figure paths, one figure at a time.
 
 Pure and deterministic: each call takes one input (a client request, a steerer message, a presence
 change) and returns the reply and the effects to publish, in order. The bus adapter (`service.py`)
@@ -83,7 +83,7 @@ _MOTION_STATE: dict[State, MotionState] = {
 
 
 class DriveModelCore:
-    """The seed's DriveModel/DDModel, with a queue of paths in front of it."""
+    """The 2006 report's DriveModel/DDModel, with a queue of paths in front of it."""
 
     def __init__(
         self,

@@ -159,7 +159,7 @@ class DriveModelService:
 
     def _follow_samples(self) -> None:
         """Subscribe to `rcx/sensors` while the coast is accounted, undeclare once it is not: a
-        sample per time base cost the drive-model more than half its CPU (docs/benchmarks.md)."""
+        sample per time base cost the drive-model more than half its CPU (docs/tools/bench.md)."""
         wanted = self._coast.accounting and not self.bus.closed
         if wanted and self._samples is None:
             self._samples = self.bus.subscribe(self.keys.sensors, SensorSample)

@@ -1,4 +1,4 @@
-"""The motion state machine of the DriveModel (seed 3.1, 3.3.3, figs. 1.5 and 3.4).
+"""The motion state machine of the DriveModel (report 3.1, 3.3.3, figs. 1.5 and 3.4).
 
 Pure: a transition table and a function; the service keeps the state.
 """
@@ -59,7 +59,7 @@ class TransitionError(Exception):
 
 
 def next_state(state: State, action: Action) -> State:
-    """The state after `action`, or TransitionError if the seed's precondition does not hold."""
+    """The state after `action`, or TransitionError if the 2006 report's precondition does not hold."""
     try:
         return TRANSITIONS[(state, action)]
     except KeyError:

@@ -6,7 +6,7 @@ compiled internal steps, `normals`), so robot i of a batch is the same robot as 
 with its seed. Wheel positions and speeds are in ticks (TICKS#
 per wheel turn, eq. 1.2.5), ground travel in cm; every parameter is in the profile's `[sim]`.
 
-Motors (seed 1.3.3): a power level sets torque, not speed. A driven wheel approaches the PPT1
+Motors (report 1.3.3): a power level sets torque, not speed. A driven wheel approaches the PPT1
 speed of its level under load (eq. 1.3.4, scaled by battery and the motor's gain) with a
 first-order lag; floating it decelerates at a constant rate (friction), braked (stop) at a
 constant rate plus the short-circuited motor's back-EMF, which is proportional to the speed:

@@ -1,4 +1,4 @@
-"""The drift controllers (seed 1.3.4): each turns the drift error e into a power offset dP.
+"""The drift controllers (report 1.3.4): each turns the drift error e into a power offset dP.
 
 A controller is one small piece: the compensator (the discrete PID of eq. 1.2.12, or none) and
 the gain K_r that scales its output u into power levels, dP = K_r · u. How dP moves the motors
@@ -18,7 +18,7 @@ from schemas.profile import ControllerName, DriveParameters, Pid, Steerer2006
 from services.steerer.lejon import BoolArray, LejonController
 
 CONCEPT_PID = Pid(kp=1.0, ki=0.57, kd=0.15)
-"""Table 1.7: the PID constants of the seed's MuPAD simulation of the PPT1 concept."""
+"""Table 1.7: the PID constants of the 2006 report's MuPAD simulation of the PPT1 concept."""
 
 
 @dataclass
@@ -73,7 +73,7 @@ def linear_gain(profile: DriveParameters) -> float:
 
 @dataclass(frozen=True)
 class Lejon2006:
-    """The seed's implemented controller (remark 1.3.2): one PID with the profile's constants
+    """The 2006 report's implemented controller (remark 1.3.2): one PID with the profile's constants
     (DIDI {1.56, 0.48, 0.8}, appendix A) and a linear plant model, K_r = Δp/Δv. `reading` is how
     the 2006 Steerer set up and ended a figure where the report leaves it open (the profile's
     `[steerer2006]`); the engine applies it."""
@@ -106,7 +106,7 @@ def ppt1_gain(profile: DriveParameters, power: FloatArray) -> FloatArray:
 
 @dataclass(frozen=True)
 class Ppt1Controller:
-    """The seed's concept controller (1.3.4): the PID of table 1.7 with K_r scheduled from the
+    """The 2006 report's concept controller (1.3.4): the PID of table 1.7 with K_r scheduled from the
     PPT1 plant at the regulated motor's operating point (eq. 1.3.5)."""
 
     profile: DriveParameters

@@ -1,4 +1,4 @@
-"""The seed's Steerer + PIDController as a pure, reactive core: one sample in, one command out.
+"""The 2006 report's Steerer + PIDController as a pure, reactive core: one sample in, one command out.
 
 It is the N = 1 facade over `SteererEngine` and adds what one robot on the bus needs: the figure's
 identity, the phases set up / moving / paused, and the wire messages.
@@ -24,7 +24,7 @@ from services.steerer.lejon import LejonController
 
 
 class SteererStateError(RuntimeError):
-    """A steer command that does not fit the steerer's phase (seed 3.1 exceptions)."""
+    """A steer command that does not fit the steerer's phase (report 3.1 exceptions)."""
 
 
 class SteererBusy(SteererStateError):

@@ -1,4 +1,4 @@
-"""The steerer's periodic task (seed 3.3.2 `Steerer`) for a batch of N robots at once.
+"""The steerer's periodic task (report 3.3.2 `Steerer`) for a batch of N robots at once.
 
 Per sample: odometry (1.3.2), target-tick check, drift error (eq. 1.3.2), controller, actuation.
 Pure and deterministic: arrays in, arrays out; `SteererCore` is its N = 1 facade.
@@ -16,7 +16,7 @@ reaches the summed targets. The figure is finished on the first sample after bot
 braked that shows no tick change: the coasting belongs to the figure's odometry.
 
 The `lejon2006` controller carries the profile's reading of the 2006 Steerer (`[steerer2006]`,
-docs/calibration.md), which the engine applies: `figure_end = "first"` brakes both motors on the
+docs/tools/calibrate.md), which the engine applies: `figure_end = "first"` brakes both motors on the
 first sample that shows a wheel at its target (under the `tick` rule the brick brakes that wheel
 on its tick and the other one follows on that sample); `below_power_min = "clamp"` keeps
 Algorithm 1's levels within power_min..power_max instead of floating a motor; `level_tie =

@@ -2,7 +2,7 @@
 
 The 2006 controller regulates the drift velocity (eq. 1.3.2) and brakes each wheel when its
 count reaches the target, so everything the odometry learns along the way is wasted: a heading
-error stays, the coasting after the brake (seed 4.2.2) carries the robot past. This controller
+error stays, the coasting after the brake (report 4.2.2) carries the robot past. This controller
 works on the odometric pose instead, in the leg's commanded frame (`LegReference`), with two
 loops in the manner of Pybricks' drive base, both on time-parametrised references:
 

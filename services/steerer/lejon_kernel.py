@@ -2,7 +2,7 @@
 
 `SteererEngine.step` hands the engine's arrays (raw counts, the pose, the figure's state) and the
 controller's to `step` (through `LejonController.step`), one loop over robots in plain scalar
-arithmetic: the counts, the odometry (seed 1.3.2), the controller's rules
+arithmetic: the counts, the odometry (report 1.3.2), the controller's rules
 (services/steerer/lejon.py says why each is there) and the engine's (a stopped wheel stays
 braked, when a figure is finished). It is the only implementation of that sample: one robot (the
 services) and a batch (the harness, the evaluation) run the same compiled code. Why compiled:
@@ -86,7 +86,7 @@ def _step(
     mode, power and the ticks left to the stop (−1: none, the `sample` stop rule).
 
     The engine's part (`SteererEngine.step`): the counts since the last sample, the odometry
-    (seed 1.3.2, `lejon_bus.odometry`: the arc step, or the seed's form), a stopped wheel stays
+    (report 1.3.2, `lejon_bus.odometry`: the arc step, or the 2006 report's form), a stopped wheel stays
     braked, the figure ends on the first sample after both wheels are braked that shows no tick
     change. odometry: left scale, right scale, TPC, axle cm.
 

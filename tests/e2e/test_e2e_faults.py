@@ -1,4 +1,4 @@
-"""Faults on demand and stalls detected over the bus (issue 9): `lejon fault --block` holds the
+"""Faults on demand and stalls detected over the bus: `lejon fault --block` holds the
 simulated robot; the drive-model fails the figure `stalled` within one second of its time bases,
 with its partial pose, and the motors brake; cleared, the next figure runs."""
 

@@ -164,7 +164,7 @@ async def test_every_bad_input_is_refused_changes_nothing_and_the_next_command_i
         ]:
             reply = await rig.control(payload)
             assert isinstance(reply, Rejected) and reply.field == field, (payload, reply)
-        for request in (Pause(), Resume()):  # nothing moves: the seed's preconditions refuse them
+        for request in (Pause(), Resume()):  # nothing moves: the 2006 report's preconditions refuse them
             reply = await rig.control(request)
             assert isinstance(reply, Rejected) and reply.field == "state"
         # garbage on the internal keys is logged and refused by the services

@@ -1,5 +1,5 @@
 """The fault soak, short: a few hundred commands from three clients while the services are killed
-with SIGKILL and restarted (benchmarks/soak.py; the long run's figures are in docs/reliability.md)."""
+with SIGKILL and restarted (benchmarks/soak.py; the long run's figures are in docs/design/reliability.md)."""
 
 from __future__ import annotations
 
