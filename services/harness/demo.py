@@ -5,7 +5,7 @@ before it submits, then prints one line per event, a table of commanded vs odome
 pose per figure, and plots both tracks to a PNG.
 
 The true end pose of a figure is the truth of the sample after the steerer's finished one (`seq +
-1`): the motors stopped on that sample, so the robot has coasted for one time base, as the seed's
+1`): the motors stopped on that sample, so the robot has coasted for one time base, as the 2006 report's
 measurements take the pose where the robot came to rest (and as the in-process harness does).
 """
 
