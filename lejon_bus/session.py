@@ -2,8 +2,7 @@
 
 Usage::
 
-    add_bus_arguments(parser, "client")            # --connect --listen --zenoh-mode --zenoh-config
-    options = BusOptions.from_args(args, "client")
+    options = BusOptions.for_client(connect=["tcp/127.0.0.1:7447"])
     session = open_session(options)                # zenoh.Session (blocking; close it!)
 
     BusOptions.for_daemon(listen=["tcp/127.0.0.1:0"])   # in code, e.g. tests
@@ -23,7 +22,6 @@ zenoh's low-latency unicast transport is not offered: it has no fragmentation (a
 
 from __future__ import annotations
 
-import argparse
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -59,16 +57,6 @@ class BusOptions:
     def for_client(cls, **kwargs: object) -> BusOptions:
         return cls(role="client", **kwargs)  # type: ignore[arg-type]
 
-    @classmethod
-    def from_args(cls, args: argparse.Namespace, role: BusRole) -> BusOptions:
-        return cls(
-            role=role,
-            mode=args.zenoh_mode,
-            connect=tuple(args.connect or ()),
-            listen=tuple(args.listen or ()),
-            config_file=args.zenoh_config,
-        )
-
     def resolved(self) -> tuple[Mode, list[str], list[str]]:
         """(mode, connect, listen) after the role's defaults; a config file keeps its own."""
         file_based = self.config_file is not None
@@ -94,27 +82,6 @@ class BusOptions:
         if self.config_file:
             out += ["--zenoh-config", str(self.config_file)]
         return out
-
-
-def add_bus_arguments(parser: argparse.ArgumentParser, role: BusRole, listen_flag: str = "--listen") -> None:
-    """The bus options of every command that joins the bus; read back with BusOptions.from_args.
-    `listen_flag`: another name for the zenoh `--listen` where a command's own `--listen` is not
-    zenoh's (e.g. `lejon web --listen HOST:PORT` for HTTP, `--zenoh-listen EP` for zenoh)."""
-    group = parser.add_argument_group("bus (zenoh)")
-    if role == "daemon":
-        listen_help = f"endpoint to listen on (repeatable; default {DEFAULT_ENDPOINT})"
-        connect_help = "endpoint of another peer or router to connect to (repeatable)"
-        mode_help = "zenoh mode (default peer)"
-    else:
-        listen_help = "endpoint to listen on (repeatable; rarely needed by a client)"
-        connect_help = f"endpoint of the daemon or a router (repeatable; default {DEFAULT_ENDPOINT})"
-        mode_help = "zenoh mode (default client)"
-    group.add_argument("--connect", action="append", metavar="EP", help=connect_help)
-    group.add_argument(listen_flag, dest="listen", action="append", metavar="EP", help=listen_help)
-    group.add_argument("--zenoh-mode", choices=MODES, default=None, help=mode_help)
-    group.add_argument(
-        "--zenoh-config", type=Path, default=None, metavar="FILE", help="zenoh json5 config file (the base)"
-    )
 
 
 def make_config(options: BusOptions) -> zenoh.Config:

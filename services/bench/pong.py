@@ -18,7 +18,8 @@ import signal
 
 import zenoh
 
-from lejon_bus.session import BusOptions, add_bus_arguments, open_session
+from lejon_bus.session import BusOptions, open_session
+from services.cli.common import add_bus_arguments, bus_options
 
 PING = "bench/floor/ping"
 PONG = "bench/floor/pong"
@@ -44,7 +45,7 @@ async def serve(options: BusOptions) -> None:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m services.bench.pong", description=__doc__)
     add_bus_arguments(parser, "client")
-    options = BusOptions.from_args(parser.parse_args(argv), "client")
+    options = bus_options(parser.parse_args(argv), "client")
     # the benchmark starts this before its own end listens: keep trying instead of failing at once
     asyncio.run(serve(dataclasses.replace(options, extra={"connect/timeout_ms": "-1"})))
 

@@ -10,16 +10,16 @@ from __future__ import annotations
 import argparse
 import asyncio
 import sys
-from collections.abc import Sequence
 from typing import Any
 
 import msgspec
 
 from lejon_bus.errors import InvalidInput
 from services.bench import suite
+from services.cli.common import ExitCode, Subparsers
 
 
-def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def register(sub: Subparsers) -> None:
     sizes = "; ".join(f"{name}: {b.sizes}" for name, b in suite.BENCHMARKS.items())
     p = sub.add_parser("bench", help="measure latency, throughput and scale on this machine")
     p.add_argument("name", nargs="?", choices=list(suite.BENCHMARKS), help="one benchmark (default: all)")
@@ -45,7 +45,7 @@ def _bench(args: argparse.Namespace) -> int:
     else:
         m = result["machine"]
         print(f"machine: {m.cores} cores, {m.cpu}")
-    return 1 if any(result[name] is None for name in names) else 0
+    return ExitCode.FAILED if any(result[name] is None for name in names) else ExitCode.DONE
 
 
 def _silent(name: str, figures: Any) -> None:
@@ -65,10 +65,3 @@ def _fmt(value: Any) -> str:
     if isinstance(value, float):
         return f"{value:,.0f}" if abs(value) >= 100 else f"{value:.3g}"
     return str(value)
-
-
-def main(argv: Sequence[str]) -> int:
-    """For tests: the same as `lejon bench ARGS`."""
-    from services.cli.main import main as lejon
-
-    return lejon(["bench", *argv])

@@ -10,12 +10,13 @@ from pathlib import Path
 from typing import get_args
 
 from schemas.profile import ControllerName
-from services.cli.client import event_line
+from services.cli.common import ExitCode, Subparsers
+from services.cli.formatting import event_line
 from services.harness import demo
 from services.harness.course import COURSE
 
 
-def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def register(sub: Subparsers) -> None:
     p = sub.add_parser("demo", help="drive the closed test course on the simulated robot, print and plot it")
     p.add_argument("--lockstep", action="store_true", help="simulate as fast as possible (default: realtime)")
     p.add_argument("--out", type=Path, default=Path("lejon-demo.png"), metavar="FILE.png", help="the plot")
@@ -47,9 +48,9 @@ def _demo(args: argparse.Namespace) -> int:
         )
     except demo.DemoFailed as error:
         print(f"lejon demo: {error}", file=sys.stderr)
-        return 1
+        return ExitCode.FAILED
     print()
     print(demo.table(run.rows))
     print(demo.closure(run.rows))
     print(f"plot: {demo.plot(run, COURSE, args.out)}")
-    return 0 if run.rows and all(row.end == "finished" for row in run.rows) else 1
+    return ExitCode.DONE if run.rows and all(row.end == "finished" for row in run.rows) else ExitCode.FAILED

@@ -17,11 +17,12 @@ import zenoh
 from lejon_bus.bridge import Bus, BusError
 from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import Keys
-from lejon_bus.session import BusOptions, add_bus_arguments
+from lejon_bus.session import BusOptions
 from schemas.rcx import RcxFault
+from services.cli.common import ExitCode, Subparsers, add_bus_arguments, bus_options
 
 
-def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def register(sub: Subparsers) -> None:
     p = sub.add_parser("fault", help="inject faults into the simulated RCX (none given: clear them)")
     p.add_argument("--robot", default="didi", metavar="ID")
     p.add_argument("--block", action="store_true", help="hold the robot: its wheels do not turn")
@@ -52,12 +53,12 @@ def _fault(args: argparse.Namespace) -> int:
     except msgspec.ValidationError as error:
         raise InvalidInput.from_msgspec(error) from error
     try:
-        asyncio.run(_send(Keys(args.robot), fault, BusOptions.from_args(args, "client")))
+        asyncio.run(_send(Keys(args.robot), fault, bus_options(args, "client")))
     except zenoh.ZError as error:
         print(f"lejon: cannot join the bus ({str(error).split(' at /')[0].strip()})", file=sys.stderr)
-        return 3
+        return ExitCode.NO_DAEMON
     print(f"fault set on {args.robot}: {msgspec.json.encode(fault).decode()}")
-    return 0
+    return ExitCode.DONE
 
 
 async def _send(keys: Keys, fault: RcxFault, options: BusOptions) -> None:

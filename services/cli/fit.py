@@ -26,9 +26,10 @@ from services.calibration.fit import (
 )
 from services.calibration.measurement_csv import SHIPPED, Measurement, read_tables
 from services.calibration.profile_patch import patch_profile
+from services.cli.common import ExitCode, Subparsers
 
 
-def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def register(sub: Subparsers) -> None:
     p = sub.add_parser("fit", help="fit the simulator's [sim] parameters to a measurement table")
     p.add_argument("--profile", default="didi", metavar="NAME|PATH")
     p.add_argument(
@@ -189,4 +190,4 @@ def _fit(args: argparse.Namespace) -> int:
         except OSError as error:
             raise InvalidInput("out", f"cannot be written ({error.strerror})") from error
         print(f"\nwrote {args.out}", file=sys.stderr)
-    return 0
+    return ExitCode.DONE

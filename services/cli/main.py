@@ -1,48 +1,70 @@
-"""`lejon`: one argparse tree; each concern's commands live in their own module."""
+"""`lejon`: one argparse tree; each command lives in the module of its name (`services/cli/NAME.py`).
+
+Only the module of the command given is imported: `lejon send` loads the client and zenoh, not
+the simulator (numpy, numba), the fit (scipy) or the plots (matplotlib), so the client commands
+run on an install of the client alone. `lejon --help` (or an unknown command) imports them all.
+"""
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 from collections.abc import Sequence
 
 from lejon_bus.errors import InvalidInput
-from services.cli import (
-    bench,
-    client,
-    daemon,
-    demo,
-    evaluate,
-    fault,
-    fit,
-    inspect,
-    router,
-    simulate,
-    umbmark,
-    web,
-)
+from services.cli.common import ExitCode
 
-COMMAND_MODULES = (inspect, client, daemon, demo, simulate, evaluate, fault, web, bench, router, fit, umbmark)
-"""Each module has `register(subparsers)`; a sub-parser sets `func(args) -> exit code`."""
+COMMANDS: dict[str, str] = {
+    "profile": "profile",
+    "plan": "plan",
+    "schema": "schema",
+    "send": "send",
+    "path": "path",
+    "pause": "control",
+    "resume": "control",
+    "cancel": "cancel",
+    "clear": "control",
+    "reset-pose": "control",
+    "state": "state",
+    "status": "status",
+    "watch": "watch",
+    "run": "run",
+    "demo": "demo",
+    "simulate": "simulate",
+    "calibrate": "calibrate",
+    "eval": "eval",
+    "fault": "fault",
+    "web": "web",
+    "bench": "bench",
+    "router": "router",
+    "fit": "fit",
+    "umbmark": "umbmark",
+}
+"""Each command → its module under services.cli, which has `register(subparsers)`; a sub-parser
+sets `func(args) -> exit code`. `control` serves the four requests without an argument."""
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """Every command's parser, or (a known `command`) only that one's: its module alone is imported."""
     parser = argparse.ArgumentParser(
         prog="lejon", description="lejON on a bus: odometric navigation over zenoh"
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for module in COMMAND_MODULES:
-        module.register(sub)
+    modules = [COMMANDS[command]] if command in COMMANDS else list(dict.fromkeys(COMMANDS.values()))
+    for name in modules:
+        importlib.import_module(f"services.cli.{name}").register(sub)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser(argv[0] if argv else None).parse_args(argv)
     try:
         code: int = args.func(args)
     except InvalidInput as error:
         print(f"lejon: invalid {error.field}: {error.rule}", file=sys.stderr)
-        return 2
+        return ExitCode.REFUSED
     return code
 
 

@@ -15,17 +15,18 @@ import threading
 
 import zenoh
 
-from lejon_bus.session import BusOptions, add_bus_arguments, open_session
+from lejon_bus.session import open_session
+from services.cli.common import ExitCode, Subparsers, add_bus_arguments, bus_options
 
 
-def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def register(sub: Subparsers) -> None:
     p = sub.add_parser("router", help="run a bare zenoh router (a fleet's processes connect to it)")
     add_bus_arguments(p, "daemon")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    options = BusOptions.from_args(args, "daemon")
+    options = bus_options(args, "daemon")
     if options.mode is None and options.config_file is None:
         options = dataclasses.replace(options, mode="router")
     stop = threading.Event()
@@ -35,9 +36,9 @@ def run(args: argparse.Namespace) -> int:
         session = open_session(options)
     except zenoh.ZError as error:
         print(f"lejon: cannot start the router: {str(error).split(' at /')[0]}", file=sys.stderr)
-        return 3
+        return ExitCode.NO_DAEMON
     try:
         stop.wait()
     finally:
         session.close()  # type: ignore[no-untyped-call]
-    return 0
+    return ExitCode.DONE

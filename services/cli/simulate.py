@@ -1,4 +1,4 @@
-"""`lejon simulate` and `lejon calibrate`: the steerer and the simulated RCX in process, no bus."""
+"""`lejon simulate`: drive a figure or a path on the simulated robot, in process (no bus)."""
 
 from __future__ import annotations
 
@@ -16,12 +16,12 @@ from lejon_bus.profile import load_profile
 from schemas.common import WheelPair
 from schemas.figures import Figure, FigurePath
 from schemas.profile import ControllerName, StopRule
-from services.calibration.calibrate import calibrate, markdown
-from services.cli.inspect import add_figure_arguments, figure_from_args, pose_dict
+from services.cli.common import ExitCode, Subparsers, add_figure_arguments, figure_from_args
+from services.cli.formatting import pose_dict
 from services.harness.lockstep import FigureResult, SimulationResult, SimulationStuck, simulate
 
 
-def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def register(sub: Subparsers) -> None:
     p = sub.add_parser("simulate", help="drive a figure or a path on the simulated robot (in process)")
     add_figure_arguments(p)
     for action in p._actions:  # the figure is optional here: --path may give the figures instead
@@ -40,18 +40,6 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     add_navigation_arguments(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_simulate)
-
-    p = sub.add_parser("calibrate", help="the simulator against the seed's tables 4.1-4.5 (markdown)")
-    p.add_argument("--profile", default="didi", metavar="NAME|PATH")
-    p.add_argument("--seeds", type=int, default=30, help="robots (seeds K..K+N-1) per table cell")
-    p.add_argument(
-        "--first-seed",
-        type=int,
-        default=0,
-        metavar="K",
-        help="the first robot's seed (default 0; another K: robots held out from a fit's)",
-    )
-    p.set_defaults(func=_calibrate)
 
 
 def add_navigation_arguments(p: argparse.ArgumentParser) -> None:
@@ -136,11 +124,11 @@ def _simulate(args: argparse.Namespace) -> int:
         )
     except SimulationStuck as error:
         print(f"lejon: simulate: {error}", file=sys.stderr)
-        return 1
+        return ExitCode.FAILED
     out = result_dict(result, args.path is not None)
     if args.json:
         print(json.dumps(out, indent=2))
-        return 0
+        return ExitCode.DONE
     for i, fig in enumerate(out.get("figures", [out])):
         if "figures" in out:
             print(f"figure {i}")
@@ -158,19 +146,4 @@ def _simulate(args: argparse.Namespace) -> int:
             print(
                 f"  {key:9} x {pose['x_cm']:8.2f} cm  y {pose['y_cm']:8.2f} cm  θ {pose['theta_deg']:8.2f}°"
             )
-    return 0
-
-
-def _calibrate(args: argparse.Namespace) -> int:
-    if args.seeds < 1:
-        raise InvalidInput("seeds", f"must be at least 1, got {args.seeds}")
-    profile = load_profile(args.profile)
-    command = "lejon calibrate" if args.profile == "didi" else f"lejon calibrate --profile {args.profile}"
-    if args.first_seed < 0:
-        raise InvalidInput("first_seed", f"must be at least 0, got {args.first_seed}")
-    if args.seeds != 30:
-        command += f" --seeds {args.seeds}"
-    if args.first_seed:
-        command += f" --first-seed {args.first_seed}"
-    print(markdown(calibrate(profile, args.seeds, args.first_seed), command), end="")
-    return 0
+    return ExitCode.DONE

@@ -18,7 +18,6 @@ from pathlib import Path
 from lejon_bus.client import LejonClient, NoDaemon, Refused
 from lejon_bus.errors import InvalidInput
 from lejon_bus.profile import parse_profile, profile_text
-from lejon_bus.session import BusOptions, add_bus_arguments
 from services.calibration.profile_patch import patch_profile
 from services.calibration.umbmark.core import (
     METHODS,
@@ -37,9 +36,10 @@ from services.calibration.umbmark.procedure import (
     run_umbmark,
 )
 from services.calibration.umbmark.report import as_json, from_json, plot, report
+from services.cli.common import ExitCode, Subparsers, add_bus_arguments, bus_options
 
 
-def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def register(sub: Subparsers) -> None:
     p = sub.add_parser(
         "umbmark", help="UMBmark: E_d and E_b from a bidirectional square (through the daemon)"
     )
@@ -161,7 +161,7 @@ def _umbmark(args: argparse.Namespace) -> int:
         print(f"{direction} turn {k + 1}: ε θ = {e:.2f}°", file=sys.stderr, flush=True)
 
     async def main() -> Umbmark:
-        async with LejonClient(args.robot, BusOptions.from_args(args, "client")) as client:
+        async with LejonClient(args.robot, bus_options(args, "client")) as client:
             return await run_umbmark(
                 client,
                 args.side,
@@ -182,13 +182,13 @@ def _umbmark(args: argparse.Namespace) -> int:
         result = asyncio.run(main())
     except Refused as error:
         print(f"lejon: refused {error.field}: {error.rule}", file=sys.stderr)
-        return 2
+        return ExitCode.REFUSED
     except NoDaemon as error:
         print(f"lejon: {error} (is `lejon run` running? see --connect)", file=sys.stderr)
-        return 3
+        return ExitCode.NO_DAEMON
     except (UmbmarkFailed, TimeoutError) as error:
         print(f"lejon: umbmark: {error or 'a run timed out'}", file=sys.stderr)
-        return 1
+        return ExitCode.FAILED
     print(
         f"`lejon umbmark --side {args.side:g} --runs {args.runs} --turns {args.turns} --laps {args.laps}`"
         f" on robot {args.robot} ({source})"
@@ -206,4 +206,4 @@ def _umbmark(args: argparse.Namespace) -> int:
         except OSError as error:
             raise InvalidInput("out", f"cannot be written ({error.strerror})") from error
         print(f"wrote {args.out}")
-    return 0
+    return ExitCode.DONE

@@ -18,14 +18,14 @@ import zenoh
 from lejon_bus.bridge import Bus
 from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import check_robot
-from lejon_bus.session import BusOptions, add_bus_arguments
+from services.cli.common import ExitCode, Subparsers, add_bus_arguments, bus_options
 from services.web.server import WebServer, is_loopback
 
 DEFAULT_LISTEN = "127.0.0.1:8080"
 TOKEN_ENV = "LEJON_WEB_TOKEN"
 
 
-def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def register(sub: Subparsers) -> None:
     p = sub.add_parser("web", help="watch and drive robots from a browser, live")
     p.add_argument(
         "--listen",
@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         return asyncio.run(_serve(args, host, port, robots))
     except KeyboardInterrupt:
-        return 0
+        return ExitCode.DONE
 
 
 async def _serve(args: argparse.Namespace, host: str, port: int, robots: list[str] | None) -> int:
@@ -90,13 +90,13 @@ async def _serve(args: argparse.Namespace, host: str, port: int, robots: list[st
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, stop.set)
     try:
-        bus = await Bus.open(BusOptions.from_args(args, "client"))
+        bus = await Bus.open(bus_options(args, "client"))
     except zenoh.ZError as error:
         detail = str(error).split(" at /")[0].strip()  # zenoh appends its source location
         print(
             f"lejon: cannot join the bus: {detail} (is `lejon run` running? see --connect)", file=sys.stderr
         )
-        return 3
+        return ExitCode.NO_DAEMON
     async with bus:
         server = WebServer(
             bus, robots, token=args.token, timeout=args.timeout, loopback_only=is_loopback(host)
@@ -106,7 +106,7 @@ async def _serve(args: argparse.Namespace, host: str, port: int, robots: list[st
         except OSError as error:
             print(f"lejon: cannot listen on {host}:{port}: {error.strerror}", file=sys.stderr)
             await server.close()
-            return 3
+            return ExitCode.NO_DAEMON
         shown = f"[{bound_host}]" if ":" in bound_host else bound_host
         which = ", ".join(robots) if robots else "every robot on the bus"
         guard = " (controls need ?token=...)" if args.token else ""
@@ -115,4 +115,4 @@ async def _serve(args: argparse.Namespace, host: str, port: int, robots: list[st
             await stop.wait()
         finally:
             await server.close()
-    return 0
+    return ExitCode.DONE

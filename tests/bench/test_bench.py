@@ -9,7 +9,7 @@ import msgspec
 import pytest
 
 from services.bench import batch, fleet, lockstep, loop, submit
-from services.cli.bench import main as bench_main
+from services.cli.main import main as lejon
 
 
 def keys_of(rows: list[dict[str, Any]]) -> set[frozenset[str]]:
@@ -20,7 +20,7 @@ def test_that_the_batch_json_has_machine_and_one_row_per_size(
     capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setattr(batch, "MIN_SECONDS", 0.0)
-    assert bench_main(["batch", "--json", "1", "3"]) == 0
+    assert lejon(["bench", "batch", "--json", "1", "3"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert set(out) == {"machine", "batch"}
     assert set(out["machine"]) == {"cores", "cpu"} and out["machine"]["cores"] >= 1
@@ -30,7 +30,7 @@ def test_that_the_batch_json_has_machine_and_one_row_per_size(
 
 
 def test_that_sizes_without_a_benchmark_name_are_refused(capsys: pytest.CaptureFixture[str]) -> None:
-    assert bench_main(["--json", "3"]) == 2
+    assert lejon(["bench", "--json", "3"]) == 2
     assert "invalid sizes" in capsys.readouterr().err
 
 

@@ -10,7 +10,8 @@ import pytest
 import zenoh
 
 from lejon_bus.errors import InvalidInput
-from lejon_bus.session import DEFAULT_ENDPOINT, BusOptions, add_bus_arguments, make_config, open_session
+from lejon_bus.session import DEFAULT_ENDPOINT, BusOptions, make_config, open_session
+from services.cli.common import add_bus_arguments, bus_options
 
 
 def get(config: zenoh.Config, key: str) -> object:
@@ -20,7 +21,7 @@ def get(config: zenoh.Config, key: str) -> object:
 def parse(role: str, *argv: str) -> BusOptions:
     parser = argparse.ArgumentParser()
     add_bus_arguments(parser, role)  # type: ignore[arg-type]
-    return BusOptions.from_args(parser.parse_args(list(argv)), role)  # type: ignore[arg-type]
+    return bus_options(parser.parse_args(list(argv)), role)  # type: ignore[arg-type]
 
 
 def test_daemon_default_is_a_peer_listening_on_loopback_7447() -> None:

@@ -12,8 +12,9 @@ from lejon_bus.session import BusOptions, make_config
 from schemas.common import Pose
 from schemas.drive import CurrentFigure, DriveState, MotionEvent, MotionReport, QueuedPath
 from schemas.figures import Curve, Rotate, Translate
-from services.cli.client import event_line, load_path, state_text
+from services.cli.formatting import event_line, state_text
 from services.cli.main import main
+from services.cli.path import load_path
 
 
 def test_nothing_listening_exits_3_with_a_clear_message(

@@ -13,7 +13,7 @@ from lejon_bus.session import BusOptions
 from schemas.common import Pose
 from schemas.drive import DriveState, QueuedPath
 from schemas.figures import Translate
-from services.cli.client import state_text
+from services.cli.formatting import state_text
 from services.cli.main import main
 
 WAIT_S = 20.0

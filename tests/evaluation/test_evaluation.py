@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from lejon_bus.profile import load_profile
 from schemas.common import Pose
-from services.cli.evaluate import parse_powers, parse_sizes
+from services.cli.eval import parse_powers, parse_sizes
 from services.cli.main import main
 from services.evaluation import report as eval_report
 from services.evaluation.plot import pooled, trimmed

@@ -22,8 +22,8 @@ import zenoh
 
 from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import SERVICES
-from lejon_bus.session import BusOptions, add_bus_arguments
 from schemas.profile import ControllerName
+from services.cli.common import ExitCode, Subparsers, add_bus_arguments, bus_options
 from services.daemon import STOP_REASON, RobotOptions, parse_robots, parse_services, running_fleet
 from services.drive_model.core import QUEUE_LIMIT
 from services.drive_model.journal import default_state_dir
@@ -35,7 +35,7 @@ STOP_BUDGET_S = 1.8
 """Stopping takes well under this; past it the process exits hard rather than hang."""
 
 
-def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def register(sub: Subparsers) -> None:
     p = sub.add_parser("run", help="run the services of a robot (the daemon)")
     p.add_argument("--robot", default="didi", metavar="ID")
     p.add_argument(
@@ -115,12 +115,12 @@ async def _serve(args: argparse.Namespace) -> int:
             state_dir=args.state_dir or default_state_dir(),
             noise_stream=args.noise_stream,
         )
-        context = running_fleet(args.robots, options, args.seed, BusOptions.from_args(args, "daemon"))
+        context = running_fleet(args.robots, options, args.seed, bus_options(args, "daemon"))
         fleet = await stack.enter_async_context(context)
     except zenoh.ZError as error:
         detail = str(error).split(" at /")[0].strip()  # zenoh appends its source location
         print(f"lejon: cannot join the bus: {detail}", file=sys.stderr)
-        return 3
+        return ExitCode.NO_DAEMON
     stopped = asyncio.create_task(stop.wait())
     failed = asyncio.create_task(fleet.failed())
     await asyncio.wait({stopped, failed}, return_when=asyncio.FIRST_COMPLETED)

@@ -14,6 +14,7 @@ from typing import cast
 from lejon_bus.errors import InvalidInput
 from lejon_bus.profile import load_profile
 from schemas.profile import ControllerName, DriveParameters
+from services.cli.common import ExitCode, Subparsers
 from services.evaluation import report as eval_report
 from services.evaluation.plot import write_plots
 from services.evaluation.run import CONTROLLERS, FIGURES, SIZES, evaluate
@@ -24,7 +25,7 @@ PLOT_TRACKS = 3
 """Runs per figure and size whose tracks `--plot` draws."""
 
 
-def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def register(sub: Subparsers) -> None:
     p = sub.add_parser("eval", help="the seed's evaluation: every controller × figure × size × power level")
     p.add_argument("--profile", default="didi", metavar="NAME|PATH")
     p.add_argument("--controllers", default=",".join(CONTROLLERS), metavar="LIST", help="comma-separated")
@@ -163,7 +164,7 @@ def _eval(args: argparse.Namespace) -> int:
         )
     except SimulationStuck as error:
         print(f"lejon: eval: {error}", file=sys.stderr)
-        return 1
+        return ExitCode.FAILED
     seconds = time.perf_counter() - start
     if args.json:
         doc = eval_report.document(
@@ -184,4 +185,4 @@ def _eval(args: argparse.Namespace) -> int:
     if args.plot is not None:
         for path in write_plots(result, args.plot):
             print(f"plot: {path}", file=sys.stderr if args.json else sys.stdout)
-    return 0
+    return ExitCode.DONE

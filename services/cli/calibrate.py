@@ -1,0 +1,39 @@
+"""`lejon calibrate`: the simulator against the 2006 report's tables 4.1–4.5, as markdown."""
+
+from __future__ import annotations
+
+import argparse
+
+from lejon_bus.errors import InvalidInput
+from lejon_bus.profile import load_profile
+from services.calibration.calibrate import calibrate, markdown
+from services.cli.common import ExitCode, Subparsers
+
+
+def register(sub: Subparsers) -> None:
+    p = sub.add_parser("calibrate", help="the simulator against the seed's tables 4.1-4.5 (markdown)")
+    p.add_argument("--profile", default="didi", metavar="NAME|PATH")
+    p.add_argument("--seeds", type=int, default=30, help="robots (seeds K..K+N-1) per table cell")
+    p.add_argument(
+        "--first-seed",
+        type=int,
+        default=0,
+        metavar="K",
+        help="the first robot's seed (default 0; another K: robots held out from a fit's)",
+    )
+    p.set_defaults(func=_calibrate)
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    if args.seeds < 1:
+        raise InvalidInput("seeds", f"must be at least 1, got {args.seeds}")
+    profile = load_profile(args.profile)
+    command = "lejon calibrate" if args.profile == "didi" else f"lejon calibrate --profile {args.profile}"
+    if args.first_seed < 0:
+        raise InvalidInput("first_seed", f"must be at least 0, got {args.first_seed}")
+    if args.seeds != 30:
+        command += f" --seeds {args.seeds}"
+    if args.first_seed:
+        command += f" --first-seed {args.first_seed}"
+    print(markdown(calibrate(profile, args.seeds, args.first_seed), command), end="")
+    return ExitCode.DONE
