@@ -15,9 +15,9 @@ import argparse
 import os
 import time
 
-from lejon_bus.navigation import Frame
 from lejon_bus.profile import load_profile
 from schemas.common import Pose
+from schemas.figures import Frame
 from services.evaluation.run import CONTROLLERS, cells, evaluate, figure_path
 from services.harness.batch import simulate_paths
 from services.harness.course import COURSE

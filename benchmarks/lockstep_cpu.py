@@ -25,11 +25,12 @@ from pathlib import Path
 
 from lejon_bus.bridge import Bus
 from lejon_bus.keys import Keys
+from lejon_bus.net import free_endpoint
 from lejon_bus.profile import load_profile
 from lejon_bus.session import BusOptions, open_session
 from schemas.drive import MotionEvent, SubmitPath, SubmitReply
 from services.bench import lockstep
-from services.bench.common import free_endpoint, load_average, processes
+from services.bench.common import load_average, processes
 
 TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
 SERVICES = ("rcx-sim", "steerer", "drive-model")

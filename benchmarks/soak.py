@@ -32,7 +32,6 @@ import json
 import os
 import random
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -45,6 +44,7 @@ from typing import Any
 from lejon_bus.bridge import Bus
 from lejon_bus.client import ClientError, LejonClient, NoDaemon, Refused
 from lejon_bus.keys import Keys
+from lejon_bus.net import free_endpoint
 from lejon_bus.session import BusOptions
 from schemas.drive import TERMINAL_EVENTS, MotionEvent
 from schemas.figures import Figure, Rotate, Translate
@@ -58,12 +58,6 @@ DRAIN_S = 30.0
 ANSWER_S = 60.0
 """A request unanswered (the drive-model down) is retried for this long before it counts as lost."""
 ROBOT = "soak"
-
-
-def free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 def rss_mb(pid: int) -> float:

@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import asyncio
 import math
-import socket
 import statistics
 import subprocess
 import sys
@@ -23,6 +22,7 @@ from pathlib import Path
 
 from lejon_bus.bridge import Bus
 from lejon_bus.keys import Keys
+from lejon_bus.net import free_endpoint
 from lejon_bus.profile import load_profile
 from lejon_bus.session import BusOptions
 from schemas.drive import MotionReport, SubmitPath, SubmitReply
@@ -31,12 +31,6 @@ from schemas.rcx import TruthPose
 from services.drive_model.loss import loss_bound_cm
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 def lejon_run(*args: str) -> subprocess.Popen[bytes]:

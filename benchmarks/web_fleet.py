@@ -28,7 +28,6 @@ import math
 import os
 import shutil
 import signal
-import socket
 import statistics
 import subprocess
 import sys
@@ -41,6 +40,7 @@ from lejon_bus.bridge import Bus, Raw
 from lejon_bus.client import LejonClient
 from lejon_bus.codec import decode
 from lejon_bus.keys import SERVICES, Keys
+from lejon_bus.net import free_port
 from lejon_bus.session import BusOptions
 from schemas.common import Pose
 from schemas.drive import CurrentFigure, DriveState, MotionReport
@@ -50,12 +50,6 @@ from schemas.rcx import TruthPose
 LEJON = str(Path(sys.executable).with_name("lejon"))
 RATE_HZ = 10.0
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def cpu_seconds(pid: int) -> float:

@@ -36,7 +36,6 @@ from lejon_bus.bridge import Bus, ErrorReply, NoReply, PresenceChange, Raw, Subs
 from lejon_bus.codec import decode
 from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import Keys
-from lejon_bus.navigation import Frame
 from lejon_bus.session import BusOptions, make_config
 from schemas.drive import (
     STATE_PAGE,
@@ -61,7 +60,7 @@ from schemas.drive import (
     SubmitPath,
     SubmitReply,
 )
-from schemas.figures import Figure
+from schemas.figures import Figure, Frame
 from schemas.rcx import TruthPose
 
 log = logging.getLogger("lejon.client")

@@ -161,8 +161,10 @@ def relative(base: Pose, pose: Pose) -> Pose:
     return Pose(c * dx + s * dy, -s * dx + c * dy, pose.theta_deg - base.theta_deg)
 
 
-def _wrap_deg(angle: float) -> float:
-    return (angle + 180.0) % 360.0 - 180.0
+def wrap_deg(angle: float) -> float:
+    """An angle in degrees brought into (−180, 180]: a half turn is a left one (+180)."""
+    wrapped = (angle + 180.0) % 360.0 - 180.0
+    return 180.0 if wrapped == -180.0 else wrapped
 
 
 def path_errors(figure: Primitive, local: Pose) -> tuple[float, float]:
@@ -185,4 +187,4 @@ def path_errors(figure: Primitive, local: Pose) -> tuple[float, float]:
     distance = math.hypot(local.x_cm, dy)
     along = math.atan2(local.x_cm, -side * dy)  # arc angle swept so far
     ideal = side * math.degrees(along)
-    return distance - r, _wrap_deg(local.theta_deg - ideal)
+    return distance - r, wrap_deg(local.theta_deg - ideal)

@@ -21,20 +21,18 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
 
 import msgspec
 
 from lejon_bus.errors import InvalidInput
-from lejon_bus.figures import ORIGIN, compose, plan, reference, relative, target_pose
+from lejon_bus.figures import ORIGIN, compose, plan, reference, relative, target_pose, wrap_deg
 from lejon_bus.kinematics import Constants, per_profile
 from schemas.common import Pose
-from schemas.figures import Curve, Figure, Goto, Rotate, Translate
+from schemas.figures import Curve, Figure, Frame, Goto, Rotate, Translate
 from schemas.profile import DriveParameters
 from schemas.steer import SteeringParameters
 
 Primitive = Translate | Rotate | Curve
-Frame = Literal["path", "figure"]
 
 ANGLE_EPSILON_DEG = 1e-6
 """A goto's turn smaller than this is no turn."""
@@ -79,14 +77,14 @@ def legs_of(figure: Figure, start: Pose, field: str = "figure") -> list[Leg]:
     distance = math.hypot(figure.x_cm - start.x_cm, figure.y_cm - start.y_cm)
     if distance > 0.0:
         facing = math.degrees(math.atan2(figure.y_cm - start.y_cm, figure.x_cm - start.x_cm))
-        turn = _wrap_deg(facing - start.theta_deg)
+        turn = wrap_deg(facing - start.theta_deg)
         if abs(turn) > ANGLE_EPSILON_DEG:
             legs.append(leg(Rotate(turn, figure.power), pose))
             pose = legs[-1].end
         legs.append(leg(Translate(distance, figure.power), pose))
         pose = legs[-1].end
     if figure.theta_deg is not None:
-        turn = _wrap_deg(figure.theta_deg - pose.theta_deg)
+        turn = wrap_deg(figure.theta_deg - pose.theta_deg)
         if abs(turn) > ANGLE_EPSILON_DEG:
             legs.append(leg(Rotate(turn, figure.power), pose))
     if not legs:
@@ -308,9 +306,3 @@ class PathNavigator:
                 self._legs = legs_of(self.figures[self.index], last.end)
             self._leg, self._moves = 0, 0
         return end
-
-
-def _wrap_deg(angle: float) -> float:
-    """(−180, 180]."""
-    wrapped = (angle + 180.0) % 360.0 - 180.0
-    return 180.0 if wrapped == -180.0 else wrapped

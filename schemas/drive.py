@@ -7,7 +7,7 @@ from typing import Annotated, Literal
 import msgspec
 
 from schemas.common import NonNegativeFloat, NonNegativeInt, Pose
-from schemas.figures import Figure
+from schemas.figures import Figure, Frame
 
 MotionState = Literal["IDLE", "SETUP", "MOVING", "PAUSED"]
 CommandId = Annotated[str, msgspec.Meta(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_.:-]+$")]
@@ -19,7 +19,7 @@ class SubmitPath(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     figures: Annotated[list[Figure], msgspec.Meta(min_length=1, max_length=1000)]
     command_id: CommandId | None = None
     """Client-chosen id; a retry with the same id and content is answered with the first reply."""
-    frame: Literal["path", "figure"] = "path"
+    frame: Frame = "path"
     """path: each figure is steered to its commanded end pose in the path's frame (the
     composition of the commanded figures from the path's start), so the errors of one figure do
     not carry into the next; figure: each figure relative to where the previous one ended (the

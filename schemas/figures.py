@@ -7,6 +7,8 @@ profile's levels) are checked by `lejon_bus.figures.plan`.
 
 from __future__ import annotations
 
+from typing import Literal
+
 import msgspec
 
 from schemas.common import NonNegativeInt, require_finite
@@ -80,3 +82,8 @@ Figure = Translate | Rotate | Curve | Goto
 
 FigurePath = list[Figure]
 """A path file: a JSON list of figures."""
+
+Frame = Literal["path", "figure"]
+"""What a path's figures are relative to: path, the path's frame (each figure steered to its
+commanded end pose, the composition of the commanded figures from the path's start); figure,
+where the previous figure ended (the 2006 report's rule, 1.3.3)."""

@@ -31,11 +31,12 @@ import zenoh
 
 from lejon_bus.bridge import Bus
 from lejon_bus.keys import Keys
+from lejon_bus.net import free_endpoint
 from lejon_bus.session import BusOptions
 from schemas.drive import SubmitPath, SubmitReply
 from schemas.figures import Translate
 from schemas.rcx import MotorCommand, SensorSample
-from services.bench.common import Spread, free_endpoint, processes
+from services.bench.common import Spread, processes
 
 Topology = Literal["peers", "router"]
 TOPOLOGIES: tuple[Topology, ...] = ("peers", "router")

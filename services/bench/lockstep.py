@@ -1,6 +1,6 @@
 """`lejon bench lockstep`: time bases per second of one robot in lockstep, beside zenoh's own limit.
 
-- `in-process`: the harness (`services.harness.simulate`), steerer core and simulated RCX, no bus;
+- `in-process`: the harness (`services.harness.lockstep.simulate`), steerer core and simulated RCX, no bus;
 - `one-process`: the three services on one session in this process, a client submits the figure;
 - `three-processes`: one `lejon run --mode lockstep` process per service, meshed as peers;
 - `zenoh-floor`: a bare zenoh-python ping-pong through an asyncio loop on one session, the same
@@ -25,13 +25,14 @@ import zenoh
 from lejon_bus.bridge import Bus
 from lejon_bus.keys import Keys
 from lejon_bus.kinematics import Constants
+from lejon_bus.net import free_endpoint
 from lejon_bus.profile import load_profile
 from lejon_bus.session import BusOptions, open_session
 from schemas.drive import MotionEvent, SubmitPath, SubmitReply
 from schemas.figures import Translate
 from schemas.profile import DriveParameters
 from services.bench import pong
-from services.bench.common import free_endpoint, processes
+from services.bench.common import processes
 from services.daemon import running_services
 from services.harness.lockstep import simulate
 

@@ -23,13 +23,14 @@ import msgspec
 from lejon_bus.bridge import Bus
 from lejon_bus.figures import plan
 from lejon_bus.keys import Keys
+from lejon_bus.net import free_endpoint
 from lejon_bus.profile import load_profile
 from lejon_bus.session import BusOptions
 from schemas.figures import Translate
 from schemas.profile import DriveParameters
 from schemas.rcx import MotorCommand, SensorSample
 from schemas.steer import SteerMove, SteerSetup
-from services.bench.common import Processes, Spread, free_endpoint, processes
+from services.bench.common import Processes, Spread, processes
 from services.drive_model.service import DriveModelService
 from services.steerer.service import SteererService
 

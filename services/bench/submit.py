@@ -13,9 +13,10 @@ from collections.abc import Sequence
 import msgspec
 
 from lejon_bus.client import LejonClient
+from lejon_bus.net import free_endpoint
 from lejon_bus.session import BusOptions
 from schemas.figures import Translate
-from services.bench.common import Spread, free_endpoint
+from services.bench.common import Spread
 from services.daemon import running_services
 
 DEFAULT_COMMANDS = 1000

@@ -24,7 +24,7 @@ from schemas.profile import ControllerName, StopRule
 
 Software = ControllerName | Literal["rotation-navigator"]
 """A steerer controller, or the LeJOS RotationNavigator of the seed's baseline (open loop, its
-own wheel diameter and estimate: services.calibration.navigator_setup)."""
+own wheel diameter and estimate: services.calibration.calibrate.navigator_setup)."""
 
 COLUMNS = (
     "figure",

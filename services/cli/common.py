@@ -141,19 +141,24 @@ def run_client(command: Command, args: argparse.Namespace) -> int:
 
     try:
         return asyncio.run(main())
-    except Refused as error:
-        print(f"lejon: refused {error.field}: {error.rule}", file=sys.stderr)
-        return ExitCode.REFUSED
-    except LoginRefused as error:
-        print(f"lejon: {error} (see --zenoh-config)", file=sys.stderr)
-        return ExitCode.LOGIN_REFUSED
-    except NoDaemon as error:
-        print(f"lejon: {error} (is `lejon run` running? see --connect)", file=sys.stderr)
-        return ExitCode.NO_DAEMON
-    except ClientError as error:  # e.g. the daemon answered with an error reply
-        print(f"lejon: {error}", file=sys.stderr)
-        return ExitCode.FAILED
+    except ClientError as error:
+        return client_exit(error)
     except KeyboardInterrupt:
         return ExitCode.DONE if args.command == "watch" else ExitCode.INTERRUPTED  # watch runs until Ctrl-C
     except asyncio.CancelledError:  # SIGTERM
         return ExitCode.DONE if args.command == "watch" else ExitCode.TERMINATED
+
+
+def client_exit(error: ClientError) -> ExitCode:
+    """Say on stderr what went wrong with the daemon (LejonClient's error), and the exit code for it."""
+    if isinstance(error, Refused):
+        print(f"lejon: refused {error.field}: {error.rule}", file=sys.stderr)
+        return ExitCode.REFUSED
+    if isinstance(error, LoginRefused):
+        print(f"lejon: {error} (see --zenoh-config)", file=sys.stderr)
+        return ExitCode.LOGIN_REFUSED
+    if isinstance(error, NoDaemon):
+        print(f"lejon: {error} (is `lejon run` running? see --connect)", file=sys.stderr)
+        return ExitCode.NO_DAEMON
+    print(f"lejon: {error}", file=sys.stderr)  # e.g. the daemon answered with an error reply
+    return ExitCode.FAILED

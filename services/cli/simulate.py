@@ -11,10 +11,9 @@ from typing import Any, get_args
 import msgspec
 
 from lejon_bus.errors import InvalidInput
-from lejon_bus.navigation import Frame
 from lejon_bus.profile import load_profile
 from schemas.common import WheelPair
-from schemas.figures import Figure, FigurePath
+from schemas.figures import Figure, FigurePath, Frame
 from schemas.profile import ControllerName, StopRule
 from services.cli.common import ExitCode, Subparsers, add_figure_arguments, figure_from_args
 from services.cli.formatting import pose_dict

@@ -15,7 +15,7 @@ import math
 import sys
 from pathlib import Path
 
-from lejon_bus.client import LejonClient, NoDaemon, Refused
+from lejon_bus.client import ClientError, LejonClient
 from lejon_bus.errors import InvalidInput
 from lejon_bus.profile import parse_profile, profile_text
 from services.calibration.profile_patch import patch_profile
@@ -36,7 +36,13 @@ from services.calibration.umbmark.procedure import (
     run_umbmark,
 )
 from services.calibration.umbmark.report import as_json, from_json, plot, report
-from services.cli.common import ExitCode, Subparsers, add_bus_arguments, bus_options
+from services.cli.common import (
+    ExitCode,
+    Subparsers,
+    add_bus_arguments,
+    bus_options,
+    client_exit,
+)
 
 
 def register(sub: Subparsers) -> None:
@@ -180,12 +186,8 @@ def _umbmark(args: argparse.Namespace) -> int:
 
     try:
         result = asyncio.run(main())
-    except Refused as error:
-        print(f"lejon: refused {error.field}: {error.rule}", file=sys.stderr)
-        return ExitCode.REFUSED
-    except NoDaemon as error:
-        print(f"lejon: {error} (is `lejon run` running? see --connect)", file=sys.stderr)
-        return ExitCode.NO_DAEMON
+    except ClientError as error:
+        return client_exit(error)
     except (UmbmarkFailed, TimeoutError) as error:
         print(f"lejon: umbmark: {error or 'a run timed out'}", file=sys.stderr)
         return ExitCode.FAILED

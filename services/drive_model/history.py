@@ -13,10 +13,10 @@ from collections import OrderedDict
 from dataclasses import dataclass, field
 
 from lejon_bus.figures import ORIGIN
-from lejon_bus.navigation import Frame, PathNavigator
+from lejon_bus.navigation import PathNavigator
 from schemas.common import Pose
 from schemas.drive import TERMINAL_EVENTS, Accepted, MotionEvent
-from schemas.figures import Figure
+from schemas.figures import Figure, Frame
 
 HISTORY_PATHS = 10_000
 """Ended paths whose outcome is kept (by command id), the oldest forgotten first."""

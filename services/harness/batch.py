@@ -21,14 +21,15 @@ import numpy as np
 
 from lejon_bus.figures import compose
 from lejon_bus.kinematics import FloatArray
-from lejon_bus.navigation import FigureEnd, Frame, Leg, PathNavigator, path_legs
+from lejon_bus.navigation import FigureEnd, Leg, PathNavigator, path_legs
 from schemas.common import Pose, WheelPair
-from schemas.figures import Figure
+from schemas.figures import Figure, Frame
 from schemas.profile import ControllerName, DriveParameters
 from schemas.steer import SteeringParameters
 from services import kernel_threads
+from services.codes import IntArray
 from services.harness.lockstep import MAX_TIME_BASES, STALL_TIME_BASES, SimulationStuck, sample_profile
-from services.rcx_sim.physics import IntArray, RcxSimBatch
+from services.rcx_sim.physics import RcxSimBatch
 from services.steerer.controllers.drift import make_controller
 from services.steerer.engine import FigureArrays, SteererEngine
 

@@ -4,16 +4,13 @@ The client subscribes to the events, the reports and the simulator's ground trut
 before it submits, then prints one line per event, a table of commanded vs odometric vs true end
 pose per figure, and plots both tracks to a PNG.
 
-The true end pose of a figure is the truth of the sample after the steerer's finished one (`seq +
-1`): the motors stopped on that sample, so the robot has coasted for one time base, as the seed's
-measurements take the pose where the robot came to rest (and as the in-process harness does).
+The true end pose of a figure is the truth where the robot came to rest (`truth.rest_seq`).
 """
 
 from __future__ import annotations
 
 import asyncio
 import math
-import socket
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,6 +18,7 @@ from pathlib import Path
 from lejon_bus.client import LejonClient
 from lejon_bus.figures import Primitive, compose, target_pose
 from lejon_bus.navigation import commanded_legs, path_target_poses
+from lejon_bus.net import free_endpoint
 from lejon_bus.session import BusOptions
 from schemas.common import Pose
 from schemas.drive import MotionEvent
@@ -28,6 +26,7 @@ from schemas.figures import Curve, Figure, Goto, Rotate, Translate
 from schemas.profile import ControllerName
 from services.daemon import running_services
 from services.harness.course import COURSE
+from services.harness.truth import TruthRecorder, rest_seq
 from services.rcx_sim.service import Mode
 
 COURSE_ID = "demo-course"
@@ -67,13 +66,6 @@ class DemoRun:
     odometry_track: list[Pose] = field(default_factory=list)
 
 
-def free_endpoint() -> str:
-    """A loopback endpoint for the embedded daemon (never 7447, where a user's daemon may run)."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
-
-
 async def run_demo(
     *,
     robot: str = "didi",
@@ -89,31 +81,21 @@ async def run_demo(
     endpoint = free_endpoint()
     mode: Mode = "lockstep" if lockstep else "realtime"
     daemon_bus = BusOptions.for_daemon(listen=(endpoint,))
-    truth: dict[int, Pose] = {}
-    truth_arrived = asyncio.Event()
     run = DemoRun(rows=[])
     async with (
         running_services(
             robot, profile, mode=mode, seed=seed, bus=daemon_bus, controller=controller
         ) as daemon,
         LejonClient(robot, BusOptions.for_client(connect=(endpoint,))) as client,
+        TruthRecorder(client, run.truth_track.append) as truth,
     ):
-        truth_sub, reports = client.truth(), client.reports()
-
-        async def follow_truth() -> None:
-            async for sample in truth_sub:
-                truth[sample.seq] = sample.pose
-                run.truth_track.append(sample.pose)
-                truth_arrived.set()
+        reports = client.reports()
 
         async def follow_reports() -> None:
             async for report in reports:
                 run.odometry_track.append(report.global_pose)
 
-        followers = [
-            client.bus.spawn(follow_truth(), "demo truth"),
-            client.bus.spawn(follow_reports(), "demo reports"),
-        ]
+        followers = [client.bus.spawn(follow_reports(), "demo reports")]
 
         async def drive() -> list[MotionEvent]:
             handle = await client.submit(list(course), COURSE_ID)
@@ -121,8 +103,8 @@ async def run_demo(
                 run.events.append(event)
                 on_event(event)
             ends = await handle.finished(timeout=timeout)
-            wanted = {e.seq + 1 for e in ends if e.seq is not None}
-            await _wait_for(lambda: wanted <= truth.keys(), truth_arrived, TRUTH_WAIT_S)
+            # the table shows what is missing instead of hanging
+            await truth.wait_for([seq for e in ends if (seq := rest_seq(e)) is not None], TRUTH_WAIT_S)
             return ends
 
         driving, failing = asyncio.ensure_future(drive()), asyncio.ensure_future(daemon.failed())
@@ -134,19 +116,8 @@ async def run_demo(
         finally:
             for task in (driving, failing, *followers):
                 task.cancel()
-    run.rows = rows_of(course, ends, truth)
+    run.rows = rows_of(course, ends, truth.poses)
     return run
-
-
-async def _wait_for(ready: Callable[[], bool], changed: asyncio.Event, timeout: float) -> None:
-    """Until `ready()` or the timeout; the table shows what is missing instead of hanging."""
-    try:
-        async with asyncio.timeout(timeout):
-            while not ready():
-                changed.clear()
-                await changed.wait()
-    except TimeoutError:
-        pass
 
 
 def rows_of(course: Sequence[Figure], ends: Sequence[MotionEvent], truth: dict[int, Pose]) -> list[Row]:
@@ -159,7 +130,7 @@ def rows_of(course: Sequence[Figure], ends: Sequence[MotionEvent], truth: dict[i
             end.kind,
             commanded[end.figure_index],
             end.global_pose,
-            None if end.seq is None else truth.get(end.seq + 1),
+            None if (seq := rest_seq(end)) is None else truth.get(seq),
         )
         for end in ends
     ]

@@ -13,10 +13,10 @@ from dataclasses import dataclass
 import msgspec
 
 from lejon_bus.figures import ORIGIN, compose, relative
-from lejon_bus.navigation import Frame, PathNavigator, path_legs
+from lejon_bus.navigation import PathNavigator, path_legs
 from lejon_bus.odometry import OdometryMethod
 from schemas.common import Pose, WheelPair
-from schemas.figures import Figure
+from schemas.figures import Figure, Frame
 from schemas.profile import ControllerName, DriveParameters
 from services.rcx_sim.core import RcxSimCore
 from services.steerer.core import SteererCore

@@ -10,7 +10,8 @@ from lejon_bus.errors import InvalidInput
 from schemas.common import Pose, WheelPair
 from schemas.profile import DriveParameters
 from schemas.rcx import MotorCommand, RcxFault, SensorSample, TruthPose
-from services.rcx_sim.physics import MODES, IntArray, RcxSimBatch
+from services.codes import MODES, IntArray
+from services.rcx_sim.physics import RcxSimBatch
 
 KEPT_SAMPLES = 16
 

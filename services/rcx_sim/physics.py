@@ -21,21 +21,16 @@ from __future__ import annotations
 import contextlib
 import math
 from collections.abc import Sequence
-from typing import get_args
 
 import numpy as np
 import numpy.typing as npt
 
 from lejon_bus.kinematics import Constants, FloatArray
 from schemas.profile import DriveParameters
-from schemas.rcx import MotorMode
 from services import kernel_threads
+from services.codes import BACKWARD, FLOAT, FORWARD, STOP, IntArray
 from services.kernel_threads import chunked
 
-IntArray = npt.NDArray[np.int64]
-
-MODES: tuple[MotorMode, ...] = get_args(MotorMode)
-FORWARD, BACKWARD, STOP, FLOAT = (MODES.index(m) for m in ("forward", "backward", "stop", "float"))
 _CODES = np.array([FORWARD, BACKWARD, STOP], dtype=np.int64)
 
 

@@ -1,27 +1,19 @@
 """Actuation (eq. 1.3.3, Algorithm 1): how the power offset dP reaches the motors, per drive type.
 
-Motor outputs travel as integer arrays: `mode` indexes `MODES` (the wire's MotorMode), `power` is
-the level. DD: motors (left, right). DDD: motors (primary, secondary), where the secondary turning
-forward drives the right wheel forward and the left backward (a left turn).
+Motor outputs travel as integer arrays (`services.codes`). DD: motors (left, right). DDD: motors
+(primary, secondary), where the secondary turning forward drives the right wheel forward and the
+left backward (a left turn).
 """
 
 from __future__ import annotations
 
-from typing import get_args
-
 import numpy as np
-import numpy.typing as npt
 
 from lejon_bus.figures import nearest_power, velocity
 from lejon_bus.kinematics import FloatArray
 from schemas.profile import DriveParameters
-from schemas.rcx import MotorMode
 from schemas.steer import SteeringParameters
-
-IntArray = npt.NDArray[np.int64]
-
-MODES: tuple[MotorMode, ...] = get_args(MotorMode)
-FORWARD, BACKWARD, STOP, FLOAT = (MODES.index(m) for m in ("forward", "backward", "stop", "float"))
+from services.codes import BACKWARD, FORWARD, STOP, IntArray
 
 
 def drive_mode(direction: IntArray, reversed_motors: bool) -> IntArray:

@@ -17,7 +17,7 @@ from schemas.common import Pose, WheelPair
 from schemas.profile import ControllerName, DriveParameters
 from schemas.rcx import MotorCommand, MotorOutput, SensorSample
 from schemas.steer import SteeringFinished, SteeringParameters, SteerOdometry
-from services.steerer.actuation import MODES, IntArray
+from services.codes import MODES, IntArray
 from services.steerer.controllers.drift import make_controller
 from services.steerer.controllers.lejon import LejonController
 from services.steerer.engine import FigureArrays, SteererEngine

@@ -39,10 +39,8 @@ from lejon_bus.odometry import OdometryMethod, PoseArrays, odometry_step
 from schemas.common import WheelPair
 from schemas.profile import DriveParameters, Steerer2006
 from schemas.steer import SteeringParameters
+from services.codes import FLOAT, STOP, BoolArray, IntArray
 from services.steerer.actuation import (
-    FLOAT,
-    STOP,
-    IntArray,
     algorithm1,
     ddd_levels,
     ddd_secondary,
@@ -50,7 +48,7 @@ from services.steerer.actuation import (
     signed_to_outputs,
 )
 from services.steerer.controllers.drift import Controller, Lejon2006, PidState
-from services.steerer.controllers.lejon import BoolArray, LegArrays, LejonController, LejonState
+from services.steerer.controllers.lejon import LegArrays, LejonController, LejonState
 
 
 @dataclass(frozen=True)

@@ -2,26 +2,20 @@
 
 from __future__ import annotations
 
-import socket
 from collections.abc import AsyncIterator
 
 import pytest
 import pytest_asyncio
 
+from lejon_bus.net import free_endpoint
 from lejon_bus.session import BusOptions
 from services.daemon import running_services
-
-
-def _free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 @pytest.fixture
 def endpoint() -> str:
     """A loopback endpoint on a port that was free a moment ago."""
-    return _free_endpoint()
+    return free_endpoint()
 
 
 @pytest.fixture

@@ -13,7 +13,6 @@ import contextlib
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 from collections.abc import AsyncIterator, Awaitable, Callable, Sequence
@@ -27,6 +26,7 @@ import pytest
 from lejon_bus.bridge import Bus, Raw, Subscription
 from lejon_bus.codec import decode, encode
 from lejon_bus.keys import SERVICES, Keys, spec_of
+from lejon_bus.net import free_endpoint
 from lejon_bus.session import BusOptions
 from schemas.drive import (
     TERMINAL_EVENTS,
@@ -45,12 +45,6 @@ from services.daemon import Running, running_services
 
 ROOT = Path(__file__).resolve().parents[2]
 _VALIDATORS: dict[str, jsonschema.Draft202012Validator] = {}
-
-
-def free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 def validator(stem: str) -> jsonschema.Draft202012Validator:

@@ -7,8 +7,9 @@ import pytest
 
 from lejon_bus.profile import load_profile
 from services import kernel_threads
+from services.codes import FORWARD
 from services.rcx_sim import normals
-from services.rcx_sim.physics import FORWARD, RcxSimBatch
+from services.rcx_sim.physics import RcxSimBatch
 
 
 def generators(seeds: list[int]) -> list[np.random.Generator]:

@@ -13,8 +13,9 @@ from lejon_bus.profile import load_profile
 from schemas.common import WheelPair
 from schemas.profile import DriveParameters
 from schemas.rcx import MotorCommand, MotorOutput
+from services.codes import BACKWARD, FLOAT, FORWARD, STOP
 from services.rcx_sim.core import RcxSimCore
-from services.rcx_sim.physics import BACKWARD, FLOAT, FORWARD, STOP, RcxSimBatch, ppt1_speed
+from services.rcx_sim.physics import RcxSimBatch, ppt1_speed
 
 DIDI = load_profile("didi")
 

@@ -16,8 +16,8 @@ from schemas.figures import Curve, Figure, Translate
 from schemas.profile import Steerer2006
 from schemas.steer import SteeringParameters
 from services.calibration.calibrate import CurveCell
+from services.codes import FLOAT, FORWARD, STOP
 from services.harness.lockstep import sample_profile, simulate
-from services.steerer.actuation import FLOAT, FORWARD, STOP
 from services.steerer.controllers.drift import Lejon2006, linear_gain, make_controller
 from services.steerer.engine import FigureArrays, SteererEngine, highest_tie_levels, levels_setpoint
 

@@ -12,11 +12,9 @@ from hypothesis import strategies as st
 from lejon_bus.profile import load_profile
 from schemas.common import WheelPair
 from schemas.steer import SteeringParameters
+from services.codes import FLOAT, FORWARD, STOP
 from services.rcx_sim.physics import ppt1_speed
 from services.steerer.actuation import (
-    FLOAT,
-    FORWARD,
-    STOP,
     algorithm1,
     ddd_levels,
     ddd_secondary,

@@ -3,25 +3,19 @@
 
 from __future__ import annotations
 
-import socket
 from collections.abc import AsyncIterator
 
 import pytest
 import pytest_asyncio
 
 from lejon_bus.bridge import Bus
+from lejon_bus.net import free_port
 from lejon_bus.session import BusOptions
 from services.daemon import running_services
 from services.web.server import WebServer
 
 TOKEN = "s3cret-for-tests"
 """The `guarded_web` server's token (the `token` fixture)."""
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 @pytest.fixture
@@ -31,7 +25,7 @@ def token() -> str:
 
 @pytest.fixture
 def endpoint() -> str:
-    return f"tcp/127.0.0.1:{_free_port()}"
+    return f"tcp/127.0.0.1:{free_port()}"
 
 
 @pytest_asyncio.fixture

@@ -57,9 +57,8 @@ import numpy as np
 
 from lejon_bus.figures import compose, relative
 from lejon_bus.kinematics import FloatArray, arc_step
-from lejon_bus.navigation import Frame
 from schemas.common import Pose
-from schemas.figures import Figure, Rotate, Translate
+from schemas.figures import Figure, Frame, Rotate, Translate
 from schemas.profile import ControllerName, DriveParameters
 from services.harness.lockstep import simulate
 

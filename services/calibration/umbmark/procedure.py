@@ -11,17 +11,16 @@ mark facing +x before each run, and measured where it stopped). `core` estimates
 
 from __future__ import annotations
 
-import asyncio
+import contextlib
 import itertools
 from collections.abc import Awaitable, Callable, Sequence
 from dataclasses import dataclass
-from functools import partial
 from typing import Literal
 
 import msgspec
 
 from lejon_bus.client import LejonClient
-from lejon_bus.figures import relative
+from lejon_bus.figures import relative, wrap_deg
 from schemas.common import Pose
 from schemas.drive import MotionEvent, SubmitPath
 from schemas.figures import Figure
@@ -39,6 +38,7 @@ from services.calibration.umbmark.core import (
     turn,
     warm_up,
 )
+from services.harness.truth import TruthRecorder, rest_seq
 
 TRUTH_WAIT_S = 5.0
 RUNS = 80
@@ -118,29 +118,18 @@ async def run_umbmark(
     (positions and headings)."""
     if ask is not None and turns and (ask_mark is None or ask_heading is None):
         raise ValueError("turns with ask: ask_mark and ask_heading are needed")
-    truth: dict[int, Pose] = {}
-    arrived = asyncio.Event()
-    follower = None
-    if ask is None:
-        sub = client.truth()
-
-        async def follow() -> None:
-            async for sample in sub:
-                truth[sample.seq] = sample.pose
-                arrived.set()
-
-        follower = client.bus.spawn(follow(), "umbmark truth")
     collected = Collected()
     errors, thetas, figures = collected.errors, collected.thetas, collected.figures
     turned, turn_figures = collected.turned, collected.turn_figures
-    try:
+    async with contextlib.AsyncExitStack() as stack:
         if ask is None:
+            truth = await stack.enter_async_context(TruthRecorder(client))
             # every run one after the other, as the harness drives them (simulate_umbmark), in
             # paths of at most a path's figures (SubmitPath), all queued at once so they run on;
             # at rest before the first run: the latest truth so far (realtime), or the first one
             # the path brings (lockstep: the simulator steps only while a path runs)
             odometry_start = (await client.state()).pose
-            truth_start = truth[max(truth)] if truth else None
+            truth_start = truth.latest()
             paths = _paths(_plan(side_cm, runs, turns, laps, power), _path_figures())
             handles = [
                 await client.submit([f for r in path for f in r.figures], frame=FRAME) for path in paths
@@ -158,16 +147,18 @@ async def run_umbmark(
             for run in (r for path in paths for r in path):
                 mine = ends[done : done + len(run.figures)]
                 done += len(run.figures)
-                rest = (mine[-1].seq or 0) + 1
-                await _until(partial(truth.__contains__, rest), arrived, f"no truth of sample {rest}")
+                rest = rest_seq(mine[-1]) or 1
+                if not await truth.wait_for([rest], TRUTH_WAIT_S):
+                    raise UmbmarkFailed(f"no truth of sample {rest}")
                 if truth_start is None:
-                    truth_start = truth[min(truth)]
+                    truth_start = truth.poses[min(truth.poses)]
+                at_rest = truth.poses[rest]
                 end = mine[-1].global_pose
                 k = counts.get((run.kind, run.direction), 0)
                 counts[(run.kind, run.direction)] = k + 1
-                theta = heading_error(truth_start, truth[rest], odometry_start, end)
+                theta = heading_error(truth_start, at_rest, odometry_start, end)
                 if run.kind == "square":
-                    error = return_error(truth_start, truth[rest], odometry_start, end)
+                    error = return_error(truth_start, at_rest, odometry_start, end)
                     errors[run.direction].append(error)
                     thetas[run.direction].append(theta)
                     figures[run.direction].append(_figures(odometry_start, mine))
@@ -176,7 +167,7 @@ async def run_umbmark(
                     turned[run.direction].append(theta)
                     turn_figures[run.direction].append(_figures(odometry_start, mine))
                     on_turn(run.direction, k, theta)
-                truth_start, odometry_start = truth[rest], end
+                truth_start, odometry_start = at_rest, end
         else:
             for k, direction in enumerate(d for d in DIRECTIONS for _ in range(runs)):
                 # one path per run: the robot goes back on its mark
@@ -207,16 +198,13 @@ async def run_umbmark(
                     turned[direction].append(theta)
                     turn_figures[direction].append(_figures(odometry_start, ends))
                     on_turn(direction, k, theta)
-    finally:
-        if follower is not None:
-            follower.cancel()
     return collected.result(side_cm, axle_cm, heading=ask is None)
 
 
 def _unwrapped_error(measured_deg: float, odometric_deg: float) -> float:
     """ε_θ of a turn run whose heading a person measured modulo 360° (from the mark): the true
     change nearest the odometric one (whole laps from the ticks), minus the odometric one."""
-    return (measured_deg - odometric_deg + 180.0) % 360.0 - 180.0
+    return wrap_deg(measured_deg - odometric_deg)
 
 
 async def _drive(client: LejonClient, path: list[Figure], timeout: float, what: str) -> list[MotionEvent]:
@@ -240,13 +228,3 @@ def _figures(start: Pose, ends: Sequence[MotionEvent]) -> Run:
     """One run's figures, each relative to where the last ended (the odometry's global poses)."""
     poses = [start, *(e.global_pose for e in ends)]
     return tuple(relative(a, b) for a, b in itertools.pairwise(poses))
-
-
-async def _until(ready: Callable[[], bool], changed: asyncio.Event, failure: str) -> None:
-    try:
-        async with asyncio.timeout(TRUTH_WAIT_S):
-            while not ready():
-                changed.clear()
-                await changed.wait()
-    except TimeoutError:
-        raise UmbmarkFailed(failure) from None

@@ -15,7 +15,8 @@ import numpy as np
 
 from lejon_bus.kinematics import FloatArray
 from schemas.profile import ControllerName, DriveParameters, Pid, Steerer2006
-from services.steerer.controllers.lejon import BoolArray, LejonController
+from services.codes import BoolArray
+from services.steerer.controllers.lejon import LejonController
 
 CONCEPT_PID = Pid(kp=1.0, ki=0.57, kd=0.15)
 """Table 1.7: the PID constants of the seed's MuPAD simulation of the PPT1 concept."""

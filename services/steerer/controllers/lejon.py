@@ -35,19 +35,15 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
 from lejon_bus.kinematics import Constants, FloatArray
 from lejon_bus.odometry import PoseArrays
 from schemas.profile import ControllerName, DriveParameters
 from schemas.steer import SteeringParameters
 from services import kernel_threads
+from services.codes import CURVE, ROTATE, TRANSLATE, BoolArray, IntArray
 from services.kernel_threads import chunked
-from services.steerer.actuation import IntArray
 
-BoolArray = npt.NDArray[np.bool_]
-
-TRANSLATE, ROTATE, CURVE = 0, 1, 2
 _KINDS = {"translate": TRANSLATE, "rotate": ROTATE, "curve": CURVE}
 
 

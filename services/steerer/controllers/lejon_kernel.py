@@ -25,9 +25,8 @@ from typing import Any
 import numba
 import numpy as np
 
+from services.codes import BACKWARD, CURVE, FLOAT, FORWARD, ROTATE, STOP
 from services.kernel_threads import threaded
-from services.steerer.actuation import BACKWARD, FLOAT, FORWARD, STOP
-from services.steerer.controllers.lejon import CURVE, ROTATE
 
 EPS = float(np.finfo(np.float64).eps)
 
