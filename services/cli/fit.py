@@ -26,9 +26,10 @@ from services.calibration.fit import (
 )
 from services.calibration.measurement_csv import SHIPPED, Measurement, read_tables
 from services.calibration.profile_patch import patch_profile
+from services.cli.common import ExitCode, Subparsers
 
 
-def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def register(sub: Subparsers) -> None:
     p = sub.add_parser("fit", help="fit the simulator's [sim] parameters to a measurement table")
     p.add_argument("--profile", default="didi", metavar="NAME|PATH")
     p.add_argument(
@@ -36,7 +37,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         nargs="+",
         required=True,
         metavar="FILE",
-        help=f"CSV tables (docs/calibration.md), or shipped ones: {', '.join(SHIPPED)}, seed (= 4.1-4.4)",
+        help=f"CSV tables (docs/reference/measurements.md), or shipped ones: {', '.join(SHIPPED)}, seed (= 4.1-4.4)",
     )
     p.add_argument(
         "--parameters",
@@ -189,4 +190,4 @@ def _fit(args: argparse.Namespace) -> int:
         except OSError as error:
             raise InvalidInput("out", f"cannot be written ({error.strerror})") from error
         print(f"\nwrote {args.out}", file=sys.stderr)
-    return 0
+    return ExitCode.DONE
