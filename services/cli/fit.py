@@ -37,7 +37,8 @@ def register(sub: Subparsers) -> None:
         nargs="+",
         required=True,
         metavar="FILE",
-        help=f"CSV tables (docs/reference/measurements.md), or shipped ones: {', '.join(SHIPPED)}, seed (= 4.1-4.4)",
+        help=f"CSV tables (docs/reference/measurements.md), or shipped ones: {', '.join(SHIPPED)}, "
+        "seed (= 4.1-4.4)",
     )
     p.add_argument(
         "--parameters",
