@@ -146,7 +146,7 @@ class RcxSimBatch:
 
     def raw(self) -> IntArray:
         """Cumulative raw counts (N, 2), counting backward where the profile says so."""
-        counts = (np.floor(self.counted) - self.origin).astype(np.int64)
+        counts: IntArray = (np.floor(self.counted) - self.origin).astype(np.int64)
         return -counts if self.profile.sensors_count_backward else counts
 
     def wheel_speeds(self) -> FloatArray:
