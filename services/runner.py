@@ -13,7 +13,8 @@ key space, liveliness tokens, seed and services, so each behaves exactly as a lo
     async with running_fleet(["didi-1", "didi-2"], "didi", mode="lockstep", seed=3) as fleet:
         fleet.robots[1]           # the Running of didi-2 (seed 4: robot i has seed + i)
 
-Start order: rcx-sim, steerer, drive-model (each declares its subscriptions before its token).
+Start order: numba's kernels compiled (`warm_up`), then rcx-sim, steerer, drive-model (each
+declares its subscriptions before its token).
 Stop order (leaving the block, SIGINT/SIGTERM): drive-model ends the running figure with
 `cancelled` and cancels the queue, the steerer drops the figure and stops the motors, rcx-sim
 stops its clock and says `stopped`; then the session closes.
@@ -41,6 +42,7 @@ from services.drive_model.journal import Journal
 from services.drive_model.service import STALL_TIMEOUT_S, DriveModelService
 from services.rcx_sim.service import LOCKSTEP_TIMEOUT_S, Mode, RcxSimService
 from services.steerer.service import SteererService
+from services.warm_up import warm_up
 
 log = logging.getLogger("lejon.runner")
 
@@ -136,6 +138,8 @@ async def start_robot(
     names = parse_services(options.services)
     profile = options.profile
     drive = profile if isinstance(profile, DriveParameters) else load_profile(profile)
+    if "rcx-sim" in names or "steerer" in names:  # numba's kernels compiled before any token (warm_up)
+        await asyncio.to_thread(warm_up, drive)
     running = Running(bus, keys, drive, _failure=bus.loop.create_future())
     try:
         for name in names:
