@@ -1,16 +1,36 @@
 # Two commands: `make demo` runs the main job, `make test` runs the whole suite.
-# Each makes its own virtual environment (.venv) from python3 on a fresh machine.
+# Each makes its own virtual environment (.venv) from python3 on a fresh machine, installed from the
+# lock (requirements/lock.txt: every package, exact versions and their hashes; plain pip, no uv).
+# `make upgrade` relocks to the newest releases (uv) and runs the suite on them; `make test-oldest`
+# runs it on the lowest versions pyproject.toml allows (requirements/oldest.txt). docs/dependencies.md.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
+LOCK := requirements/lock.txt
+OLDEST := requirements/oldest.txt
+OLDEST_VENV := .venv-oldest
+UV_VERSION := 0.13.15
+UV := .uv/bin/uv
+# uv pip compile: everything (all extras and what builds the project) for the tested Python
+COMPILE = $(UV) pip compile pyproject.toml requirements/build.in --all-extras --generate-hashes \
+	--universal --python-version 3.11 --quiet
 
-.PHONY: demo test lint browser
+.PHONY: demo test lint browser upgrade test-oldest
 
-$(BIN)/.installed: pyproject.toml
-	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
-	touch $@
+# A venv holds exactly one lock: made anew (--clear) when the lock or pyproject.toml changes; the
+# project itself is installed editable without build isolation, so its build backend is the lock's.
+define install
+	@$(PYTHON) -c 'import sys; v = sys.version_info[:2]; sys.exit(0 if v == (3, 11) else \
+	  f"make: $(PYTHON) is Python {v[0]}.{v[1]}; the lock is made for Python 3.11 (README: Dependencies)")'
+	$(PYTHON) -m venv --clear $(1)
+	$(1)/bin/python -m pip install --quiet --require-hashes --no-deps --only-binary :all: -r $(2)
+	$(1)/bin/python -m pip install --quiet --no-deps --no-build-isolation --no-index -e .
+	$(1)/bin/python -m pip check
+	touch $(1)/bin/.installed
+endef
+
+$(BIN)/.installed: pyproject.toml $(LOCK)
+	$(call install,$(VENV),$(LOCK))
 
 demo: $(BIN)/.installed
 	$(BIN)/lejon demo
@@ -32,3 +52,23 @@ browser:
 
 test: lint browser
 	$(BIN)/pytest -q
+
+$(UV):
+	$(PYTHON) -m venv .uv
+	.uv/bin/python -m pip install --quiet uv==$(UV_VERSION)
+
+# Both locks anew from pyproject.toml's ranges (the newest releases; the lowest each range allows),
+# then the whole suite on each: `git diff requirements/` is what changed, one commit to review.
+upgrade: $(UV)
+	$(COMPILE) --upgrade -o $(LOCK)
+	$(COMPILE) --upgrade --resolution lowest-direct -o $(OLDEST)
+	$(MAKE) test
+	$(MAKE) test-oldest
+
+# The oldest supported set: the suite's tests (pytest; ruff and mypy lint with the lock's versions
+# only, as a formatter's style and a type checker's findings change from release to release).
+$(OLDEST_VENV)/bin/.installed: pyproject.toml $(OLDEST)
+	$(call install,$(OLDEST_VENV),$(OLDEST))
+
+test-oldest: $(OLDEST_VENV)/bin/.installed browser
+	$(OLDEST_VENV)/bin/pytest -q
