@@ -94,7 +94,7 @@ async def lockstep_run(
     with processes() as procs:
         pids = {"rcx-sim": procs.lejon("run", "--services", "rcx-sim", "--listen", endpoint, *common).pid}
         options = BusOptions.for_client(connect=(endpoint,), extra={"connect/timeout_ms": "-1"})
-        async with await Bus.open(options) as client:
+        async with Bus(options) as client:
             for service in ("steerer", "drive-model"):
                 pids[service] = procs.lejon("run", "--services", service, "--connect", endpoint, *common).pid
             for name, cpu in (pin or {}).items():

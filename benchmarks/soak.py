@@ -267,7 +267,7 @@ async def soak(args: argparse.Namespace) -> dict[str, Any]:
         options = BusOptions.for_client(config_file=CLIENT_CONFIG, connect=(endpoint,))
         started = time.monotonic()
         try:
-            async with await Bus.open(options) as bus:
+            async with Bus(options) as bus:
                 watch = bus.subscribe(keys.events, MotionEvent, capacity=1 << 16)
                 seen: collections.Counter[tuple[str, int, str]] = collections.Counter()
 

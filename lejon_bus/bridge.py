@@ -11,16 +11,23 @@ loop), into bounded queues whose overflow policy is the key's `Delivery` (lejon_
 
 Usage::
 
-    async with await Bus.open(BusOptions.for_daemon()) as bus:    # or Bus(session) to adopt one
+    async with Bus(BusOptions.for_daemon()) as bus:                # or Bus(session=...) to adopt one
         bus.publish(keys.event("finished"), event)                # encode + put, policy by key
-        async for msg in bus.subscribe(keys.events, MotionEvent):  # decoded; bad ones logged, skipped
-            ...
+        async with bus.subscribe(keys.events, MotionEvent) as events:  # closed on leaving
+            async for msg in events:                               # decoded; bad ones logged, skipped
+                ...
         reply = await bus.query(keys.submit, SubmitPath(...), SubmitReply, timeout=2.0)
         bus.serve(keys.submit, SubmitPath, handle_submit, on_invalid=lambda e: Rejected(e.field, e.rule))
         bus.serve_empty(keys.state, current_state)                 # a query without payload
         bus.declare_token(keys.alive("steerer"))
         async for change in bus.watch_alive(keys.alive_all):       # PresenceChange(key, alive)
             ...
+        bus.spawn(serve_forever(), "name")                         # a task of the bus's TaskGroup
+
+The bus owns an asyncio.TaskGroup (entered with the bus, left when it closes), as anyio's task
+groups and aiomqtt's client do: every task it spawns belongs to it and is cancelled on close; a
+task that fails is logged, cancels the others and the task that opened the bus, and is raised
+(in an ExceptionGroup) where the bus closes, so a daemon learns that a service died.
 
 Within one bus, a publication reaches the bus's own subscriptions directly on the loop (decoded
 from the same bytes, in publication order) and goes through zenoh only to other sessions
@@ -32,22 +39,24 @@ Rules kept here: every queryable finalises each query (replied or not, also on e
 close); every query has a timeout (NoReply); callbacks never touch a closed loop; `close()`
 undeclares everything, waits for the drop hooks (bounded), then closes the session. Handlers of
 `serve` run on the loop, one query at a time per key, in arrival order; an exception in a handler
-is logged and answered with an error reply, it never escapes.
+is logged and answered with an error reply, it never escapes. The thread → loop hand-off itself
+is `lejon_bus.channel.Channel`.
 """
 
 from __future__ import annotations
 
 import asyncio
-import collections
 import contextlib
 import logging
 import threading
 from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass
+from types import TracebackType
 from typing import Any, Generic, TypeVar, overload
 
 import zenoh
 
+from lejon_bus.channel import Channel
 from lejon_bus.codec import ENCODING, decode, encode
 from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import Delivery, delivery_of
@@ -105,120 +114,6 @@ class PresenceChange:
     alive: bool
 
 
-class Channel(Generic[T]):
-    """A bounded thread → loop queue; `push` runs on any thread, the rest on the loop."""
-
-    def __init__(self, loop: asyncio.AbstractEventLoop, delivery: Delivery, capacity: int) -> None:
-        self._loop = loop
-        self.delivery = delivery
-        self.capacity = capacity
-        self._items: collections.deque[T] = collections.deque()
-        self._lock = threading.Lock()
-        self._space = threading.Semaphore(capacity)
-        self._wake_pending = False
-        self._ready = asyncio.Event()
-        self._closed = False
-        self._overdraft = 0
-        """RELIABLE items taken by `push_local` beyond the capacity, not yet read."""
-        self.dropped = 0
-        """LATEST only: how many oldest messages were dropped for newer ones."""
-
-    def push(self, item: T) -> bool:
-        """Hand an item to the loop; False once closed (the item is not taken)."""
-        if self.delivery is Delivery.RELIABLE:
-            while not self._space.acquire(timeout=0.1):
-                if self._closed or self._loop.is_closed():  # nobody will ever read: do not hang zenoh
-                    return False
-        with self._lock:
-            if not self._append(item):
-                return False
-            if self._wake_pending:
-                return True
-            self._wake_pending = True
-        self._wake_loop()
-        return True
-
-    def push_local(self, item: T) -> bool:
-        """`push` from the loop itself (a publication of this bus): never blocks; a full RELIABLE
-        queue takes the item beyond its capacity rather than stall the loop that reads it."""
-        if self.delivery is Delivery.RELIABLE and not self._space.acquire(blocking=False):
-            self._overdraft += 1
-        with self._lock:
-            if not self._append(item):
-                return False
-        self._ready.set()
-        return True
-
-    def _append(self, item: T) -> bool:
-        """Under the lock: queue the item (LATEST drops the oldest when full); False once closed."""
-        if self._closed:
-            return False
-        if self.delivery is Delivery.LATEST and len(self._items) >= self.capacity:
-            self._items.popleft()
-            self.dropped += 1
-        self._items.append(item)
-        return True
-
-    def _release(self) -> None:
-        """One RELIABLE item was taken: give its place back (or pay off an overdraft)."""
-        with self._lock:
-            if self._overdraft:
-                self._overdraft -= 1
-                return
-        self._space.release()
-
-    def _wake_loop(self) -> None:
-        try:
-            if not self._loop.is_closed():
-                self._loop.call_soon_threadsafe(self._wake)
-        except RuntimeError:  # the loop closed between the check and the call
-            pass
-
-    def _wake(self) -> None:
-        with self._lock:
-            self._wake_pending = False
-        self._ready.set()
-
-    def get_nowait(self) -> T | None:
-        with self._lock:
-            if not self._items:
-                return None
-            item = self._items.popleft()
-        if self.delivery is Delivery.RELIABLE:
-            self._release()
-        return item
-
-    async def get(self) -> T:
-        """The next item; StopAsyncIteration once closed and drained."""
-        while True:
-            with self._lock:
-                if self._items:
-                    item = self._items.popleft()
-                    break
-                if self._closed:
-                    raise StopAsyncIteration
-                self._ready.clear()
-            await self._ready.wait()
-        if self.delivery is Delivery.RELIABLE:
-            self._release()
-        return item
-
-    def close(self) -> list[T]:
-        """Stop taking items; wakes the reader; returns what was never read."""
-        with self._lock:
-            self._closed = True
-            left = list(self._items)
-            self._items.clear()
-            wake = not self._wake_pending
-            self._wake_pending = True
-        if wake:
-            self._wake_loop()
-        return left
-
-    def __len__(self) -> int:
-        return len(self._items)
-
-
 class Subscription(Generic[T]):
     """Decoded messages of one key expression, as an async iterator; ends when closed."""
 
@@ -258,13 +153,22 @@ class Subscription(Generic[T]):
     async def close(self) -> None:
         await self._bus._undeclare(self)
 
+    async def __aenter__(self) -> Subscription[T]:
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.close()
+
 
 class Bus:
-    """A zenoh session and the asyncio loop it delivers to; closing it closes the session."""
+    """A zenoh session, the asyncio loop it delivers to and the TaskGroup of its tasks; closing it
+    closes the session. `async with Bus(options)` opens it (or adopts `session`)."""
 
-    def __init__(self, session: zenoh.Session, loop: asyncio.AbstractEventLoop | None = None) -> None:
-        self.session = session
-        self.loop = loop or asyncio.get_running_loop()
+    def __init__(self, options: BusOptions | None = None, *, session: zenoh.Session | None = None) -> None:
+        self.options = options or BusOptions()
+        self._session = session
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._group: asyncio.TaskGroup | None = None
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._subscriptions: list[Subscription[Any]] = []
         self._local: dict[str, list[Callable[[str, bytes], object]]] = {}
@@ -275,15 +179,42 @@ class Bus:
 
     @classmethod
     async def open(cls, options: BusOptions) -> Bus:
-        """Open a session from options off the loop (zenoh.open blocks while it connects)."""
-        session = await asyncio.to_thread(open_session, options)
-        return cls(session)
+        """An open bus without a block: the same as entering `Bus(options)`; `close()` it."""
+        bus = cls(options)
+        await bus._start()
+        return bus
+
+    async def _start(self) -> None:
+        """Open the session off the loop (zenoh.open blocks while it connects), enter the TaskGroup."""
+        if self._loop is not None:
+            raise BusError("the bus is open already")
+        self._loop = asyncio.get_running_loop()
+        if self._session is None:
+            self._session = await asyncio.to_thread(open_session, self.options)
+        group = asyncio.TaskGroup()
+        await group.__aenter__()
+        self._group = group
 
     async def __aenter__(self) -> Bus:
+        await self._start()
         return self
 
-    async def __aexit__(self, *exc: object) -> None:
-        await self.close()
+    async def __aexit__(
+        self, kind: type[BaseException] | None, error: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        await self._close(kind, error, tb)
+
+    @property
+    def session(self) -> zenoh.Session:
+        if self._session is None:
+            raise BusError("the bus is not open (async with Bus(options), or await Bus.open(options))")
+        return self._session
+
+    @property
+    def loop(self) -> asyncio.AbstractEventLoop:
+        if self._loop is None:
+            raise BusError("the bus is not open (async with Bus(options), or await Bus.open(options))")
+        return self._loop
 
     @property
     def closed(self) -> bool:
@@ -568,7 +499,10 @@ class Bus:
         return self.spawn(each(), name)
 
     def spawn(self, coroutine: Awaitable[None], name: str) -> asyncio.Task[None]:
-        """A task that the bus cancels on close; an exception in it is logged, never lost."""
+        """A task of the bus's TaskGroup, cancelled on close. An exception in it is logged and, as
+        in any TaskGroup, cancels the bus's other tasks and the task that opened the bus, and is
+        raised where the bus closes. Once the group is shutting down (after a failure, or closed)
+        a task is still started, loose, and cancelled on close."""
 
         async def guarded() -> None:
             try:
@@ -577,8 +511,15 @@ class Bus:
                 raise
             except Exception:
                 log.exception("task %s failed", name)
+                raise
 
-        task = self.loop.create_task(guarded(), name=name)
+        work = guarded()
+        try:
+            if self._group is None:
+                raise RuntimeError("no task group")
+            task = self._group.create_task(work, name=name)
+        except RuntimeError:
+            task = self.loop.create_task(work, name=name)
         self._tasks.add(task)
         task.add_done_callback(self._tasks.discard)
         return task
@@ -586,10 +527,17 @@ class Bus:
     # ------------------------------------------------------------------ close
 
     async def close(self) -> None:
-        """Undeclare everything, wait for the drop hooks, finalise pending queries, close."""
-        if self._closed:
+        """Undeclare everything, wait for the drop hooks, finalise pending queries, close the
+        session; then leave the TaskGroup, which raises what a task of the bus failed with."""
+        await self._close(None, None, None)
+
+    async def _close(
+        self, kind: type[BaseException] | None, error: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        if self._closed or self._session is None:
             return
         self._closed = True
+        inside = asyncio.current_task() in self._tasks  # closed by a task of its own
         for token in self._tokens:
             with contextlib.suppress(zenoh.ZError):
                 token.undeclare()  # type: ignore[no-untyped-call]
@@ -604,6 +552,12 @@ class Bus:
                 publisher.undeclare()  # type: ignore[no-untyped-call]
         self._publishers.clear()
         await asyncio.to_thread(self.session.close)
+        group, self._group = self._group, None
+        if group is not None and not inside:  # a task cannot wait for itself to end
+            # the block's own error stays as it is; a cancellation by the group (a task failed)
+            # is taken back and the failure raised instead
+            cancelled = kind is not None and issubclass(kind, asyncio.CancelledError)
+            await group.__aexit__(*((kind, error, tb) if cancelled else (None, None, None)))
 
 
 def _capacity(delivery: Delivery) -> int:

@@ -142,7 +142,7 @@ async def trial(topology: Topology, robots: int) -> Trial:
         else:
             options = BusOptions.for_daemon(listen=(endpoint,))
             link = ("--connect", endpoint)
-        async with await Bus.open(options) as bus:
+        async with Bus(options) as bus:
             fleet = [
                 procs.lejon(
                     "run",

@@ -103,7 +103,7 @@ async def one_process(time_bases: int) -> float:
         running_services(
             keys.robot, profile, mode="lockstep", seed=1, bus=BusOptions.for_daemon(listen=(endpoint,))
         ),
-        await Bus.open(BusOptions.for_client(connect=(endpoint,))) as client,
+        Bus(BusOptions.for_client(connect=(endpoint,))) as client,
     ):
         return await _drive(client, keys, figure_for(profile, time_bases))
 
@@ -124,7 +124,7 @@ async def three_processes(time_bases: int) -> float:
     with processes() as procs:
         procs.lejon("run", "--services", "rcx-sim", "--listen", endpoint, *common)
         options = BusOptions.for_client(connect=(endpoint,), extra={"connect/timeout_ms": "-1"})
-        async with await Bus.open(options) as client:
+        async with Bus(options) as client:
             for service in ("steerer", "drive-model"):
                 procs.lejon("run", "--services", service, "--connect", endpoint, *common)
             return await _drive(client, keys, figure_for(load_profile("didi"), time_bases))

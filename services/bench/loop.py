@@ -91,7 +91,7 @@ async def topology_bus(topology: Topology, keys: Keys, procs: Processes) -> Asyn
     """The benchmark's session with steerer and drive-model running in the given topology."""
     robot = ("--robot", keys.robot, "--log-level", "ERROR")
     if topology == "one-process":
-        async with await Bus.open(BusOptions.for_daemon(listen=(free_endpoint(),))) as bus:
+        async with Bus(BusOptions.for_daemon(listen=(free_endpoint(),))) as bus:
             SteererService(bus, keys, load_profile("didi")).start()
             DriveModelService(bus, keys, load_profile("didi")).start()
             yield bus
@@ -105,7 +105,7 @@ async def topology_bus(topology: Topology, keys: Keys, procs: Processes) -> Asyn
         procs.lejon("router", "--listen", endpoint)
         options = BusOptions.for_client(connect=(endpoint,), extra={"connect/timeout_ms": "-1"})
         link = ("--zenoh-mode", "client", "--connect", endpoint)
-    async with await Bus.open(options) as bus:
+    async with Bus(options) as bus:
         procs.lejon("run", "--services", "steerer", *robot, *link)
         procs.lejon("run", "--services", "drive-model", *robot, *link)
         yield bus

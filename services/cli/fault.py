@@ -62,7 +62,7 @@ def _fault(args: argparse.Namespace) -> int:
 
 
 async def _send(keys: Keys, fault: RcxFault, options: BusOptions) -> None:
-    async with await Bus.open(options) as bus:
+    async with Bus(options) as bus:
         bus.publish(keys.fault, fault)
         with contextlib.suppress(BusError):  # a round trip, so that the put has left before we close
             await bus.query_raw(keys.state, None, timeout=1.0)

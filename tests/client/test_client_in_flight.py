@@ -47,7 +47,7 @@ async def test_beyond_the_bound_a_lost_event_raises(endpoint: str, monkeypatch: 
     id waits for its reply: the client drops the oldest beyond the bound, and that handle raises."""
     monkeypatch.setattr(client_module, "UNCLAIMED_EVENTS", 5)
     keys = Keys("didi")
-    async with await Bus.open(BusOptions.for_daemon(listen=(endpoint,))) as fake:
+    async with Bus(BusOptions.for_daemon(listen=(endpoint,))) as fake:
         release = asyncio.Event()
 
         async def submit(request: SubmitPath) -> Accepted:

@@ -62,10 +62,10 @@ async def test_the_drive_model_follows_the_samples_only_to_account_a_lost_steere
     keys = Keys("coast")
     endpoint = endpoint_factory()
     client = BusOptions.for_client(connect=(endpoint,))
-    async with await Bus.open(BusOptions.for_daemon(listen=(endpoint,))) as daemon:
+    async with Bus(BusOptions.for_daemon(listen=(endpoint,))) as daemon:
         service = DriveModelService(daemon, keys, DIDI)
         service.start()
-        async with await Bus.open(client) as rcx, await Bus.open(client) as steerer:
+        async with Bus(client) as rcx, Bus(client) as steerer:
             commands = rcx.subscribe(keys.steer_command, SteerCommand)
             reports = rcx.subscribe(keys.report, MotionReport)
             failed = rcx.subscribe(keys.event("failed"), MotionEvent)

@@ -46,7 +46,7 @@ async def test_that_robot_i_of_a_fleet_in_lockstep_is_the_lone_robot_bit_for_bit
     options = RobotOptions("didi", mode="lockstep")
     async with (
         running_fleet(ROBOTS, options, SEED, BusOptions.for_daemon(listen=(endpoint,))) as fleet,
-        await Bus.open(BusOptions.for_client(connect=(endpoint,))) as client,
+        Bus(BusOptions.for_client(connect=(endpoint,))) as client,
     ):
         async with asyncio.timeout(10.0):
             wanted = {Keys(r).alive(s) for r in ROBOTS for s in SERVICES}

@@ -37,7 +37,7 @@ async def test_lockstep_rcx_waits_on_idle_and_fails_loudly_on_a_missing_command(
         running_services(
             "rt", services="rcx-sim", mode="lockstep", bus=options, lockstep_timeout_s=0.3
         ) as running,
-        await Bus.open(BusOptions.for_client(connect=(endpoint,))) as steerer,
+        Bus(BusOptions.for_client(connect=(endpoint,))) as steerer,
     ):
         samples = steerer.subscribe(keys.sensors, SensorSample)
         events = steerer.subscribe(keys.rcx_event, RcxEvent)
