@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from typing import Any
 
 import msgspec
 
@@ -14,10 +13,6 @@ from schemas.figures import Figure
 
 def pose_text(pose: Pose) -> str:
     return f"x {pose.x_cm:8.2f} cm  y {pose.y_cm:8.2f} cm  θ {pose.theta_deg:8.2f}°"
-
-
-def pose_dict(pose: Any) -> dict[str, float]:
-    return {"x_cm": pose.x_cm, "y_cm": pose.y_cm, "theta_deg": pose.theta_deg}
 
 
 def figure_text(figure: Figure) -> str:

@@ -14,7 +14,6 @@ from lejon_bus.profile import load_profile
 from schemas.figures import Goto
 from schemas.profile import DriveParameters
 from services.cli.common import ExitCode, Subparsers, add_figure_arguments, figure_from_args
-from services.cli.formatting import pose_dict
 
 
 def register(sub: Subparsers) -> None:
@@ -51,5 +50,5 @@ def _planned(one: Leg, profile: DriveParameters) -> dict[str, Any]:
         "direction": msgspec.to_builtins(params.direction),
         "power": msgspec.to_builtins(params.power),
         "drift_setpoint": params.drift_setpoint,
-        "target_pose": pose_dict(one.end),
+        "target_pose": msgspec.to_builtins(one.end),
     }

@@ -16,7 +16,6 @@ from schemas.common import WheelPair
 from schemas.figures import Figure, FigurePath, Frame
 from schemas.profile import ControllerName, StopRule
 from services.cli.common import ExitCode, Subparsers, add_figure_arguments, figure_from_args
-from services.cli.formatting import pose_dict
 from services.harness.lockstep import FigureResult, SimulationResult, SimulationStuck, simulate
 
 
@@ -88,8 +87,8 @@ def _ticks(ticks: WheelPair) -> dict[str, int]:
 
 def _block(r: FigureResult | SimulationResult) -> dict[str, Any]:
     return {
-        "truth": pose_dict(r.truth),
-        "odometry": pose_dict(r.odometry),
+        "truth": msgspec.to_builtins(r.truth),
+        "odometry": msgspec.to_builtins(r.odometry),
         "ticks": _ticks(r.ticks),
         "steps": r.steps,
         "sim_time_s": r.sim_time_s,

@@ -110,9 +110,9 @@ class Row:
             "size": self.size,
             "power": self.power,
             "runs": self.runs,
-            "target": _pose_dict(self.target),
-            "truth": _pose_dict(self.truth),
-            "odometry": _pose_dict(self.odometry),
+            "target": msgspec.to_builtins(self.target),
+            "truth": msgspec.to_builtins(self.truth),
+            "odometry": msgspec.to_builtins(self.odometry),
             "truth_error": self.truth_error.as_dict(),
             "odometry_error": self.odometry_error.as_dict(),
             "control_error": self.control_error.as_dict(),
@@ -122,10 +122,6 @@ class Row:
             "time_s": self.time_s,
             "corrections": self.corrections,
         }
-
-
-def _pose_dict(pose: Pose) -> dict[str, float]:
-    return {"x_cm": pose.x_cm, "y_cm": pose.y_cm, "theta_deg": pose.theta_deg}
 
 
 def figure_path(figure: FigureName, size: float, power: int, course: Sequence[Figure]) -> list[Figure]:
