@@ -123,19 +123,26 @@ async def _serve(args: argparse.Namespace) -> int:
         return ExitCode.NO_DAEMON
     stopped = asyncio.create_task(stop.wait())
     failed = asyncio.create_task(fleet.failed())
-    await asyncio.wait({stopped, failed}, return_when=asyncio.FIRST_COMPLETED)
-    code = 0
+    code: int = ExitCode.DONE
+    try:
+        await asyncio.wait({stopped, failed}, return_when=asyncio.FIRST_COMPLETED)
+    except asyncio.CancelledError:  # the bus's TaskGroup: a task of it failed (raised on closing)
+        code = ExitCode.FAILED
     if failed.done() and not failed.cancelled():
         robot, why = failed.result()
         log.error("a service of robot %s failed: %s", robot, why)
-        code = 1
-    else:
+        code = ExitCode.FAILED
+    elif code == ExitCode.DONE:
         log.info("signal received: stopping")
     for task in (stopped, failed):
         task.cancel()
     try:
         async with asyncio.timeout(STOP_BUDGET_S):
-            await stack.aclose()
+            try:
+                await stack.aclose()
+            except Exception as error:  # what a task of the bus failed with (an ExceptionGroup)
+                log.error("a task of the bus failed: %r", error)
+                code = ExitCode.FAILED
     except TimeoutError:
         log.error("stopping took over %.1f s: exiting hard", STOP_BUDGET_S)
         logging.shutdown()
