@@ -184,6 +184,12 @@ class Activity:
     async def close(self) -> None:
         await self._sub.close()
 
+    async def __aenter__(self) -> Activity:
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.close()
+
 
 class LejonClient:
     """A connection to one robot's drive-model over zenoh; use it as an async context manager."""
@@ -321,7 +327,7 @@ class LejonClient:
     # -- streams --------------------------------------------------------------------------------------
 
     def events(self) -> Subscription[MotionEvent]:
-        """Every event of the robot from now on (an async iterator; `close()` it when done)."""
+        """Every event of the robot from now on (an async iterator; `async with` it, or `close()` it)."""
         return self._track(self.bus.subscribe(self.keys.events, MotionEvent))
 
     def reports(self) -> Subscription[MotionReport]:

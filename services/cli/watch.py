@@ -17,11 +17,11 @@ def register(sub: Subparsers) -> None:
 
 
 async def _watch(client: LejonClient, args: argparse.Namespace) -> int:
-    stream = client.events() if args.events else client.activity()
     printed = 0
-    async for message in stream:
-        print(event_line(message, args.json), flush=True)
-        printed += 1
-        if printed == args.count:
-            break
+    async with client.events() if args.events else client.activity() as stream:
+        async for message in stream:
+            print(event_line(message, args.json), flush=True)
+            printed += 1
+            if printed == args.count:
+                break
     return ExitCode.DONE

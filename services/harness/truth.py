@@ -13,9 +13,11 @@ import asyncio
 from collections.abc import Callable, Collection
 from types import TracebackType
 
+from lejon_bus.bridge import Subscription
 from lejon_bus.client import LejonClient
 from schemas.common import Pose
 from schemas.drive import MotionEvent
+from schemas.rcx import TruthPose
 
 
 def rest_seq(end: MotionEvent) -> int | None:
@@ -32,9 +34,10 @@ class TruthRecorder:
         self._on_pose = on_pose
         self._arrived = asyncio.Event()
         self._task: asyncio.Task[None] | None = None
+        self._subscription: Subscription[TruthPose] | None = None
 
     async def __aenter__(self) -> TruthRecorder:
-        subscription = self._client.truth()  # declared now: no sample after this is missed
+        self._subscription = subscription = self._client.truth()  # declared now: none is missed
 
         async def follow() -> None:
             async for sample in subscription:
@@ -50,6 +53,8 @@ class TruthRecorder:
     ) -> None:
         if self._task is not None:
             self._task.cancel()
+        if self._subscription is not None:
+            await self._subscription.close()
 
     def latest(self) -> Pose | None:
         """The truth of the latest sample recorded so far, None before the first."""
