@@ -196,7 +196,8 @@ class Bus:
         self._group = group
 
     async def __aenter__(self) -> Bus:
-        await self._start()
+        if self._loop is None:  # `async with await Bus.open(...)` enters a bus that is open already
+            await self._start()
         return self
 
     async def __aexit__(

@@ -92,6 +92,15 @@ async def test_open_and_close_without_a_block_raise_the_failure_at_close() -> No
 
 
 @pytest.mark.asyncio
+async def test_a_bus_opened_without_a_block_can_still_be_entered_once() -> None:
+    async with await Bus.open(daemon_options()) as bus:
+        assert not bus.closed
+    assert bus.closed
+    with pytest.raises(BusError, match="open already"):
+        await bus._start()
+
+
+@pytest.mark.asyncio
 async def test_a_bus_that_is_not_open_says_so() -> None:
     bus = Bus(daemon_options())
     with pytest.raises(BusError, match="not open"):
