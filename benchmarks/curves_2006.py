@@ -42,7 +42,7 @@ def main() -> None:
     ]
     print(
         "| variant | 4.5 within (P2–P7) | 4.5 mean abs M x, y, θ | 4.5 mean abs B x, y, θ "
-        "| 4.1 within | 4.3 overshoot − seed's (45°, 90°, 180°, 360°) |"
+        "| 4.1 within | 4.3 overshoot − 2006 (45°, 90°, 180°, 360°) |"
     )
     print("| --- | --- | --- | --- | --- | --- |")
     for label, profile in variants:

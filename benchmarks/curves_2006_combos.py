@@ -41,7 +41,7 @@ def main() -> None:
     print(
         "| setpoint | figure_end | below_power_min | level_tie | overhead ms | 4.5 within (P2–P7) "
         "| which (45° / 180°, P2..P7) | 4.5 mean abs M x, y, θ | B x, y, θ | P0 M θ 45°, 180° "
-        "| 4.1 within | 4.3 overshoot − seed's | 4.3 met |"
+        "| 4.1 within | 4.3 overshoot − 2006 | 4.3 met |"
     )
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for setpoint, end, below, tie, ms in itertools.product(

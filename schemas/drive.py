@@ -23,7 +23,7 @@ class SubmitPath(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """path: each figure is steered to its commanded end pose in the path's frame (the
     composition of the commanded figures from the path's start), so the errors of one figure do
     not carry into the next; figure: each figure relative to where the previous one ended (the
-    seed's rule, 1.3.3)."""
+    2006 report's rule, 1.3.3)."""
 
 
 class Accepted(

@@ -276,7 +276,7 @@ def markdown(cal: Calibration, command: str = "lejon calibrate") -> str:
     for angle, (sm, im, sb, ib) in cal.rotate_overshoot().items():
         lines.append(f"| {angle:g}° | {sm:.1f} | {im:.1f} | {sb:.1f} | {ib:.1f} |")
     lines.append(
-        f"(overshoot averaged over the power levels; target ±{ROTATE_TOLERANCE_DEG:g}° of the seed's M)"
+        f"(overshoot averaged over the power levels; target ±{ROTATE_TOLERANCE_DEG:g}° of the 2006 report's M)"
     )
     lines.append("")
     lines += _curve_table(cal)
@@ -318,7 +318,7 @@ def _curve_table(cal: Calibration) -> list[str]:
     lines += [
         "",
         f"{ok} of {total} CURVE cells at P{CURVE_COUNTED.start}–P{CURVE_COUNTED.stop - 1} within "
-        f"±{CURVE_TOLERANCE_CM:g} cm and ±{CURVE_TOLERANCE_DEG:g}° of the seed's M and B (x, y and θ "
+        f"±{CURVE_TOLERANCE_CM:g} cm and ±{CURVE_TOLERANCE_DEG:g}° of the 2006 report's M and B (x, y and θ "
         "each; P0–P1 are shown, not counted).",
         "",
     ]

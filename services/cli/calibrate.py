@@ -11,7 +11,7 @@ from services.cli.common import ExitCode, Subparsers
 
 
 def register(sub: Subparsers) -> None:
-    p = sub.add_parser("calibrate", help="the simulator against the seed's tables 4.1-4.5 (markdown)")
+    p = sub.add_parser("calibrate", help="the simulator against the 2006 report's tables 4.1-4.5 (markdown)")
     p.add_argument("--profile", default="didi", metavar="NAME|PATH")
     p.add_argument("--seeds", type=int, default=30, help="robots (seeds K..K+N-1) per table cell")
     p.add_argument(

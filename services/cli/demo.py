@@ -34,7 +34,7 @@ def _demo(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(name)s: %(message)s", stream=sys.stderr)
     mode = "lockstep" if args.lockstep else "realtime"
     print(f"lejon demo: robot {args.robot} ({args.profile}, {mode}, seed {args.seed}), "
-          f"{len(COURSE)} figures of the seed 4.3 test course")  # fmt: skip
+          f"{len(COURSE)} figures of the 2006 report's 4.3 test course")  # fmt: skip
     try:
         run = asyncio.run(
             demo.run_demo(

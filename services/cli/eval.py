@@ -26,7 +26,9 @@ PLOT_TRACKS = 3
 
 
 def register(sub: Subparsers) -> None:
-    p = sub.add_parser("eval", help="the seed's evaluation: every controller × figure × size × power level")
+    p = sub.add_parser(
+        "eval", help="the 2006 report's evaluation: every controller × figure × size × power level"
+    )
     p.add_argument("--profile", default="didi", metavar="NAME|PATH")
     p.add_argument("--controllers", default=",".join(CONTROLLERS), metavar="LIST", help="comma-separated")
     p.add_argument("--figures", default=",".join(FIGURES), metavar="LIST", help="comma-separated")
@@ -36,7 +38,7 @@ def register(sub: Subparsers) -> None:
         default=[],
         metavar="[FIGURE=]LIST",
         help="cm or degrees, comma-separated; FIGURE=LIST for one figure, a plain LIST for every "
-        "figure asked but the course (repeatable; default: the seed's matrix)",
+        "figure asked but the course (repeatable; default: the 2006 report's matrix)",
     )
     p.add_argument(
         "--powers", default=None, metavar="A-B|LIST", help="power levels, e.g. 0-7 or 2,4,7 (default: every)"

@@ -53,7 +53,7 @@ def add_navigation_arguments(p: argparse.ArgumentParser) -> None:
         choices=get_args(Frame),
         default="path",
         help="path: each figure steered to its commanded pose in the path's frame (default); "
-        "figure: relative to where the previous one ended (the seed's rule)",
+        "figure: relative to where the previous one ended (the 2006 report's rule)",
     )
 
 

@@ -113,7 +113,7 @@ class DriveModelService:
             self.publish(effects)
         bus.declare_token(keys.alive(NAME))
         self._heard = bus.loop.time()
-        self._watchdog_task = bus.loop.create_task(self._watchdog(), name="drive-model watchdog")
+        self._watchdog_task = bus.spawn(self._watchdog(), "drive-model watchdog")
         log.info("drive-model up for robot %s", keys.robot)
 
     def publish(self, effects: list[Effect]) -> None:

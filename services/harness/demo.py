@@ -238,7 +238,7 @@ def plot(run: DemoRun, course: Sequence[Figure], out: Path) -> Path:
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel("x [cm]")
         ax.set_ylabel("y [cm]")
-        ax.set_title("lejON test course (seed 4.3): true vs odometric track")
+        ax.set_title("lejON test course (2006 report, 4.3): true vs odometric track")
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best")
         out.parent.mkdir(parents=True, exist_ok=True)

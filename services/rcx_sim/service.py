@@ -81,7 +81,7 @@ class RcxSimService:
         self.bus.handle(steerers, self._on_steerer, "rcx-sim presence")
         self.bus.declare_token(self.keys.alive(NAME))
         run = self._lockstep() if self.mode == "lockstep" else self._realtime()
-        self.task = self.bus.loop.create_task(run, name="rcx-sim clock")
+        self.task = self.bus.spawn(run, "rcx-sim clock")
         log.info("rcx-sim up for robot %s (%s)", self.keys.robot, self.mode)
 
     def _on_steerer(self, change: PresenceChange) -> None:

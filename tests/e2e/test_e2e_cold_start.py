@@ -11,7 +11,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from services import demo
+from services.harness import demo
 
 ROW = re.compile(r"^\s*(\d+)\s+\S+(?: \S+)*\s{2,}(finished|failed|cancelled|—)\s")
 

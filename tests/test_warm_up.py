@@ -12,10 +12,10 @@ from numba.core.dispatcher import Dispatcher
 
 from lejon_bus.profile import load_profile
 from schemas.figures import Curve, Figure, Goto, Rotate, Translate
-from services import demo
+from services.harness import demo
 from services.harness.lockstep import simulate
 from services.rcx_sim import kernel, normals
-from services.steerer import lejon_kernel
+from services.steerer.controllers import lejon_kernel
 from services.warm_up import warm_up
 
 PATH: list[Figure] = [
@@ -35,7 +35,7 @@ def signatures() -> dict[str, list[Any]]:
         for name, obj in vars(module).items()
         if isinstance(obj, Dispatcher) and not name.endswith("_parallel")
     }
-    assert {"services.rcx_sim.kernel.substeps", "services.steerer.lejon_kernel.step"} <= found.keys()
+    assert {"services.rcx_sim.kernel.substeps", "services.steerer.controllers.lejon_kernel.step"} <= found.keys()
     return found
 
 
@@ -44,7 +44,7 @@ def test_after_the_warm_up_any_path_compiles_nothing(name: str) -> None:
     profile = load_profile(name)
     warm_up(profile)
     compiled = signatures()
-    assert compiled["services.rcx_sim.kernel.substeps"] and compiled["services.steerer.lejon_kernel.step"]
+    assert compiled["services.rcx_sim.kernel.substeps"] and compiled["services.steerer.controllers.lejon_kernel.step"]
     for noise, stream in ((True, 0), (False, 0), (True, 2)):
         result = simulate(profile, PATH, controller="lejon", seed=5, noise=noise, stream=stream)
         assert len(result.figures) == len(PATH)
