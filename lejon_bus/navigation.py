@@ -28,6 +28,7 @@ import msgspec
 from lejon_bus.errors import InvalidInput
 from lejon_bus.figures import ORIGIN, compose, plan, reference, relative, target_pose
 from lejon_bus.kinematics import Constants, per_profile
+from lejon_bus.ranges import MIN_TICKS, Ranges
 from schemas.common import Pose
 from schemas.figures import Curve, Figure, Goto, Rotate, Translate
 from schemas.profile import DriveParameters
@@ -130,6 +131,23 @@ def steer(one: Leg, pose: Pose, profile: DriveParameters, field: str = "figure")
     offset = relative(one.start, pose)
     params = plan(_remaining(one.figure, offset), profile, field)
     return msgspec.structs.replace(params, reference=reference(one.figure, offset))
+
+
+def standing_at(one: Leg, pose: Pose, profile: DriveParameters) -> bool:
+    """The robot at odometric `pose` (path frame) is within half a tick of the leg's end along its
+    axis (the distance or the angle left, either way): the nearest whole-tick target is where it
+    stands, so the leg is done without motion. The ranges (`lejon_bus.ranges`) are for what a
+    client asks; what is left of a leg in a path's frame is derived, and may be less than any
+    figure a client could send (a ROTATE 5° after one that ended a tick over: 1° left)."""
+    offset = relative(one.start, pose)
+    figure, ranges = one.figure, Ranges.of(profile)
+    if isinstance(figure, Translate):
+        return abs(figure.distance_cm - offset.x_cm) < ranges.distance_cm[0]
+    left = abs(figure.angle_deg - offset.theta_deg)
+    if isinstance(figure, Rotate):
+        return left < ranges.rotate_deg[0]
+    outer = (figure.radius_cm + profile.axle_cm / 2.0) * math.radians(left) * Constants.of(profile).tpc
+    return outer < MIN_TICKS
 
 
 def _remaining(figure: Primitive, offset: Pose) -> Primitive:
@@ -278,6 +296,15 @@ class PathNavigator:
 
     def params(self) -> SteeringParameters:
         return steer(self.current, self.pose, self.profile, f"figures[{self.index}]")
+
+    @property
+    def standing(self) -> bool:
+        """The current leg needs no motion: less than half a tick of it is left (`standing_at`)."""
+        return standing_at(self.current, self.pose, self.profile)
+
+    def stand(self) -> FigureEnd | None:
+        """End a `standing` leg where the robot is, without motion (as `finished`)."""
+        return self.finished(ORIGIN)
 
     def finished(self, local: Pose) -> FigureEnd | None:
         """The current leg ended at `local` (relative to its real start): the figure's end, or

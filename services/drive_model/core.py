@@ -14,12 +14,13 @@ from __future__ import annotations
 
 import itertools
 from collections import deque
+from collections.abc import Callable
 
 import msgspec
 
 from lejon_bus.errors import InvalidInput
 from lejon_bus.figures import ORIGIN, compose, path_errors
-from lejon_bus.navigation import PathNavigator, path_legs
+from lejon_bus.navigation import FigureEnd, PathNavigator, path_legs
 from schemas.common import Pose
 from schemas.drive import (
     STATE_FIGURES,
@@ -118,6 +119,11 @@ class DriveModelCore:
         """How far the global pose may be off beyond odometry: the steerer was lost mid-figure."""
         self._restored = False
         """The global pose came from the journal after a restart: nobody knows what moved meanwhile."""
+        self._emitted: list[MotionEvent] = []
+        """The events made since a guarded handler began (`_guarded`): published even if it raises."""
+        self.internal_errors = 0
+        """Exceptions a handler raised (a defect): each failed its figure cleanly (`_guarded`)."""
+        self.last_error: Exception | None = None
 
     # -- clients -------------------------------------------------------------------------------------
 
@@ -147,7 +153,7 @@ class DriveModelCore:
         self._known.add(path)
         self._queue.append(path)
         effects: list[Effect] = [self._event("accepted", command_id, 0, Pose())]
-        return path.accepted, effects + self._start_next()
+        return path.accepted, effects + self._guarded("submit", self._start_next)
 
     def control(self, request: ControlRequest) -> tuple[ControlReply, list[Effect]]:
         """Use cases "pause", "resume", "cancel a motion", and the queue's clear and reset-pose."""
@@ -210,6 +216,9 @@ class DriveModelCore:
 
     def on_odometry(self, msg: SteerOdometry) -> list[Effect]:
         """A MotionReport for each odometry of the running figure; stale messages are ignored."""
+        return self._guarded("odometry", lambda: self._on_odometry(msg))
+
+    def _on_odometry(self, msg: SteerOdometry) -> list[Effect]:
         if not self._is_running(msg.command_id, msg.figure_index):
             return []
         assert self._current is not None and self._current.navigator is not None
@@ -231,6 +240,9 @@ class DriveModelCore:
 
     def on_finished(self, msg: SteeringFinished) -> list[Effect]:
         """SteeringFinishedEvent → MotionFinishedEvent, and at once the next figure (lockstep needs both)."""
+        return self._guarded("finished", lambda: self._on_finished(msg))
+
+    def _on_finished(self, msg: SteeringFinished) -> list[Effect]:
         if not self._is_running(msg.command_id, msg.figure_index):
             return []
         # In PAUSED the steerer reached the target before it saw our pause (a race on the bus): the
@@ -240,30 +252,24 @@ class DriveModelCore:
         self._state = next_state(State.MOVING, Action.FINISH)
         self._base, self._local = compose(self._base, msg.pose), Pose()
         end = path.navigator.finished(msg.pose)
-        path.figure_local = local = compose(path.figure_local, msg.pose)
+        path.figure_local = compose(path.figure_local, msg.pose)
         path.figure_time_base += msg.time_base + 1
+        effects: list[Effect] = []
         if end is None:  # the figure's next leg, or one of MoveMentor's moves: no event
-            return self._setup_leg(path)
-        reason = "" if end.within else _outside(end.residual, self.profile)
-        finished = self._event(
-            "finished",
-            msg.command_id,
-            msg.figure_index,
-            local,
-            reason,
-            msg.seq,
-            self._base,
-            end.corrections,
-            end.residual,
-        )
-        path.figure_local, path.figure_time_base = ORIGIN, 0
-        self._next_figure()
-        return [finished, *self._start_next()]
+            step = self._next_leg(path)
+            if not isinstance(step, FigureEnd):
+                return step if self._state is State.MOVING else step + self._start_next()
+            end = step
+        effects.append(self._end_figure(path, end, msg.seq))
+        return effects + self._start_next()
 
     # -- presence and lifetime ------------------------------------------------------------------------
 
     def on_presence(self, *, steerer: bool, rcx: bool) -> list[Effect]:
         """No figure starts without both; losing one fails the running figure and the rest of its path."""
+        return self._guarded("presence", lambda: self._on_presence(steerer, rcx))
+
+    def _on_presence(self, steerer: bool, rcx: bool) -> list[Effect]:
         self._steerer, self._rcx = steerer, rcx
         missing = [name for name, alive in (("steerer", steerer), ("rcx", rcx)) if not alive]
         if not missing:
@@ -277,6 +283,9 @@ class DriveModelCore:
         """No odometry for a moving figure although steerer and RCX look alive: a hung loop keeps its
         liveliness token for the whole lease, so the adapter's watchdog says so. The figure fails, and
         the next path starts: if the loop stays stuck it fails the same way, so every figure ends."""
+        return self._guarded("stall", lambda: self._on_stalled(reason))
+
+    def _on_stalled(self, reason: str) -> list[Effect]:
         if self._state is not State.MOVING:
             return []
         self._state = next_state(self._state, Action.FAIL)
@@ -354,7 +363,7 @@ class DriveModelCore:
         command_id = request.command_id
         if self._current is not None and self._current.command_id == command_id:
             effects = self._cancel_current(reason)
-            effects += self._start_next()
+            effects += self._guarded("cancel", self._start_next)
             return self._done([command_id]), effects
         queued = [p for p in self._queue if p.command_id == command_id]
         if not queued:
@@ -384,27 +393,79 @@ class DriveModelCore:
     # -- figures --------------------------------------------------------------------------------------
 
     def _start_next(self) -> list[Effect]:
-        """IDLE → SETUP → MOVING for the next figure, when there is one and both services are alive."""
-        if self._state is not State.IDLE or self._closed or not (self._steerer and self._rcx):
-            return []
-        if self._current is None:
-            if not self._queue:
-                return []
-            self._current, self._index = self._queue.popleft(), 0
-            path = self._current
-            path.navigator = PathNavigator(self.profile, path.figures, frame=path.frame)
-        path, index = self._current, self._index
-        return [*self._setup_leg(path), self._event("started", path.command_id, index, Pose())]
+        """IDLE → SETUP → MOVING for the next figure, when there is one and both services are alive.
+        A figure whose legs all stand (`PathNavigator.standing`) starts and finishes at once, and
+        the one after it starts: a loop, since a path of 999 such figures may end in one call."""
+        effects: list[Effect] = []
+        while self._state is State.IDLE and not self._closed and self._steerer and self._rcx:
+            if self._current is None:
+                if not self._queue:
+                    break
+                self._current, self._index = self._queue.popleft(), 0
+                path = self._current
+                path.navigator = PathNavigator(self.profile, path.figures, frame=path.frame)
+            path, index = self._current, self._index
+            started = self._event("started", path.command_id, index, Pose())
+            step = self._next_leg(path)
+            if isinstance(step, FigureEnd):
+                effects += [started, self._end_figure(path, step, None)]
+            elif self.moving:  # a leg runs on the steerer
+                return [*effects, *step, started]
+            else:  # the figure failed without moving: its path's rest is cancelled, the next starts
+                effects += [started, *step]
+        return effects
 
-    def _setup_leg(self, path: _Path) -> list[Effect]:
-        """IDLE → SETUP → MOVING for the navigator's current leg of the running figure."""
-        assert path.navigator is not None
-        params = path.navigator.params()  # every leg was planned at submit: this cannot refuse
+    def _next_leg(self, path: _Path) -> list[Effect] | FigureEnd:
+        """IDLE → SETUP → MOVING for the first leg of the running figure that needs motion: the
+        steerer's set-up and move. Legs that stand end where the robot is, without motion; when
+        every leg left stands, the figure's end (the caller says `finished`). A leg that cannot
+        be planned (unreachable: a leg that does not stand is at least half a tick, and every
+        figure was checked at submit) fails the figure (IDLE, its terminal event and the path's
+        rest), never half-changes the drive-model."""
+        navigator = path.navigator
+        assert navigator is not None
+        while navigator.standing:
+            end = navigator.stand()
+            if end is not None:
+                return end
+        try:
+            params = navigator.params()
+        except InvalidInput as error:
+            return self._fail_idle(f"figure {self._index} cannot be steered: {error.field}: {error.rule}")
         self._state = next_state(self._state, Action.SETUP)
         self._local = Pose()
         setup = SteerSetup(path.command_id, self._index, params, self.controller)
         self._state = next_state(self._state, Action.START)
         return [setup, SteerMove(path.command_id, self._index)]
+
+    def _end_figure(self, path: _Path, end: FigureEnd, seq: int | None) -> MotionEvent:
+        """The `finished` of the running figure (state IDLE, its legs composed into the base)."""
+        reason = "" if end.within else _outside(end.residual, self.profile)
+        finished = self._event(
+            "finished",
+            path.command_id,
+            self._index,
+            path.figure_local,
+            reason,
+            seq,
+            self._base,
+            end.corrections,
+            end.residual,
+        )
+        path.figure_local, path.figure_time_base = ORIGIN, 0
+        self._next_figure()
+        return finished
+
+    def _fail_idle(self, reason: str) -> list[Effect]:
+        """The running figure fails between two of its legs (nothing runs on the steerer): its
+        `failed`, and `cancelled` for the rest of its path."""
+        path, index = self._running_path(), self._index
+        failed = self._event(
+            "failed", path.command_id, index, path.figure_local, reason, global_pose=self._base
+        )
+        path.figure_local, path.figure_time_base = ORIGIN, 0
+        self._next_figure()
+        return [failed, *self._drop_current(index + 1, f"figure {index} failed: {reason}")]
 
     def _abort(self, kind: EventKind, reason: str) -> list[Effect]:
         """End the figure on the steerer (state already IDLE): its terminal event, then its path's rest."""
@@ -460,6 +521,48 @@ class DriveModelCore:
         self._uncertainty_cm += loss_bound_cm(self.profile)
         return [brake(self._last_seq)]
 
+    # -- a defect never wedges the drive-model ---------------------------------------------------------
+
+    def _guarded(self, what: str, handler: Callable[[], list[Effect]]) -> list[Effect]:
+        """`handler()`; should it raise (a defect: `internal_errors` counts it, and the stateful
+        test in tests/ asserts it never happens), the events it made are kept, the running path
+        fails cleanly (`_drop_broken`: one terminal event for each of its figures left, the
+        steerer cancelled) and the next path starts, so that the state and every path's status
+        agree again. Bounded: each further failure drops one more path."""
+        self._emitted = []
+        try:
+            return handler()
+        except Exception as error:
+            failure: Exception = error
+        effects: list[Effect] = list(self._emitted)
+        for _ in range(len(self._queue) + 2):
+            self.internal_errors += 1
+            self.last_error = failure
+            self._emitted = []
+            effects += self._drop_broken(f"internal error on {what}: {type(failure).__name__}: {failure}")
+            try:
+                return effects + self._start_next()
+            except Exception as error:
+                effects += self._emitted
+                failure = error
+        self._state, self._current = State.IDLE, None  # unreachable: the queue was dropped path by path
+        return effects
+
+    def _drop_broken(self, reason: str) -> list[Effect]:
+        """The running path ends whatever its state: `failed` for its figure, `cancelled` for the
+        rest, none for a figure that has its terminal event already."""
+        path, index = self._current, self._index
+        self._state, self._current, self._index, self._local = State.IDLE, None, 0, Pose()
+        if path is None:
+            return []
+        effects: list[Effect] = [SteerCancel(path.command_id, index)]
+        for i in range(index, len(path.figures)):
+            if i not in path.terminal:
+                kind: EventKind = "failed" if i == index else "cancelled"
+                rest = reason if i == index else f"figure {index} failed: {reason}"
+                effects.append(self._event(kind, path.command_id, i, Pose(), rest))
+        return effects
+
     # -- helpers --------------------------------------------------------------------------------------
 
     def _is_running(self, command_id: str, figure_index: int) -> bool:
@@ -499,6 +602,7 @@ class DriveModelCore:
         where = compose(self._base, local) if global_pose is None else global_pose
         event = MotionEvent(kind, command_id, index, local, where, reason, seq, corrections, residual)
         self._known.record(event)  # the outcome outlives the event (history.py)
+        self._emitted.append(event)
         return event
 
     def _done(self, affected: list[str]) -> Done:

@@ -82,6 +82,7 @@ class DriveModelService:
         self._outbox: collections.deque[Effect] = collections.deque()
         """Effects of a control request, published after its reply (`publish_after_reply`)."""
         self._flush_scheduled = False
+        self._defects_logged = 0
 
     @property
     def following_samples(self) -> bool:
@@ -119,6 +120,7 @@ class DriveModelService:
     def publish(self, effects: list[Effect]) -> None:
         """Publish at once, after whatever a control request left in the outbox: the bus sees the
         effects in the order the core made them. Journaled first: what is published is on disk."""
+        self._defects()
         self._journal(effects)
         while self._outbox:
             self._flush(len(self._outbox))
@@ -127,11 +129,19 @@ class DriveModelService:
     def publish_after_reply(self, effects: list[Effect]) -> None:
         """Publish from the next loop turns, `FLUSH_BATCH` at a time: the reply goes first, so that
         a `cancel --all` or a `clear` of a full queue answers at once, and the loop stays free."""
+        self._defects()
         self._journal(effects, always=True)  # a reset-pose has no effect but changes the pose
         self._outbox.extend(effects)
         if self._outbox and not self._flush_scheduled:
             self._flush_scheduled = True
             self.bus.loop.call_soon(self._flush, FLUSH_BATCH)
+
+    def _defects(self) -> None:
+        """Log each exception the core caught in a handler (it failed the figure cleanly)."""
+        if self.core.internal_errors != self._defects_logged:
+            self._defects_logged = self.core.internal_errors
+            error = self.core.last_error
+            log.error("a drive-model handler raised; its figure failed", exc_info=error)
 
     def _journal(self, effects: list[Effect], always: bool = False) -> None:
         if self.journal is None:
