@@ -143,12 +143,15 @@ def test_stale_odometry_and_finished_are_ignored() -> None:
     core = live()
     submit(core, T100, R90, cid="a")
     before = core.drive_state()
-    assert core.on_odometry(odo("b", 0, Pose(1.0))) == []
-    assert core.on_odometry(odo("a", 1, Pose(1.0))) == []
+    # odometry of a figure that does not run here: the steerer is told to cancel that very figure,
+    # once (a cancel names its figure: the running one is never touched); nothing else changes
+    assert core.on_odometry(odo("b", 0, Pose(1.0))) == [SteerCancel("b", 0)]
+    assert core.on_odometry(odo("b", 0, Pose(2.0))) == []
+    assert core.on_odometry(odo("a", 1, Pose(1.0))) == [SteerCancel("a", 1)]
     assert core.on_finished(fin("a", 1, Pose(1.0))) == []
     assert core.drive_state() == before
     core.control(Cancel("a"))
-    assert core.on_odometry(odo("a", 0, Pose(1.0))) == []  # coasting after the cancel: IDLE now
+    assert core.on_odometry(odo("a", 0, Pose(1.0))) == [SteerCancel("a", 0)]  # coasting after the cancel
 
 
 def test_finished_reports_local_and_global_pose_and_starts_the_next_figure_in_the_same_call() -> None:

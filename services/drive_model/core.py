@@ -119,6 +119,8 @@ class DriveModelCore:
         """How far the global pose may be off beyond odometry: the steerer was lost mid-figure."""
         self._restored = False
         """The global pose came from the journal after a restart: nobody knows what moved meanwhile."""
+        self._orphaned: tuple[str, int] | None = None
+        """The last figure whose odometry came although it does not run here (`_orphan`)."""
         self._emitted: list[MotionEvent] = []
         """The events made since a guarded handler began (`_guarded`): published even if it raises."""
         self.internal_errors = 0
@@ -220,7 +222,7 @@ class DriveModelCore:
 
     def _on_odometry(self, msg: SteerOdometry) -> list[Effect]:
         if not self._is_running(msg.command_id, msg.figure_index):
-            return []
+            return self._orphan(msg)
         assert self._current is not None and self._current.navigator is not None
         self._local = msg.pose
         self._last_seq = msg.seq
@@ -237,6 +239,17 @@ class DriveModelCore:
                 directional_error_deg=directional,
             )
         ]
+
+    def _orphan(self, msg: SteerOdometry) -> list[Effect]:
+        """Odometry of a figure that is not the running one: late odometry of an ended figure, or
+        motion this drive-model did not start (it restarted, or another one set it up). The
+        steerer is told to cancel it, once per figure: a cancel names its figure, so the steerer
+        drops nothing else (a late message of an ended figure costs one ignored cancel)."""
+        figure = (msg.command_id, msg.figure_index)
+        if figure == self._orphaned:
+            return []
+        self._orphaned = figure
+        return [SteerCancel(*figure)]
 
     def on_finished(self, msg: SteeringFinished) -> list[Effect]:
         """SteeringFinishedEvent → MotionFinishedEvent, and at once the next figure (lockstep needs both)."""

@@ -7,13 +7,19 @@ answers that sample again, so that in lockstep the figure starts on the very sam
 harness starts it on. A repeated sample (the RCX republishes when a steerer appears) gets the same
 answer again without touching the core; an older one is ignored, unless it announces a new boot
 epoch (a restarted RCX counts from 0 again): then its counts are the new baseline at once.
+
+It watches the drive-model's liveliness token: a steerer drives a figure only under the
+drive-model that set it up, so when the token goes mid-figure (a crashed drive-model's goes
+within milliseconds) it drops the figure and brakes at once, without waiting for a sample. A
+restarted drive-model cancels whatever odometry shows running that it did not start
+(`DriveModelCore.on_odometry`).
 """
 
 from __future__ import annotations
 
 import logging
 
-from lejon_bus.bridge import Bus
+from lejon_bus.bridge import Bus, PresenceChange
 from lejon_bus.keys import Keys
 from lejon_bus.odometry import OdometryMethod
 from schemas.profile import ControllerName, DriveParameters
@@ -24,6 +30,9 @@ from services.steerer.core import SteererCore, SteererStateError, SteerStep
 log = logging.getLogger("lejon.steerer")
 
 NAME = "steerer"
+SUPERVISOR = "drive-model"
+"""The service whose liveliness a running figure needs (`_on_supervisor`)."""
+_STOP = MotorOutput("stop")
 
 
 class SteererService:
@@ -48,6 +57,8 @@ class SteererService:
         samples = self.bus.subscribe(self.keys.sensors, SensorSample)
         self.bus.handle(commands, self._on_command, "steerer commands")
         self.bus.handle(samples, self._on_sample, "steerer samples")
+        supervisor = self.bus.watch_alive(self.keys.alive(SUPERVISOR))
+        self.bus.handle(supervisor, self._on_supervisor, "steerer supervisor")
         self.bus.declare_token(self.keys.alive(NAME))
         log.info("steerer up for robot %s", self.keys.robot)
 
@@ -79,6 +90,21 @@ class SteererService:
         if step.finished is not None:
             self.bus.publish(self.keys.steer_finished, step.finished)
 
+    def _on_supervisor(self, change: PresenceChange) -> None:
+        """The drive-model is gone mid-figure: nobody supervises the figure, so it stops here."""
+        if change.alive or self.core.active is None:
+            return
+        log.warning("the drive-model is gone: figure %s dropped, motors braked", self.core.active)
+        self.core.cancel()
+        self._brake()
+
+    def _brake(self) -> None:
+        """Both motors braked at once, as the answer to the sample held (an idle stop: a lockstep
+        RCX does not step on it; a realtime one applies it at its next step)."""
+        seq = self.held.seq if self.held is not None else 0
+        self.answer = MotorCommand(seq, (_STOP, _STOP), idle=True)
+        self.bus.publish(self.keys.motors, self.answer)
+
     def _on_command(self, command: SteerCommand) -> None:
         try:
             self._apply(command)
@@ -93,7 +119,10 @@ class SteererService:
         if self.core.active != figure:
             # none active: the figure ended here before the command came (a cancel racing its
             # finished, at a shutdown): expected; another figure active: a real mismatch
-            level = logging.INFO if self.core.active is None else logging.WARNING
+            # cancel: the drive-model cancels each figure it sees odometry of and does not run
+            # (a late message of an ended figure among them)
+            expected = self.core.active is None or isinstance(command, SteerCancel)
+            level = logging.INFO if expected else logging.WARNING
             active = self.core.active
             log.log(level, "steer %s for %s ignored: the active figure is %s", command, figure, active)
             return
@@ -111,6 +140,4 @@ class SteererService:
         if self.core.active is not None:
             log.info("steerer stopping figure %s: %s", self.core.active, reason)
             self.core.cancel()
-        seq = self.held.seq if self.held is not None else 0
-        stop = MotorOutput("stop")
-        self.bus.publish(self.keys.motors, MotorCommand(seq, (stop, stop), idle=True))
+        self._brake()
