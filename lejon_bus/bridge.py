@@ -8,6 +8,10 @@ loop), into bounded queues whose overflow policy is the key's `Delivery` (lejon_
   queue blocks the zenoh callback thread (backpressure), nothing is dropped.
 - LATEST (telemetry: reports, odometry, truth): put with CongestionControl.DROP; a full queue drops
   its oldest message (counted in `Subscription.dropped`).
+- FANOUT (events to clients): put with CongestionControl.BLOCK by the bus's fan-out thread
+  (`FanOut`), never from the loop; received as RELIABLE, with room for a whole burst. A subscriber
+  that stops reading holds up that thread (and the events of every client) until zenoh closes its
+  link (`wait_before_close`, 5 s); the loop never waits for it, and nobody else loses an event.
 
 Usage::
 
@@ -42,6 +46,7 @@ import collections
 import contextlib
 import logging
 import threading
+import time
 from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar, overload
@@ -61,10 +66,17 @@ R = TypeVar("R")
 RELIABLE_CAPACITY = 4096
 LATEST_CAPACITY = 256
 DROP_HOOK_TIMEOUT_S = 2.0
+FANOUT_CAPACITY = 65_536
+"""FANOUT puts waiting for the fan-out thread; beyond, dropped and counted (a queue full of
+cancelled figures, 10,000, times its events fits six times over)."""
+HELD_PUT_S = 0.1
+"""A FANOUT put that took this long was held up by a congested link (a subscriber that does not
+read; zenoh closes such a link after blocking 5 s): counted and logged."""
 
 _CONGESTION = {
     Delivery.RELIABLE: zenoh.CongestionControl.BLOCK,
     Delivery.LATEST: zenoh.CongestionControl.DROP,
+    Delivery.FANOUT: zenoh.CongestionControl.BLOCK,
 }
 
 
@@ -219,6 +231,72 @@ class Channel(Generic[T]):
         return len(self._items)
 
 
+class FanOut:
+    """The FANOUT puts of one bus, off the loop: `put` (on the loop) never blocks; one thread puts
+    them in order, with BLOCK. What cannot wait (`capacity` queued) is dropped and counted
+    (`dropped`); the time the thread was held up by a congested link is summed (`held_s`, each put
+    of at least HELD_PUT_S); the bus logs both, at most once a second (`report`)."""
+
+    def __init__(self, capacity: int = FANOUT_CAPACITY) -> None:
+        self.capacity = capacity
+        self._items: collections.deque[tuple[zenoh.Publisher, bytes]] = collections.deque()
+        self._ready = threading.Condition()
+        self._closed = False
+        self.dropped = 0
+        self.held_s = 0.0
+        self._reported = (0, 0.0)
+        self._thread = threading.Thread(target=self._run, name="lejon-bus fan-out", daemon=True)
+        self._thread.start()
+
+    def put(self, publisher: zenoh.Publisher, payload: bytes) -> bool:
+        with self._ready:
+            if self._closed or len(self._items) >= self.capacity:
+                self.dropped += 1
+                return False
+            self._items.append((publisher, payload))
+            self._ready.notify()
+        return True
+
+    def _run(self) -> None:
+        while True:
+            with self._ready:
+                while not self._items and not self._closed:
+                    self._ready.wait()
+                if not self._items:
+                    return
+                publisher, payload = self._items.popleft()
+            start = time.monotonic()
+            with contextlib.suppress(zenoh.ZError):
+                publisher.put(payload)
+            if (took := time.monotonic() - start) >= HELD_PUT_S:
+                self.held_s += took
+
+    def report(self) -> None:
+        """Log what was dropped since the last report (the loop calls it with its puts)."""
+        counts = (self.dropped, self.held_s)
+        if counts == self._reported:
+            return
+        dropped, held = counts[0] - self._reported[0], counts[1] - self._reported[1]
+        self._reported = counts
+        log.warning(
+            "events: held up %.1f s by a subscriber that does not read (zenoh closes its link after 5 s; "
+            "the loop goes on), %d dropped (%d waiting); a client asks drive/status for what it missed",
+            held,
+            dropped,
+            self.pending(),
+        )
+
+    def pending(self) -> int:
+        return len(self._items)
+
+    def close(self, timeout: float) -> None:
+        """Put what is queued (at most `timeout` seconds), then end the thread."""
+        with self._ready:
+            self._closed = True
+            self._ready.notify()
+        self._thread.join(timeout)
+
+
 class Subscription(Generic[T]):
     """Decoded messages of one key expression, as an async iterator; ends when closed."""
 
@@ -272,6 +350,16 @@ class Bus:
         self._tokens: list[zenoh.LivelinessToken] = []
         self._tasks: set[asyncio.Task[None]] = set()
         self._closed = False
+        self._fanout: FanOut | None = None
+        """Made at the first FANOUT put."""
+        self._fanned: set[str] = set()
+        """The keys published FANOUT."""
+        self._fanout_reported = 0.0
+
+    @property
+    def fanout(self) -> FanOut | None:
+        """The fan-out thread's queue and counts (None: nothing FANOUT was published)."""
+        return self._fanout
 
     @classmethod
     async def open(cls, options: BusOptions) -> Bus:
@@ -308,7 +396,12 @@ class Bus:
                 allowed_destination=zenoh.Locality.REMOTE,
             )
             self._publishers[key] = publisher
-        publisher.put(payload)
+            if policy is Delivery.FANOUT:
+                self._fanned.add(key)
+        if key in self._fanned:
+            self._fan_out(publisher, payload)
+        else:
+            publisher.put(payload)
         local = self._local.get(key)
         if local is None:
             target = zenoh.KeyExpr(key)
@@ -319,6 +412,15 @@ class Bus:
             ]
         for deliver in local:
             deliver(key, payload)
+
+    def _fan_out(self, publisher: zenoh.Publisher, payload: bytes) -> None:
+        if self._fanout is None:
+            self._fanout = FanOut()
+        self._fanout.put(publisher, payload)
+        now = self.loop.time()
+        if now - self._fanout_reported >= 1.0:
+            self._fanout_reported = now
+            self._fanout.report()
 
     # --------------------------------------------------------------- subscribe
 
@@ -334,8 +436,9 @@ class Bus:
         self, key: str, kind: Any, delivery: Delivery | None = None, capacity: int | None = None
     ) -> Subscription[Any]:
         """Decoded messages of `key` (a key expression); policy from the key unless given."""
-        policy = delivery or delivery_of(key)
-        channel: Channel[Any] = Channel(self.loop, policy, capacity or _capacity(policy))
+        sent = delivery or delivery_of(key)
+        policy = _received(sent)
+        channel: Channel[Any] = Channel(self.loop, policy, capacity or _capacity(sent))
         sub: Subscription[Any] = Subscription(self, key, channel)
 
         def received(sample_key: str, payload: bytes, push: Callable[[Any], bool]) -> None:
@@ -357,8 +460,10 @@ class Bus:
     def subscribe_raw(
         self, key: str, delivery: Delivery = Delivery.RELIABLE, capacity: int | None = None
     ) -> Subscription[Raw]:
-        """Undecoded samples (key, bytes) of a key expression, e.g. `lejon/didi/**` to capture all."""
-        channel: Channel[Raw] = Channel(self.loop, delivery, capacity or _capacity(delivery))
+        """Undecoded samples (key, bytes) of a key expression, e.g. `lejon/didi/**` to capture all;
+        reliable by default, with FANOUT's capacity: a tap takes the events' bursts too."""
+        size = capacity or (FANOUT_CAPACITY if delivery is Delivery.RELIABLE else _capacity(delivery))
+        channel: Channel[Raw] = Channel(self.loop, _received(delivery), size)
         sub = Subscription(self, key, channel)
 
         def on_sample(sample: zenoh.Sample) -> None:
@@ -599,6 +704,9 @@ class Bus:
         for task in tasks:
             task.cancel()
         await asyncio.gather(*tasks, return_exceptions=True)
+        if self._fanout is not None:  # the last events (a shutdown's cancelled) go out first
+            await asyncio.to_thread(self._fanout.close, DROP_HOOK_TIMEOUT_S)
+            self._fanout.report()
         for publisher in self._publishers.values():
             with contextlib.suppress(zenoh.ZError):
                 publisher.undeclare()  # type: ignore[no-untyped-call]
@@ -607,7 +715,19 @@ class Bus:
 
 
 def _capacity(delivery: Delivery) -> int:
-    return RELIABLE_CAPACITY if delivery is Delivery.RELIABLE else LATEST_CAPACITY
+    """A FANOUT subscription holds a whole burst (a cleared queue's events): a full queue would
+    hold up zenoh's delivery, and the sender's fan-out thread with it."""
+    capacities = {
+        Delivery.RELIABLE: RELIABLE_CAPACITY,
+        Delivery.LATEST: LATEST_CAPACITY,
+        Delivery.FANOUT: FANOUT_CAPACITY,
+    }
+    return capacities[delivery]
+
+
+def _received(delivery: Delivery) -> Delivery:
+    """The receiving queue's policy: FANOUT is dropped at the sender only, never on receipt."""
+    return Delivery.RELIABLE if delivery is Delivery.FANOUT else delivery
 
 
 def _finalise(query: zenoh.Query) -> None:

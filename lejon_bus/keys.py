@@ -32,10 +32,19 @@ class Delivery(enum.Enum):
 
     RELIABLE = "reliable"
     """Never dropped: the publisher uses CongestionControl.BLOCK and a full receiving queue blocks
-    zenoh's delivery thread (backpressure). Commands, replies, events, and the RCX clock."""
+    zenoh's delivery thread (backpressure). Commands and the RCX clock, between the services
+    (under the access control only the robot's identity may subscribe to them)."""
     LATEST = "latest"
     """Telemetry: the publisher uses CongestionControl.DROP and a full receiving queue drops its
     oldest message, so a slow reader always gets the newest ones."""
+    FANOUT = "fanout"
+    """Events to any number of clients (motion events, RCX events): put off the loop by the
+    bus's fan-out thread (a bounded FIFO: beyond it, dropped, counted and logged) with
+    CongestionControl.BLOCK, so that a subscriber that stops reading holds up that thread only,
+    until zenoh closes its link, never the publisher's loop (a put with BLOCK on the loop held the
+    daemon for 5 s). DROP was tried: it dropped events for healthy clients that read a burst
+    slower than it was sent. Received as RELIABLE; a client that missed events (its link was
+    closed) asks `drive/status`: the outcomes outlive their events."""
 
 
 Role = Literal["publish", "query", "liveliness"]
@@ -106,6 +115,7 @@ KEY_SPECS: tuple[KeySpec, ...] = (
         "drive/event/*",
         "publish",
         drive.MotionEvent,
+        delivery=Delivery.FANOUT,
         schema="motion-event",
         doc="drive-model → clients: accepted, started, paused, resumed, finished, cancelled, failed",
     ),
@@ -157,6 +167,7 @@ KEY_SPECS: tuple[KeySpec, ...] = (
         "rcx/event",
         "publish",
         rcx.RcxEvent,
+        delivery=Delivery.FANOUT,
         schema="rcx-event",
         doc="rcx → anyone: started, stopped, deadman, lockstep-timeout",
     ),

@@ -57,8 +57,10 @@ def test_every_key_has_its_message_type_and_policy() -> None:
     assert delivery_of(k.report) is Delivery.LATEST
     assert delivery_of(k.steer_odometry) is Delivery.LATEST
     assert delivery_of(k.truth) is Delivery.LATEST
-    for key in (k.event("failed"), k.steer_command, k.steer_finished, k.sensors, k.motors, k.rcx_event):
+    for key in (k.steer_command, k.steer_finished, k.sensors, k.motors):
         assert delivery_of(key) is Delivery.RELIABLE
+    for key in (k.event("failed"), k.rcx_event):  # to clients: never held up by a slow one
+        assert delivery_of(key) is Delivery.FANOUT
 
 
 def test_every_schema_named_by_a_key_is_exported() -> None:
