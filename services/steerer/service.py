@@ -6,7 +6,8 @@ its answer: after a `move` (setup + move, or resume) whose held sample was answe
 answers that sample again, so that in lockstep the figure starts on the very sample the in-process
 harness starts it on. A repeated sample (the RCX republishes when a steerer appears) gets the same
 answer again without touching the core; an older one is ignored, unless it announces a new boot
-epoch (a restarted RCX counts from 0 again): then its counts are the new baseline at once.
+epoch (a restarted RCX counts from 0 again): then its counts are the new baseline at once. A
+newer one that runs further ahead than the clock allows is refused loudly (`sample_gate.py`).
 
 It watches the drive-model's liveliness token: a steerer drives a figure only under the
 drive-model that set it up, so when the token goes mid-figure (a crashed drive-model's goes
@@ -26,6 +27,7 @@ from schemas.profile import ControllerName, DriveParameters
 from schemas.rcx import MotorCommand, MotorOutput, SensorSample
 from schemas.steer import SteerCancel, SteerCommand, SteerMove, SteerPause, SteerSetup
 from services.steerer.core import SteererCore, SteererStateError, SteerStep
+from services.steerer.sample_gate import SampleGate, Verdict
 
 log = logging.getLogger("lejon.steerer")
 
@@ -50,6 +52,8 @@ class SteererService:
         self.held: SensorSample | None = None
         self.answer: MotorCommand | None = None
         """The last command published, the answer to `held`."""
+        self.gate = SampleGate(profile.time_base_ms / 1000.0)
+        """Refuses a sample that runs further ahead than the clock allows (`sample_gate.py`)."""
 
     def start(self) -> None:
         """Declare everything (subscriptions first, then the token), and start the loops."""
@@ -72,14 +76,36 @@ class SteererService:
             )
             self.core.rebase(sample)
             self.held = self.answer = None
+        now = self.bus.loop.time()
         if self.held is not None and self.answer is not None:
-            if sample.seq < self.held.seq:
+            verdict = self.gate.verdict(self.held.seq, sample.seq, now)
+            if verdict is Verdict.STALE:
                 log.debug("stale sample %d (holding %d) ignored", sample.seq, self.held.seq)
                 return
-            if sample.seq == self.held.seq:
+            if verdict is Verdict.REPEAT:
                 self.bus.publish(self.keys.motors, self.answer)
                 return
+            if verdict is Verdict.JUMP:
+                log.warning(
+                    "sample %d refused: %d ahead of sample %d, the clock allows %d (forged, or another RCX "
+                    "with the same boot epoch); %d refused so far",
+                    sample.seq,
+                    sample.seq - self.held.seq,
+                    self.held.seq,
+                    self.gate.allowed(now),
+                    self.gate.refused,
+                )
+                return
+            if verdict is Verdict.REJOIN:
+                log.warning(
+                    "the samples run behind the held sample %d (now %d): it was not from this RCX; "
+                    "following the stream, its counts the new baseline",
+                    self.held.seq,
+                    sample.seq,
+                )
+                self.core.rebase(sample)
         self.held = sample
+        self.gate.taken(now)
         self._answer(self.core.on_sample(sample))
 
     def _answer(self, step: SteerStep) -> None:
