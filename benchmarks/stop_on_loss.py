@@ -5,7 +5,7 @@ Realtime, DIDI, the services as processes: `lejon run --services drive-model,rcx
 with SIGKILL once the robot is at full speed, and measures on `rcx/truth` the distance from the
 last true pose before the kill to where the robot stands still. The drive-model sees the
 steerer's liveliness token go and tells the RCX to brake (services/drive_model/loss.py); the
-RCX's deadman would brake only 5 time bases later.
+RCX's deadman would brake only a time base later (`DEADMAN_TIME_BASES`).
 
     .venv/bin/python benchmarks/stop_on_loss.py [--runs 5]
 """

@@ -171,7 +171,7 @@ async def main() -> None:
         summary("kill -9 of the drive-model (the steerer brakes)", distances)
     if args.loss in ("link", "both"):
         runs = [await link_loss(i, args.state_dir) for i in range(args.runs)]
-        summary(f"commands cut (the deadman, {DEADMAN_TIME_BASES} time bases)", [d for d, _ in runs])
+        summary(f"commands cut (the deadman, {DEADMAN_TIME_BASES} time base(s))", [d for d, _ in runs])
         print(f"  deadman event in {sum(said for _, said in runs)} of {args.runs} runs")
 
 

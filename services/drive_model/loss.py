@@ -1,7 +1,8 @@
 """Stop on loss: what the drive-model does when the steerer vanishes (or hangs) mid-figure.
 
-The steerer's liveliness token goes within milliseconds of a crash, long before the RCX's
-deadman (5 time bases) would act, so the drive-model tells the RCX itself to brake. A realtime
+The steerer's liveliness token goes within milliseconds of a crash, and the drive-model tells the
+RCX itself to brake at once (the RCX's deadman, `DEADMAN_TIME_BASES`, brakes only on a time base
+without any command: a hung steerer's last one may still come, a lockstep RCX has none). A realtime
 RCX applies the latest command at its next step, whatever its seq, so the robot drives at most
 one more time base before it brakes; the odometry of that time base (and of the braking) never
 reaches anyone, so the global pose is marked uncertain by `loss_bound_cm` until `coast.py` has

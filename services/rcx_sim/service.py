@@ -32,7 +32,13 @@ log = logging.getLogger("lejon.rcx-sim")
 
 NAME = "rcx-sim"
 Mode = Literal["realtime", "lockstep"]
-DEADMAN_TIME_BASES = 5
+DEADMAN_TIME_BASES = 1
+"""The first time base without a motor command brakes (it was 5: the robot ran 30.6–32.5 cm after its
+link was cut at DIDI's top speed; with 1, 9.6–9.7 cm, benchmarks/stop_on_supervisor_loss.py). A
+command is the answer to the sample of the time base before, so one missing is a lost link or
+a steerer late by a whole time base: either way the robot should not drive on blind. The cost: a
+steerer that misses a time base (a stalled loop) brakes the robot for that time base, and the
+figure goes on from there with the next command."""
 LOCKSTEP_TIMEOUT_S = 5.0
 
 _FLOAT = (MotorOutput("float"), MotorOutput("float"))
@@ -163,7 +169,7 @@ class RcxSimService:
             else:
                 silent += 1
                 if armed and silent == DEADMAN_TIME_BASES:
-                    reason = f"no motor command for {DEADMAN_TIME_BASES} time bases: motors braked"
+                    reason = f"no motor command for {DEADMAN_TIME_BASES} time base(s): motors braked"
                     log.warning("deadman: %s", reason)
                     command = MotorCommand(command.seq, _STOP, idle=True)
                     self._event("deadman", reason)
