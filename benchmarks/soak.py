@@ -18,6 +18,11 @@ robot drives, so `cancel --all` ends the rest), then it checks and prints:
 
     .venv/bin/python benchmarks/soak.py [--commands 10000] [--restarts 30] [--clients 4]
                                         [--mode lockstep|realtime] [--seed 0] [--json]
+    .venv/bin/python benchmarks/soak.py --stateful 2000 [--stateful-steps 200] [--seed 0]
+
+`--stateful N` runs, instead of the processes, the drive-model core's state machine
+(tests/test_drive_model_stateful.py: the same invariants, checked after every step of random
+paths, steerer messages, faults and restarts) for N random examples.
 
 Exit 0 when every check holds, 1 otherwise.
 """
@@ -180,7 +185,13 @@ async def client_loop(
                 n += 1
                 cid = f"c{k}-{n}"
                 figures: list[Figure] = [
-                    rng.choice([Translate(rng.choice([1.0, -1.0, 2.0])), Rotate(rng.choice([9.0, -9.0]))])
+                    rng.choice(
+                        [
+                            Translate(rng.choice([1.0, -1.0, 2.0])),
+                            Rotate(rng.choice([9.0, -9.0])),
+                            Rotate(rng.choice([5.0, -5.0])),  # small: a later one may stand (no motion)
+                        ]
+                    )
                     for _ in range(rng.randint(1, 3))
                 ]
                 tally.figures[cid] = figures
@@ -361,6 +372,20 @@ async def soak(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
+def stateful(examples: int, steps: int, seed: int) -> int:
+    """The invariants by machine, long: random examples (not derandomised), each `steps` steps."""
+    env = {
+        **os.environ,
+        "LEJON_STATEFUL_EXAMPLES": str(examples),
+        "LEJON_STATEFUL_STEPS": str(steps),
+    }
+    test = ROOT / "tests" / "test_drive_model_stateful.py"
+    command = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(test)]
+    command += [f"--hypothesis-seed={seed}"]
+    print(f"drive-model state machine: {examples} examples of {steps} steps, seed {seed}", flush=True)
+    return subprocess.run(command, cwd=ROOT, env=env, check=False).returncode
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--commands", type=int, default=10_000)
@@ -369,7 +394,18 @@ def main() -> int:
     parser.add_argument("--mode", choices=["lockstep", "realtime"], default="lockstep")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", action="store_true")
+    parser.add_argument(
+        "--stateful",
+        type=int,
+        default=0,
+        metavar="N",
+        help="instead: the drive-model core's state machine (tests/test_drive_model_stateful.py), "
+        "N random examples",
+    )
+    parser.add_argument("--stateful-steps", type=int, default=200, metavar="S", help="steps per example")
     args = parser.parse_args()
+    if args.stateful:
+        return stateful(args.stateful, args.stateful_steps, args.seed)
     result = asyncio.run(soak(args))
     if args.json:
         print(json.dumps(result))
