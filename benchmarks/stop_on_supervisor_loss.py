@@ -39,6 +39,11 @@ FULL_SPEED_CM = 4.5
 """A time base at DIDI's top speed: 6 ticks, 4.95 cm."""
 
 
+class NeverStarted(RuntimeError):
+    """The figure ran on the steerer but the robot never moved (seen under load with clients that
+    join a router at about the same time: the motor commands did not reach the RCX)."""
+
+
 def free_endpoint() -> str:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -77,7 +82,7 @@ async def full_speed(truth: Subscription[TruthPose], limit: int = 200) -> TruthP
         if now.seq == before.seq + 1 and step > FULL_SPEED_CM:
             return now
         before = now
-    raise RuntimeError("the robot never reached full speed")
+    raise NeverStarted("the robot never reached full speed")
 
 
 async def stand(truth: Subscription[TruthPose], last: TruthPose, limit: int = 100) -> float:
@@ -99,16 +104,15 @@ async def drive_model_loss(run: int, state_dir: Path) -> float:
     try:
         await listening(endpoint)
         client = ("--zenoh-mode", "client", "--connect", endpoint, *common)
-        procs.append(lejon_run(state_dir, "--services", "steerer", *client))
-        drive_model = lejon_run(state_dir, "--services", "drive-model", *client)
-        procs.append(drive_model)
         async with await Bus.open(BusOptions.for_client(connect=(endpoint,))) as bus:
             truth = bus.subscribe(keys.truth, TruthPose)
-            alive = bus.watch_alive(keys.alive_all)
-            present: set[str] = set()
-            while len(present) < 3:
-                change = await alive.get(30.0)
-                (present.add if change.alive else present.discard)(change.key)
+            # one by one, each once the one before is up (its token comes after its declarations):
+            # clients that joined a router together sometimes did not get each other's data here
+            for name in ("rcx-sim", "steerer", "drive-model"):
+                if name != "rcx-sim":
+                    procs.append(lejon_run(state_dir, "--services", name, *client))
+                await bus.watch_alive(keys.alive(name)).get(30.0)
+            drive_model = procs[-1]
             await bus.query(keys.submit, SubmitPath([Translate(2000.0, power=7)]), SubmitReply, timeout=5.0)
             last = await full_speed(truth)
             drive_model.kill()
@@ -167,8 +171,16 @@ async def main() -> None:
     with open("/proc/loadavg") as load:
         print(f"DIDI at power 7, realtime, {args.runs} runs; load {load.read().split()[:3]}")
     if args.loss in ("drive-model", "both"):
-        distances = [await drive_model_loss(i, args.state_dir) for i in range(args.runs)]
+        distances, failed = [], 0
+        for i in range(args.runs * 3):  # bounded: runs whose robot never started are retried
+            if len(distances) == args.runs:
+                break
+            try:
+                distances.append(await drive_model_loss(i, args.state_dir))
+            except NeverStarted:
+                failed += 1
         summary("kill -9 of the drive-model (the steerer brakes)", distances)
+        print(f"  ({failed} runs whose robot never started were retried: a start-up race of the processes)")
     if args.loss in ("link", "both"):
         runs = [await link_loss(i, args.state_dir) for i in range(args.runs)]
         summary(f"commands cut (the deadman, {DEADMAN_TIME_BASES} time base(s))", [d for d, _ in runs])

@@ -70,10 +70,11 @@ async def test_a_killed_drive_model_stops_the_robot_and_its_successor_drives_on(
     )
     await listening(endpoint)
     client = ("--zenoh-mode", "client", "--connect", endpoint, *common)
-    for name in ("steerer", "drive-model"):
-        daemon.start(name, tmp_path, "--services", name, *client)
     async with client_at("sv1", endpoint) as rig:
-        await rig.ready()
+        await rig.ready(["rcx-sim"])
+        for name in ("steerer", "drive-model"):  # one by one: clients that joined a router at the
+            daemon.start(name, tmp_path, "--services", name, *client)  # same moment missed data
+            await rig.ready([name])
         assert isinstance(await rig.submit([Translate(300.0)], command_id="orphan"), Accepted)
         last = await full_speed(rig)
         daemon.procs["drive-model"].kill()
