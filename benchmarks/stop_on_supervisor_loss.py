@@ -29,7 +29,7 @@ from pathlib import Path
 from lejon_bus.bridge import Bus, Subscription
 from lejon_bus.keys import Keys
 from lejon_bus.session import BusOptions
-from schemas.drive import SubmitPath, SubmitReply
+from schemas.drive import PathStatus, StatusReply, StatusRequest, SubmitPath, SubmitReply
 from schemas.figures import Translate
 from schemas.rcx import MotorCommand, MotorOutput, RcxEvent, SensorSample, TruthPose
 from services.rcx_sim.service import DEADMAN_TIME_BASES
@@ -73,6 +73,11 @@ async def listening(endpoint: str, timeout: float = 15.0) -> None:
             await asyncio.sleep(0.05)
 
 
+async def status(bus: Bus, keys: Keys, command_id: str) -> str:
+    reply = await bus.query(keys.status, StatusRequest(command_id), StatusReply, timeout=5.0)
+    return reply.status if isinstance(reply, PathStatus) else "refused"
+
+
 async def full_speed(truth: Subscription[TruthPose], limit: int = 200) -> TruthPose:
     """The first true pose a full time base's travel after the one before."""
     before = await truth.get(10.0)
@@ -113,6 +118,11 @@ async def drive_model_loss(run: int, state_dir: Path) -> float:
                     procs.append(lejon_run(state_dir, "--services", name, *client))
                 await bus.watch_alive(keys.alive(name)).get(30.0)
             drive_model = procs[-1]
+            # a first figure loads the steerer's controller (its loop stands meanwhile)
+            await bus.query(keys.submit, SubmitPath([Translate(5.0)], "warm-up"), SubmitReply, timeout=5.0)
+            async with asyncio.timeout(20.0):
+                while await status(bus, keys, "warm-up") != "ended":
+                    await asyncio.sleep(0.1)
             await bus.query(keys.submit, SubmitPath([Translate(2000.0, power=7)]), SubmitReply, timeout=5.0)
             last = await full_speed(truth)
             drive_model.kill()

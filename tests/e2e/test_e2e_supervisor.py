@@ -6,6 +6,8 @@ from __future__ import annotations
 import asyncio
 import math
 import socket
+import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -18,6 +20,7 @@ from schemas.figures import Translate
 from schemas.rcx import TruthPose
 from schemas.steer import SteerCancel, SteerCommand, SteerOdometry
 
+ROOT = Path(__file__).resolve().parents[2]
 STAND_CM = 15.0
 """Asserted here: the steerer brakes within a time base of the token's loss, about 5 cm at DIDI's
 top speed plus ~3 ticks of braking (benchmarks/stop_on_supervisor_loss.py measures it); without
@@ -64,17 +67,33 @@ async def test_a_killed_drive_model_stops_the_robot_and_its_successor_drives_on(
 ) -> None:
     endpoint = endpoint_factory()
     common = ("--mode", "realtime", "--robot", "sv1", "--seed", "4")
-    # the rcx-sim routes (as the robot's router would), the other two are its clients
-    daemon.start(
-        "rcx-sim", tmp_path, "--services", "rcx-sim", "--zenoh-mode", "router", "--listen", endpoint, *common
+    # a bare router (`lejon router`) and the three services as its clients (deploy's topology)
+    router = subprocess.Popen(
+        [sys.executable, "-m", "services.cli.main", "router", "--listen", endpoint],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
     )
-    await listening(endpoint)
+    try:
+        await listening(endpoint)
+        await drive_model_killed(daemon, client_at, endpoint, tmp_path, common)
+    finally:
+        router.terminate()
+        router.wait(5)
+
+
+async def drive_model_killed(
+    daemon: Any, client_at: Any, endpoint: str, tmp_path: Path, common: tuple[str, ...]
+) -> None:
     client = ("--zenoh-mode", "client", "--connect", endpoint, *common)
     async with client_at("sv1", endpoint) as rig:
-        await rig.ready(["rcx-sim"])
-        for name in ("steerer", "drive-model"):  # one by one: clients that joined a router at the
-            daemon.start(name, tmp_path, "--services", name, *client)  # same moment missed data
-            await rig.ready([name])
+        for name in ("rcx-sim", "steerer", "drive-model"):
+            daemon.start(name, tmp_path, "--services", name, *client)
+        await rig.ready()
+        # a first figure loads the steerer's controller: meanwhile its loop stands, and the
+        # backlog of samples it then answers at once looks like wheels that do not turn
+        await rig.submit([Translate(5.0)], command_id="warm-up")
+        await rig.terminals(1)
         assert isinstance(await rig.submit([Translate(300.0)], command_id="orphan"), Accepted)
         last = await full_speed(rig)
         daemon.procs["drive-model"].kill()
