@@ -8,6 +8,10 @@ loop), into bounded queues whose overflow policy is the key's `Delivery` (lejon_
   queue blocks the zenoh callback thread (backpressure), nothing is dropped.
 - LATEST (telemetry: reports, odometry, truth): put with CongestionControl.DROP; a full queue drops
   its oldest message (counted in `Subscription.dropped`).
+- FANOUT (events to clients): put with CongestionControl.BLOCK by the bus's fan-out thread
+  (`FanOut`), never from the loop; received as RELIABLE, with room for a whole burst. A subscriber
+  that stops reading holds up that thread (and the events of every client) until zenoh closes its
+  link (`wait_before_close`, 5 s); the loop never waits for it, and nobody else loses an event.
 
 Usage::
 
@@ -59,6 +63,7 @@ import zenoh
 from lejon_bus.channel import Channel
 from lejon_bus.codec import ENCODING, decode, encode
 from lejon_bus.errors import InvalidInput
+from lejon_bus.fanout import FANOUT_CAPACITY, FanOut
 from lejon_bus.keys import Delivery, delivery_of
 from lejon_bus.session import BusOptions, open_session
 
@@ -74,6 +79,7 @@ DROP_HOOK_TIMEOUT_S = 2.0
 _CONGESTION = {
     Delivery.RELIABLE: zenoh.CongestionControl.BLOCK,
     Delivery.LATEST: zenoh.CongestionControl.DROP,
+    Delivery.FANOUT: zenoh.CongestionControl.BLOCK,
 }
 
 
@@ -176,6 +182,16 @@ class Bus:
         self._tokens: list[zenoh.LivelinessToken] = []
         self._tasks: set[asyncio.Task[None]] = set()
         self._closed = False
+        self._fanout: FanOut | None = None
+        """Made at the first FANOUT put."""
+        self._fanned: set[str] = set()
+        """The keys published FANOUT."""
+        self._fanout_reported = 0.0
+
+    @property
+    def fanout(self) -> FanOut | None:
+        """The fan-out thread's queue and counts (None: nothing FANOUT was published)."""
+        return self._fanout
 
     @classmethod
     async def open(cls, options: BusOptions) -> Bus:
@@ -240,7 +256,12 @@ class Bus:
                 allowed_destination=zenoh.Locality.REMOTE,
             )
             self._publishers[key] = publisher
-        publisher.put(payload)
+            if policy is Delivery.FANOUT:
+                self._fanned.add(key)
+        if key in self._fanned:
+            self._fan_out(publisher, payload)
+        else:
+            publisher.put(payload)
         local = self._local.get(key)
         if local is None:
             target = zenoh.KeyExpr(key)
@@ -251,6 +272,15 @@ class Bus:
             ]
         for deliver in local:
             deliver(key, payload)
+
+    def _fan_out(self, publisher: zenoh.Publisher, payload: bytes) -> None:
+        if self._fanout is None:
+            self._fanout = FanOut()
+        self._fanout.put(publisher, payload)
+        now = self.loop.time()
+        if now - self._fanout_reported >= 1.0:
+            self._fanout_reported = now
+            self._fanout.report()
 
     # --------------------------------------------------------------- subscribe
 
@@ -266,8 +296,9 @@ class Bus:
         self, key: str, kind: Any, delivery: Delivery | None = None, capacity: int | None = None
     ) -> Subscription[Any]:
         """Decoded messages of `key` (a key expression); policy from the key unless given."""
-        policy = delivery or delivery_of(key)
-        channel: Channel[Any] = Channel(self.loop, policy, capacity or _capacity(policy))
+        sent = delivery or delivery_of(key)
+        policy = _received(sent)
+        channel: Channel[Any] = Channel(self.loop, policy, capacity or _capacity(sent))
         sub: Subscription[Any] = Subscription(self, key, channel)
 
         def received(sample_key: str, payload: bytes, push: Callable[[Any], bool]) -> None:
@@ -289,8 +320,10 @@ class Bus:
     def subscribe_raw(
         self, key: str, delivery: Delivery = Delivery.RELIABLE, capacity: int | None = None
     ) -> Subscription[Raw]:
-        """Undecoded samples (key, bytes) of a key expression, e.g. `lejon/didi/**` to capture all."""
-        channel: Channel[Raw] = Channel(self.loop, delivery, capacity or _capacity(delivery))
+        """Undecoded samples (key, bytes) of a key expression, e.g. `lejon/didi/**` to capture all;
+        reliable by default, with FANOUT's capacity: a tap takes the events' bursts too."""
+        size = capacity or (FANOUT_CAPACITY if delivery is Delivery.RELIABLE else _capacity(delivery))
+        channel: Channel[Raw] = Channel(self.loop, _received(delivery), size)
         sub = Subscription(self, key, channel)
 
         def on_sample(sample: zenoh.Sample) -> None:
@@ -548,6 +581,9 @@ class Bus:
         for task in tasks:
             task.cancel()
         await asyncio.gather(*tasks, return_exceptions=True)
+        if self._fanout is not None:  # the last events (a shutdown's cancelled) go out first
+            await asyncio.to_thread(self._fanout.close, DROP_HOOK_TIMEOUT_S)
+            self._fanout.report()
         for publisher in self._publishers.values():
             with contextlib.suppress(zenoh.ZError):
                 publisher.undeclare()  # type: ignore[no-untyped-call]
@@ -562,7 +598,19 @@ class Bus:
 
 
 def _capacity(delivery: Delivery) -> int:
-    return RELIABLE_CAPACITY if delivery is Delivery.RELIABLE else LATEST_CAPACITY
+    """A FANOUT subscription holds a whole burst (a cleared queue's events): a full queue would
+    hold up zenoh's delivery, and the sender's fan-out thread with it."""
+    capacities = {
+        Delivery.RELIABLE: RELIABLE_CAPACITY,
+        Delivery.LATEST: LATEST_CAPACITY,
+        Delivery.FANOUT: FANOUT_CAPACITY,
+    }
+    return capacities[delivery]
+
+
+def _received(delivery: Delivery) -> Delivery:
+    """The receiving queue's policy: FANOUT is dropped at the sender only, never on receipt."""
+    return Delivery.RELIABLE if delivery is Delivery.FANOUT else delivery
 
 
 def _finalise(query: zenoh.Query) -> None:

@@ -18,6 +18,9 @@ from services.rcx_sim import kernel, normals
 from services.steerer.controllers import lejon_kernel
 from services.warm_up import warm_up
 
+SUBSTEPS = "services.rcx_sim.kernel.substeps"
+LEJON_STEP = "services.steerer.controllers.lejon_kernel.step"
+
 PATH: list[Figure] = [
     Translate(30.0),
     Curve(20.0, 90.0, power=6),  # left: a right curve on the DDD (hilde) does not end under lejon
@@ -35,7 +38,7 @@ def signatures() -> dict[str, list[Any]]:
         for name, obj in vars(module).items()
         if isinstance(obj, Dispatcher) and not name.endswith("_parallel")
     }
-    assert {"services.rcx_sim.kernel.substeps", "services.steerer.controllers.lejon_kernel.step"} <= found.keys()
+    assert {SUBSTEPS, LEJON_STEP} <= found.keys()
     return found
 
 
@@ -44,7 +47,7 @@ def test_after_the_warm_up_any_path_compiles_nothing(name: str) -> None:
     profile = load_profile(name)
     warm_up(profile)
     compiled = signatures()
-    assert compiled["services.rcx_sim.kernel.substeps"] and compiled["services.steerer.controllers.lejon_kernel.step"]
+    assert compiled[SUBSTEPS] and compiled[LEJON_STEP]
     for noise, stream in ((True, 0), (False, 0), (True, 2)):
         result = simulate(profile, PATH, controller="lejon", seed=5, noise=noise, stream=stream)
         assert len(result.figures) == len(PATH)

@@ -276,7 +276,8 @@ def markdown(cal: Calibration, command: str = "lejon calibrate") -> str:
     for angle, (sm, im, sb, ib) in cal.rotate_overshoot().items():
         lines.append(f"| {angle:g}° | {sm:.1f} | {im:.1f} | {sb:.1f} | {ib:.1f} |")
     lines.append(
-        f"(overshoot averaged over the power levels; target ±{ROTATE_TOLERANCE_DEG:g}° of the 2006 report's M)"
+        "(overshoot averaged over the power levels; "
+        f"target ±{ROTATE_TOLERANCE_DEG:g}° of the 2006 report's M)"
     )
     lines.append("")
     lines += _curve_table(cal)

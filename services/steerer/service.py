@@ -6,24 +6,35 @@ its answer: after a `move` (setup + move, or resume) whose held sample was answe
 answers that sample again, so that in lockstep the figure starts on the very sample the in-process
 harness starts it on. A repeated sample (the RCX republishes when a steerer appears) gets the same
 answer again without touching the core; an older one is ignored, unless it announces a new boot
-epoch (a restarted RCX counts from 0 again): then its counts are the new baseline at once.
+epoch (a restarted RCX counts from 0 again): then its counts are the new baseline at once. A
+newer one that runs further ahead than the clock allows is refused loudly (`sample_gate.py`).
+
+It watches the drive-model's liveliness token: a steerer drives a figure only under the
+drive-model that set it up, so when the token goes mid-figure (a crashed drive-model's goes
+within milliseconds) it drops the figure and brakes at once, without waiting for a sample. A
+restarted drive-model cancels whatever odometry shows running that it did not start
+(`DriveModelCore.on_odometry`).
 """
 
 from __future__ import annotations
 
 import logging
 
-from lejon_bus.bridge import Bus
+from lejon_bus.bridge import Bus, PresenceChange
 from lejon_bus.keys import Keys
 from lejon_bus.odometry import OdometryMethod
 from schemas.profile import ControllerName, DriveParameters
 from schemas.rcx import MotorCommand, MotorOutput, SensorSample
 from schemas.steer import SteerCancel, SteerCommand, SteerMove, SteerPause, SteerSetup
 from services.steerer.core import SteererCore, SteererStateError, SteerStep
+from services.steerer.sample_gate import SampleGate, Verdict
 
 log = logging.getLogger("lejon.steerer")
 
 NAME = "steerer"
+SUPERVISOR = "drive-model"
+"""The service whose liveliness a running figure needs (`_on_supervisor`)."""
+_STOP = MotorOutput("stop")
 
 
 class SteererService:
@@ -41,6 +52,8 @@ class SteererService:
         self.held: SensorSample | None = None
         self.answer: MotorCommand | None = None
         """The last command published, the answer to `held`."""
+        self.gate = SampleGate(profile.time_base_ms / 1000.0)
+        """Refuses a sample that runs further ahead than the clock allows (`sample_gate.py`)."""
 
     def start(self) -> None:
         """Declare everything (subscriptions first, then the token), and start the loops."""
@@ -48,6 +61,8 @@ class SteererService:
         samples = self.bus.subscribe(self.keys.sensors, SensorSample)
         self.bus.handle(commands, self._on_command, "steerer commands")
         self.bus.handle(samples, self._on_sample, "steerer samples")
+        supervisor = self.bus.watch_alive(self.keys.alive(SUPERVISOR))
+        self.bus.handle(supervisor, self._on_supervisor, "steerer supervisor")
         self.bus.declare_token(self.keys.alive(NAME))
         log.info("steerer up for robot %s", self.keys.robot)
 
@@ -61,14 +76,36 @@ class SteererService:
             )
             self.core.rebase(sample)
             self.held = self.answer = None
+        now = self.bus.loop.time()
         if self.held is not None and self.answer is not None:
-            if sample.seq < self.held.seq:
+            verdict = self.gate.verdict(self.held.seq, sample.seq, now)
+            if verdict is Verdict.STALE:
                 log.debug("stale sample %d (holding %d) ignored", sample.seq, self.held.seq)
                 return
-            if sample.seq == self.held.seq:
+            if verdict is Verdict.REPEAT:
                 self.bus.publish(self.keys.motors, self.answer)
                 return
+            if verdict is Verdict.JUMP:
+                log.warning(
+                    "sample %d refused: %d ahead of sample %d, the clock allows %d (forged, or another RCX "
+                    "with the same boot epoch); %d refused so far",
+                    sample.seq,
+                    sample.seq - self.held.seq,
+                    self.held.seq,
+                    self.gate.allowed(now),
+                    self.gate.refused,
+                )
+                return
+            if verdict is Verdict.REJOIN:
+                log.warning(
+                    "the samples run behind the held sample %d (now %d): it was not from this RCX; "
+                    "following the stream, its counts the new baseline",
+                    self.held.seq,
+                    sample.seq,
+                )
+                self.core.rebase(sample)
         self.held = sample
+        self.gate.taken(now)
         self._answer(self.core.on_sample(sample))
 
     def _answer(self, step: SteerStep) -> None:
@@ -78,6 +115,21 @@ class SteererService:
             self.bus.publish(self.keys.steer_odometry, step.odometry)
         if step.finished is not None:
             self.bus.publish(self.keys.steer_finished, step.finished)
+
+    def _on_supervisor(self, change: PresenceChange) -> None:
+        """The drive-model is gone mid-figure: nobody supervises the figure, so it stops here."""
+        if change.alive or self.core.active is None:
+            return
+        log.warning("the drive-model is gone: figure %s dropped, motors braked", self.core.active)
+        self.core.cancel()
+        self._brake()
+
+    def _brake(self) -> None:
+        """Both motors braked at once, as the answer to the sample held (an idle stop: a lockstep
+        RCX does not step on it; a realtime one applies it at its next step)."""
+        seq = self.held.seq if self.held is not None else 0
+        self.answer = MotorCommand(seq, (_STOP, _STOP), idle=True)
+        self.bus.publish(self.keys.motors, self.answer)
 
     def _on_command(self, command: SteerCommand) -> None:
         try:
@@ -93,7 +145,10 @@ class SteererService:
         if self.core.active != figure:
             # none active: the figure ended here before the command came (a cancel racing its
             # finished, at a shutdown): expected; another figure active: a real mismatch
-            level = logging.INFO if self.core.active is None else logging.WARNING
+            # cancel: the drive-model cancels each figure it sees odometry of and does not run
+            # (a late message of an ended figure among them)
+            expected = self.core.active is None or isinstance(command, SteerCancel)
+            level = logging.INFO if expected else logging.WARNING
             active = self.core.active
             log.log(level, "steer %s for %s ignored: the active figure is %s", command, figure, active)
             return
@@ -111,6 +166,4 @@ class SteererService:
         if self.core.active is not None:
             log.info("steerer stopping figure %s: %s", self.core.active, reason)
             self.core.cancel()
-        seq = self.held.seq if self.held is not None else 0
-        stop = MotorOutput("stop")
-        self.bus.publish(self.keys.motors, MotorCommand(seq, (stop, stop), idle=True))
+        self._brake()
