@@ -28,6 +28,7 @@ import msgspec
 from lejon_bus.errors import InvalidInput
 from lejon_bus.figures import ORIGIN, compose, plan, reference, relative, target_pose
 from lejon_bus.kinematics import Constants, per_profile
+from lejon_bus.ranges import check_goto
 from schemas.common import Pose
 from schemas.figures import Curve, Figure, Goto, Rotate, Translate
 from schemas.profile import DriveParameters
@@ -74,6 +75,7 @@ def legs_of(figure: Figure, start: Pose, field: str = "figure") -> list[Leg]:
     """
     if not isinstance(figure, Goto):
         return [leg(figure, start)]
+    check_goto(figure, field)
     legs: list[Leg] = []
     pose = start
     distance = math.hypot(figure.x_cm - start.x_cm, figure.y_cm - start.y_cm)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 from lejon_bus.errors import InvalidInput
 from lejon_bus.kinematics import Constants, per_profile
-from schemas.figures import Curve, Figure, Rotate, Translate
+from schemas.figures import Curve, Figure, Goto, Rotate, Translate
 from schemas.profile import DriveParameters
 
 MAX_TURNS = 10
@@ -90,6 +90,20 @@ def check_figure(figure: Figure, profile: DriveParameters, field: str = "figure"
                 f"{field}.angle_deg",
                 f"the outer wheel must drive 1 to {ranges.counter_max} ticks, got {outer:.4g} "
                 f"(radius {figure.radius_cm:g} cm, angle {figure.angle_deg:g} degrees)",
+            )
+
+
+def check_goto(figure: Goto, field: str = "figure") -> None:
+    """Refuse a goto whose heading is more than `MAX_TURNS` turns either way: a float that large
+    has no meaningful remainder modulo 360° (1e308 would turn 116°, the rounding of its last
+    digits), so no heading is taken from it. Its x and y are bounded by the legs they plan to."""
+    if figure.theta_deg is not None:
+        limit = 360.0 * MAX_TURNS
+        if not -limit <= figure.theta_deg <= limit:
+            raise InvalidInput(
+                f"{field}.theta_deg",
+                f"must be a heading from {-limit:g} to {limit:g} degrees ({MAX_TURNS} turns), "
+                f"got {figure.theta_deg:g}",
             )
 
 

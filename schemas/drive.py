@@ -103,6 +103,9 @@ class CurrentFigure(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 STATE_PAGE = 10
 """Queued paths a state query lists unless it asks for another page (`StateRequest`)."""
 STATE_PAGE_MAX = 100
+STATE_OFFSET_MAX = 2**31 - 1
+"""The largest queue offset a state query may ask for: more paths than any queue holds, and an
+index every platform's list takes (a larger one would fail in `islice`, not be refused)."""
 STATE_FIGURES = 10
 """Figures listed of each queued path in a state reply; `figure_count` says how many it has."""
 
@@ -110,7 +113,7 @@ STATE_FIGURES = 10
 class StateRequest(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """The payload of a state query (none: the first page): which page of the queue to list."""
 
-    offset: NonNegativeInt = 0
+    offset: Annotated[int, msgspec.Meta(ge=0, le=STATE_OFFSET_MAX)] = 0
     limit: Annotated[int, msgspec.Meta(ge=0, le=STATE_PAGE_MAX)] = STATE_PAGE
 
 

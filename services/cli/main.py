@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -36,6 +37,11 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+EXIT_PIPE_CLOSED = 141
+"""The reader of stdout went away (`lejon send ... --json | head -1`): 128 + SIGPIPE, as a shell
+reports a tool that the signal ended."""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
@@ -43,7 +49,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InvalidInput as error:
         print(f"lejon: invalid {error.field}: {error.rule}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        _quiet_stdout()
+        return EXIT_PIPE_CLOSED
     return code
+
+
+def _quiet_stdout() -> None:
+    """A closed pipe ends a CLI quietly, as it ends `cat`: what is still buffered for stdout goes
+    to /dev/null, so that the interpreter's flush at exit raises nothing either."""
+    with open(os.devnull, "w") as devnull:
+        os.dup2(devnull.fileno(), sys.stdout.fileno())
 
 
 if __name__ == "__main__":
