@@ -137,6 +137,8 @@ async def start_robot(
     profile = options.profile
     drive = profile if isinstance(profile, DriveParameters) else load_profile(profile)
     running = Running(bus, keys, drive, _failure=bus.loop.create_future())
+    if "drive-model" in names and options.state_dir is not None:  # checked before any service starts:
+        running.journal = Journal.for_robot(options.state_dir, robot)  # a damaged one raises JournalError
     try:
         for name in names:
             service: Service
@@ -155,8 +157,6 @@ async def start_robot(
             elif name == "steerer":
                 service = SteererService(bus, keys, drive, options.controller)
             else:
-                if options.state_dir is not None:
-                    running.journal = Journal.for_robot(options.state_dir, robot)
                 service = DriveModelService(
                     bus,
                     keys,
@@ -198,7 +198,16 @@ async def running_services(
 ) -> AsyncIterator[Running]:
     """Open a session, start the services, yield; on the way out stop them and close the session."""
     options = RobotOptions(
-        profile, services, mode, noise, controller, lockstep_timeout_s, id_prefix, stall_timeout_s
+        profile,
+        services,
+        mode,
+        noise,
+        controller,
+        lockstep_timeout_s,
+        id_prefix,
+        stall_timeout_s,
+        queue_limit=queue_limit,
+        state_dir=state_dir,
     )
     async with running_fleet([robot], options, seed, bus) as fleet:
         yield fleet.robots[0]

@@ -124,26 +124,42 @@ class DriveModelCore:
     def submit(self, request: SubmitPath) -> tuple[SubmitReply, list[Effect]]:
         """Use case "set up a motion" for a whole path: validate and plan every figure, then queue
         and start when the drive is free. Nothing changes before every check has passed."""
+        admitted = self.admit(request)
+        if not isinstance(admitted, _Path):
+            return admitted, []
+        return self.enqueue(admitted)
+
+    def admit(self, request: SubmitPath) -> SubmitReply | _Path:
+        """Every check of a submit, changing nothing: the reply (a refusal, or the first answer
+        to a retry) or the path `enqueue` takes, its id chosen. Between the two the adapter
+        journals the path: a journal that cannot write refuses the submit before anything
+        changed (`service.py`)."""
         try:
             request = _validated(request)
             if self._closed:
                 raise InvalidInput("command_id", "the drive-model is shutting down and accepts no path")
             path_legs(request.figures, self.profile)  # every leg planned before anything is queued
         except InvalidInput as error:
-            return Rejected(error.field, error.rule), []
+            return Rejected(error.field, error.rule)
         if request.command_id is not None and (known := self._known.get(request.command_id)):
             if known.figures == request.figures and known.frame == request.frame:  # a retry: the first
                 # answer again, never queued twice
-                return msgspec.structs.replace(known.accepted, terminal=known.outcome()), []
-            return Rejected("command_id", f"{request.command_id!r} is already used by a different path"), []
+                return msgspec.structs.replace(known.accepted, terminal=known.outcome())
+            return Rejected("command_id", f"{request.command_id!r} is already used by a different path")
         waiting = self._waiting_figures()
         if waiting + len(request.figures) > self.queue_limit:
             rule = f"queue full: {waiting} figures wait, at most {self.queue_limit} may (retry later)"
-            return Rejected("figures", rule), []
-        command_id = request.command_id or self._new_id()
+            return Rejected("figures", rule)
+        command_id = request.command_id or self._next_id()
         ahead = len(self._queue) + (self._current is not None)
         accepted = Accepted(command_id, ahead, len(request.figures))
-        path = _Path(command_id, list(request.figures), accepted, frame=request.frame)
+        return _Path(command_id, list(request.figures), accepted, frame=request.frame)
+
+    def enqueue(self, path: _Path) -> tuple[SubmitReply, list[Effect]]:
+        """Queue a path `admit` returned (nothing may have changed since) and start it when the
+        drive is free."""
+        command_id = path.command_id
+        self._issued = self.issued_with(path)
         self._known.add(path)
         self._queue.append(path)
         effects: list[Effect] = [self._event("accepted", command_id, 0, Pose())]
@@ -504,10 +520,19 @@ class DriveModelCore:
     def _done(self, affected: list[str]) -> Done:
         return Done(_MOTION_STATE[self._state], affected)
 
-    def _new_id(self) -> str:
+    def issued_with(self, path: _Path) -> int:
+        """The id sequence once `path` (from `admit`) is queued: on, if `admit` chose its id (or a
+        client chose the one the sequence would have: it is skipped either way)."""
+        if path.command_id == self._next_id():
+            return int(path.command_id.rsplit("-", 1)[1])
+        return self._issued
+
+    def _next_id(self) -> str:
+        """The next id of the sequence that no known path has (`enqueue` takes it)."""
+        issued = self._issued
         while True:
-            self._issued += 1
-            command_id = f"{self.id_prefix}-{self._issued}"
+            issued += 1
+            command_id = f"{self.id_prefix}-{issued}"
             if command_id not in self._known:
                 return command_id
 

@@ -5,14 +5,23 @@ and the global pose. The service writes each batch of the core's effects before 
 publishes them, so an `Accepted` on the wire is always on disk; on a start it hands what it finds
 to `DriveModelCore.restore`. One file per robot, `<state-dir>/<robot>.sqlite3`, in WAL mode; only
 the last `HISTORY_PATHS` paths are kept.
+
+A journal that cannot be opened or read (damaged, not a database, a bad row, a read-only mount,
+a state dir that is a file) raises `JournalError` when it is opened, before any service starts,
+with one sentence naming the file and the way out (`lejon journal check|repair`). A write that
+fails later (the disk is full) raises `JournalError` too, and the write changes nothing.
 """
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
 import sqlite3
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypeVar
 
 import msgspec
 
@@ -44,6 +53,7 @@ _FIGURES = msgspec.json.Decoder(list[Figure])
 _ACCEPTED = msgspec.json.Decoder(Accepted)
 _EVENT = msgspec.json.Decoder(MotionEvent)
 _POSE = msgspec.json.Decoder(Pose)
+T = TypeVar("T")
 
 
 def default_state_dir() -> Path:
@@ -52,6 +62,49 @@ def default_state_dir() -> Path:
         return Path(explicit)
     base = os.environ.get("XDG_STATE_HOME") or str(Path.home() / ".local" / "state")
     return Path(base) / "lejon"
+
+
+class JournalError(Exception):
+    """The journal cannot be read or written: `problem` says why, `str()` also the way out."""
+
+    def __init__(self, path: Path, problem: str, way_out: str) -> None:
+        super().__init__(f"the journal {path} {problem}: {way_out}")
+        self.path = path
+        self.problem = problem
+        self.way_out = way_out
+
+
+def _repair_hint(path: Path) -> str:
+    robot = path.name.removesuffix(".sqlite3")
+    return (
+        f"run `lejon journal repair --state-dir {path.parent} --robot {robot}` (it moves the file "
+        "aside and keeps the rows it can read), or move the file aside yourself"
+    )
+
+
+def _error(path: Path, error: BaseException) -> JournalError:
+    """One sentence for what sqlite or the file system said, and what to do about it."""
+    code = getattr(error, "sqlite_errorcode", None)
+    name = getattr(error, "sqlite_errorname", "") or ""
+    if code == sqlite3.SQLITE_FULL or (isinstance(error, OSError) and error.errno == errno.ENOSPC):
+        return JournalError(
+            path, f"cannot be written: disk full at {path.parent}", "free space there, then retry"
+        )
+    if name.startswith(("SQLITE_READONLY", "SQLITE_CANTOPEN")) or (
+        isinstance(error, OSError) and error.errno in (errno.EROFS, errno.EACCES, errno.EPERM)
+    ):
+        return JournalError(
+            path,
+            f"cannot be opened for writing ({error})",
+            f"make {path.parent} writable (is it mounted read-only?) or pass another --state-dir",
+        )
+    if isinstance(error, (NotADirectoryError, FileExistsError)):
+        return JournalError(
+            path,
+            f"cannot be made: {path.parent} is not a directory",
+            "move that file aside or pass another --state-dir",
+        )
+    return JournalError(path, f"is damaged ({error})", _repair_hint(path))
 
 
 @dataclass(frozen=True)
@@ -65,35 +118,100 @@ class Recovered:
 
 
 class Journal:
+    """Opened writable and checked (`PRAGMA quick_check`, every row decoded): a journal that is
+    not fit raises `JournalError` here, not halfway through a start."""
+
     def __init__(self, path: Path) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
         self.path = path
-        self._db = sqlite3.connect(path, isolation_level=None)  # autocommit; batches use BEGIN
-        self._db.execute("PRAGMA journal_mode=WAL")
-        self._db.execute("PRAGMA synchronous=NORMAL")  # WAL + NORMAL: durable across a process crash
-        self._db.executescript(_SCHEMA)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self._db = sqlite3.connect(path, isolation_level=None)  # autocommit; batches use BEGIN
+        except (OSError, sqlite3.Error) as error:
+            raise _error(path, error) from error
+        try:
+            self._db.execute("PRAGMA journal_mode=WAL")
+            self._db.execute("PRAGMA synchronous=NORMAL")  # WAL + NORMAL: durable across a process crash
+            self._db.executescript(_SCHEMA)
+            problems = [row for (row,) in self._db.execute("PRAGMA quick_check")]
+            if problems != ["ok"]:
+                raise JournalError(path, f"is damaged ({problems[0]})", _repair_hint(path))
+            self._read()  # every row decodes, or the start stops here
+        except BaseException as error:
+            self._db.close()
+            if isinstance(error, JournalError):
+                raise
+            if isinstance(error, (OSError, sqlite3.Error)):
+                raise _error(path, error) from error
+            raise
 
     @classmethod
     def for_robot(cls, state_dir: Path, robot: str) -> Journal:
-        return cls(state_dir / f"{robot}.sqlite3")
+        return cls(journal_path(state_dir, robot))
 
     def load(self) -> Recovered:
         """Everything kept, after forgetting all but the newest HISTORY_PATHS paths."""
-        db = self._db
-        with _transaction(db):
+        with self._writing():
             self._prune()
+        return self._read()
+
+    def _read(self) -> Recovered:
+        db = self._db
         meta = dict(db.execute("SELECT key, value FROM meta").fetchall())
         terminal: dict[str, dict[int, MotionEvent]] = {}
         for command_id, index, event in db.execute("SELECT command_id, figure_index, event FROM terminal"):
-            terminal.setdefault(command_id, {})[index] = _EVENT.decode(event)
+            terminal.setdefault(command_id, {})[index] = self._decode(_EVENT, event, f"terminal {command_id}")
         paths = [
-            PathRecord(cid, _FIGURES.decode(figures), _ACCEPTED.decode(accepted), terminal.get(cid, {}))
+            PathRecord(
+                cid,
+                self._decode(_FIGURES, figures, f"path {cid}"),
+                self._decode(_ACCEPTED, accepted, f"path {cid}"),
+                terminal.get(cid, {}),
+            )
             for cid, figures, accepted in db.execute(
                 "SELECT command_id, figures, accepted FROM paths ORDER BY seq"
             )
         ]
-        pose = _POSE.decode(meta["pose"]) if "pose" in meta else Pose()
-        return Recovered(int(meta.get("issued", "0")), pose, paths)
+        pose = self._decode(_POSE, meta["pose"], "meta pose") if "pose" in meta else Pose()
+        try:
+            issued = int(meta.get("issued", "0"))
+        except ValueError as error:
+            raise JournalError(
+                self.path, f"is damaged (meta issued: {error})", _repair_hint(self.path)
+            ) from error
+        return Recovered(issued, pose, paths)
+
+    def _decode(self, decoder: msgspec.json.Decoder[T], text: str | bytes, row: str) -> T:
+        try:
+            return decoder.decode(text)
+        except (msgspec.DecodeError, TypeError) as error:
+            raise JournalError(
+                self.path, f"is damaged (row {row}: {error})", _repair_hint(self.path)
+            ) from error
+
+    @contextlib.contextmanager
+    def _writing(self) -> Iterator[None]:
+        """One transaction; a failed write (disk full, a read-only mount) rolls back and raises
+        `JournalError`: the file is as it was."""
+        try:
+            with _transaction(self._db):
+                yield
+        except (OSError, sqlite3.Error) as error:
+            raise _error(self.path, error) from error
+
+    def admit(self, path: PathRecord, issued: int) -> None:
+        """A path about to be accepted, and the id sequence, before the core queues it: should
+        this fail (`JournalError`), the submit is refused and nothing has changed."""
+        with self._writing():
+            self._insert_path(path)
+            self._db.execute("INSERT OR REPLACE INTO meta (key, value) VALUES ('issued', ?)", (str(issued),))
+
+    def _insert_path(self, path: PathRecord) -> None:
+        row = self._db.execute(
+            "INSERT OR IGNORE INTO paths (command_id, figures, accepted) VALUES (?, ?, ?)",
+            (path.command_id, msgspec.json.encode(path.figures), msgspec.json.encode(path.accepted)),
+        ).lastrowid
+        if row is not None and row % PRUNE_EVERY == 0:
+            self._prune()
 
     def record(
         self, events: list[MotionEvent], paths: dict[str, PathRecord], issued: int, pose: Pose
@@ -101,19 +219,10 @@ class Journal:
         """One batch in one transaction: the paths just accepted, the terminal events, the id
         sequence and the global pose (`paths`: the records of the `accepted` events' ids)."""
         db = self._db
-        with _transaction(db):
+        with self._writing():
             for event in events:
                 if event.kind == "accepted" and (path := paths.get(event.command_id)) is not None:
-                    row = db.execute(
-                        "INSERT OR IGNORE INTO paths (command_id, figures, accepted) VALUES (?, ?, ?)",
-                        (
-                            path.command_id,
-                            msgspec.json.encode(path.figures),
-                            msgspec.json.encode(path.accepted),
-                        ),
-                    ).lastrowid
-                    if row is not None and row % PRUNE_EVERY == 0:
-                        self._prune()
+                    self._insert_path(path)
                 elif event.kind in TERMINAL_EVENTS:
                     db.execute(
                         "INSERT OR IGNORE INTO terminal (command_id, figure_index, event) VALUES (?, ?, ?)",
@@ -143,4 +252,21 @@ class _transaction:
         self.db.execute("BEGIN")
 
     def __exit__(self, kind: object, *rest: object) -> None:
-        self.db.execute("ROLLBACK" if kind is not None else "COMMIT")
+        if kind is None:
+            try:
+                self.db.execute("COMMIT")
+                return
+            except sqlite3.Error:
+                self._rollback()
+                raise
+        self._rollback()
+
+    def _rollback(self) -> None:
+        if self.db.in_transaction:
+            with contextlib.suppress(sqlite3.Error):  # the first error is the one to tell
+                self.db.execute("ROLLBACK")
+
+
+def journal_path(state_dir: Path, robot: str) -> Path:
+    """`<state-dir>/<robot>.sqlite3`."""
+    return state_dir / f"{robot}.sqlite3"

@@ -35,7 +35,8 @@ from schemas.rcx import MotorCommand, SensorSample
 from schemas.steer import SteeringFinished, SteerOdometry, SteerSetup
 from services.drive_model.coast import Coast
 from services.drive_model.core import QUEUE_LIMIT, DriveModelCore, Effect
-from services.drive_model.journal import Journal
+from services.drive_model.history import PathRecord
+from services.drive_model.journal import Journal, JournalError
 from services.drive_model.stall import StallWatch
 
 log = logging.getLogger("lejon.drive-model")
@@ -142,7 +143,10 @@ class DriveModelService:
         accepted = {
             e.command_id: p for e in events if e.kind == "accepted" and (p := self.core.path(e.command_id))
         }
-        self.journal.record(events, accepted, self.core.issued, self.core.base_pose)
+        try:
+            self.journal.record(events, accepted, self.core.issued, self.core.base_pose)
+        except JournalError as error:  # published all the same: a client must hear how it ended
+            log.error("%s; the events go out, but a restart will not know them", error)
 
     def _flush(self, count: int) -> None:
         batch = [self._outbox.popleft() for _ in range(min(count, len(self._outbox)))]
@@ -188,7 +192,18 @@ class DriveModelService:
         self._follow_samples()
 
     def _submit(self, request: SubmitPath) -> SubmitReply:
-        reply, effects = self.core.submit(request)
+        """Checked, then journaled, then queued: a journal that cannot write (the disk is full)
+        refuses the submit, and nothing has changed, neither the queue nor the file."""
+        admitted = self.core.admit(request)
+        if not isinstance(admitted, PathRecord):
+            return admitted
+        if self.journal is not None:
+            try:
+                self.journal.admit(admitted, self.core.issued_with(admitted))
+            except JournalError as error:
+                log.error("submit refused: %s", error)
+                return Rejected("journal", f"{error.problem}: the path was not accepted ({error.way_out})")
+        reply, effects = self.core.enqueue(admitted)
         self.publish(effects)
         return reply
 
