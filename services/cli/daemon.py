@@ -3,7 +3,8 @@
 
 SIGINT/SIGTERM end the running figure with `cancelled`, stop the motors, close the session and
 exit 0 within 2 s. Exit 1 when a service dies by itself (e.g. a lockstep timeout), 3 when the bus
-cannot be joined (an endpoint in use or unreachable). Logs go to stderr.
+cannot be joined (an endpoint in use or unreachable), 5 when the drive-model's journal cannot be
+used (`lejon journal check|repair`; before any service starts). Logs go to stderr.
 """
 
 from __future__ import annotations
@@ -24,8 +25,9 @@ from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import SERVICES
 from lejon_bus.session import BusOptions, add_bus_arguments
 from schemas.profile import ControllerName
+from services.cli.journal import EXIT_JOURNAL
 from services.drive_model.core import QUEUE_LIMIT
-from services.drive_model.journal import default_state_dir
+from services.drive_model.journal import JournalError, default_state_dir
 from services.rcx_sim.service import LOCKSTEP_TIMEOUT_S
 from services.runner import STOP_REASON, RobotOptions, parse_robots, parse_services, running_fleet
 
@@ -121,6 +123,9 @@ async def _serve(args: argparse.Namespace) -> int:
         detail = str(error).split(" at /")[0].strip()  # zenoh appends its source location
         print(f"lejon: cannot join the bus: {detail}", file=sys.stderr)
         return 3
+    except JournalError as error:  # before any service started: a restart would fail alike
+        print(f"lejon: cannot start: {error}", file=sys.stderr)
+        return EXIT_JOURNAL
     stopped = asyncio.create_task(stop.wait())
     failed = asyncio.create_task(fleet.failed())
     await asyncio.wait({stopped, failed}, return_when=asyncio.FIRST_COMPLETED)

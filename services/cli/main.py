@@ -17,13 +17,28 @@ from services.cli import (
     fault,
     fit,
     inspect,
+    journal,
     router,
     simulate,
     umbmark,
     web,
 )
 
-COMMAND_MODULES = (inspect, client, daemon, demo, simulate, evaluate, fault, web, bench, router, fit, umbmark)
+COMMAND_MODULES = (
+    inspect,
+    client,
+    daemon,
+    demo,
+    simulate,
+    evaluate,
+    fault,
+    web,
+    bench,
+    router,
+    fit,
+    umbmark,
+    journal,
+)
 """Each module has `register(subparsers)`; a sub-parser sets `func(args) -> exit code`."""
 
 

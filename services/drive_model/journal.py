@@ -21,7 +21,7 @@ import sqlite3
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import msgspec
 
@@ -46,6 +46,8 @@ CREATE TABLE IF NOT EXISTS terminal (
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 """
 
+ISSUED_PREFIX = "cmd"
+"""The daemon's ids are `cmd-N` (`DriveModelCore.id_prefix`): a repair goes on past every kept one."""
 PRUNE_EVERY = 1000
 """Paths accepted between two prunings of the file."""
 
@@ -68,6 +70,7 @@ class JournalError(Exception):
     """The journal cannot be read or written: `problem` says why, `str()` also the way out."""
 
     def __init__(self, path: Path, problem: str, way_out: str) -> None:
+        problem = " ".join(problem.split())  # one line, whatever sqlite said
         super().__init__(f"the journal {path} {problem}: {way_out}")
         self.path = path
         self.problem = problem
@@ -132,9 +135,10 @@ class Journal:
             self._db.execute("PRAGMA journal_mode=WAL")
             self._db.execute("PRAGMA synchronous=NORMAL")  # WAL + NORMAL: durable across a process crash
             self._db.executescript(_SCHEMA)
-            problems = [row for (row,) in self._db.execute("PRAGMA quick_check")]
+            problems = [row for (row,) in self._db.execute("PRAGMA quick_check(3)")]
             if problems != ["ok"]:
-                raise JournalError(path, f"is damaged ({problems[0]})", _repair_hint(path))
+                said = " ".join(" ".join(problems).replace("*** in database main ***", "").split())
+                raise JournalError(path, f"is damaged ({said})", _repair_hint(path))
             self._read()  # every row decodes, or the start stops here
         except BaseException as error:
             self._db.close()
@@ -270,3 +274,134 @@ class _transaction:
 def journal_path(state_dir: Path, robot: str) -> Path:
     """`<state-dir>/<robot>.sqlite3`."""
     return state_dir / f"{robot}.sqlite3"
+
+
+@dataclass(frozen=True)
+class Repaired:
+    """What `repair` did: where the damaged file went and what the fresh journal kept of it."""
+
+    aside: Path
+    paths: int
+    terminal: int
+    issued: int
+    unreadable: int
+    """Rows that could not be read or decoded, and were left behind."""
+
+
+def check(path: Path) -> Recovered:
+    """Open the journal as a start does (and close it): `JournalError` when it is not fit."""
+    journal = Journal(path)
+    try:
+        return journal._read()
+    finally:
+        journal.close()
+
+
+def repair(path: Path, stamp: str) -> Repaired:
+    """Move the damaged journal aside (`<file>.damaged-<stamp>`, with its -wal and -shm) and start
+    a fresh one at `path` with every row of the old one that still reads and decodes: the paths
+    and their terminal events (a path without one is failed "drive-model restarted" at the next
+    start, as after any crash) and the id sequence, at least past every kept `cmd-N`, so that no
+    id is issued twice. A file that is no database at all keeps nothing. Raises `JournalError`
+    when the directory is the problem (read-only, a file): moving the file would not help."""
+    aside = path.with_name(f"{path.name}.damaged-{stamp}")
+    if not path.parent.is_dir():
+        raise _error(path, NotADirectoryError(str(path.parent)))
+    try:
+        for suffix in ("", "-wal", "-shm"):
+            if (old := Path(f"{path}{suffix}")).exists():
+                old.rename(Path(f"{aside}{suffix}"))
+    except OSError as error:
+        raise _error(path, error) from error
+    rows, unreadable = _salvage(aside)
+    fresh = Journal(path)
+    try:
+        with fresh._writing():
+            for cid, figures, accepted in rows.paths:
+                fresh._db.execute(
+                    "INSERT OR IGNORE INTO paths (command_id, figures, accepted) VALUES (?, ?, ?)",
+                    (cid, figures, accepted),
+                )
+            kept = {cid for cid, _, _ in rows.paths}
+            terminal = [row for row in rows.terminal if row[0] in kept]
+            fresh._db.executemany(
+                "INSERT OR IGNORE INTO terminal (command_id, figure_index, event) VALUES (?, ?, ?)", terminal
+            )
+            fresh._db.executemany(
+                "INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)",
+                [("issued", str(rows.issued))] + ([("pose", rows.pose)] if rows.pose is not None else []),
+            )
+        fresh._read()
+    finally:
+        fresh.close()
+    return Repaired(aside, len(rows.paths), len(terminal), rows.issued, unreadable)
+
+
+@dataclass
+class _Rows:
+    paths: list[tuple[str, bytes, bytes]]
+    terminal: list[tuple[str, int, bytes]]
+    issued: int
+    pose: str | None
+
+
+def _salvage(file: Path) -> tuple[_Rows, int]:
+    """Every row of a damaged journal that reads and decodes, and how many did not."""
+    rows = _Rows([], [], 0, None)
+    unreadable = 0
+    try:
+        db = sqlite3.connect(f"file:{file}?mode=ro", uri=True)
+    except sqlite3.Error:
+        return _Rows([], [], 0, None), 0
+    try:
+        for cid, figures, accepted in _rows(
+            db, "SELECT command_id, figures, accepted FROM paths ORDER BY seq"
+        ):
+            try:
+                _FIGURES.decode(figures), _ACCEPTED.decode(accepted)
+                rows.paths.append((str(cid), _bytes(figures), _bytes(accepted)))
+            except (msgspec.DecodeError, TypeError):
+                unreadable += 1
+        for cid, index, event in _rows(db, "SELECT command_id, figure_index, event FROM terminal"):
+            try:
+                _EVENT.decode(event)
+                rows.terminal.append((str(cid), int(index), _bytes(event)))
+            except (msgspec.DecodeError, TypeError, ValueError):
+                unreadable += 1
+        meta = dict(_rows(db, "SELECT key, value FROM meta"))
+    finally:
+        db.close()
+    try:
+        rows.issued = int(meta.get("issued", 0))
+    except (TypeError, ValueError):
+        unreadable += 1
+    try:
+        if "pose" in meta:
+            _POSE.decode(meta["pose"])
+            rows.pose = str(meta["pose"])
+    except (msgspec.DecodeError, TypeError):
+        unreadable += 1
+    for cid, _, _ in rows.paths:  # never issue a kept id again, whatever the meta said
+        head, _, number = cid.rpartition("-")
+        if head == ISSUED_PREFIX and number.isdigit():
+            rows.issued = max(rows.issued, int(number))
+    return rows, unreadable
+
+
+def _rows(db: sqlite3.Connection, query: str) -> list[tuple[Any, ...]]:
+    """The rows of `query` up to the first that cannot be read (none if the table cannot be)."""
+    out: list[tuple[Any, ...]] = []
+    try:
+        for row in db.execute(query):
+            out.append(tuple(row))
+    except sqlite3.Error:
+        pass
+    return out
+
+
+def _bytes(value: object) -> bytes:
+    if isinstance(value, bytes):
+        return value
+    if isinstance(value, str):
+        return value.encode()
+    raise TypeError(f"not text: {type(value).__name__}")
