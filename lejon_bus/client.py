@@ -16,6 +16,12 @@ while a submit without an id is in flight (the daemon chooses the id), every unk
 are held, up to `UNCLAIMED_EVENTS`. Beyond that bound the handles of those submits fail with
 `EventsLost` — a lost event raises, it never passes unnoticed. Nothing answering a query within
 the timeout is `NoDaemon`.
+
+When the drive-model's token goes (it died, or the client's link was cut beyond zenoh's lease),
+a waiting handle fails with `NoDaemon` only if it does not come back within `reconnect_grace`
+seconds; when it comes back, the client asks `status` for every path it has not seen end and
+delivers the terminal events it missed meanwhile (to the handles and to `event_feed()`), so a
+path that finished during a cut is reported finished, not lost.
 """
 
 from __future__ import annotations
@@ -67,6 +73,12 @@ from schemas.rcx import TruthPose
 log = logging.getLogger("lejon.client")
 
 DEFAULT_TIMEOUT_S = 2.0
+RECONNECT_GRACE_S = 10.0
+"""How long a lost drive-model may take to come back before its waiting handles fail: zenoh's
+default lease, the time a silent link takes to be declared dead, once more."""
+TRACKED_PATHS = 1000
+"""The most recent paths whose terminal events the client follows (for `event_feed`): after a
+reconnect it asks `status` for those it has not seen end."""
 UNCLAIMED_EVENTS = 100_000
 """Events of unknown ids held while submits without an id are in flight (the daemon picks their
 ids, so any unknown id may be theirs); beyond it the oldest are dropped and those submits'
@@ -134,6 +146,11 @@ class PathHandle:
         self._error = error
         self._changed.set()
 
+    def _back(self) -> None:
+        """The drive-model answers again: a `NoDaemon` no longer holds."""
+        if isinstance(self._error, NoDaemon):
+            self._error = None
+
     def _check(self) -> None:
         if self._error is not None and not self.done:
             raise self._error
@@ -161,6 +178,27 @@ class PathHandle:
                 self._check()
                 self._changed.clear()
                 await self._changed.wait()
+
+
+class EventFeed:
+    """Every event of the robot from now on, and after a reconnect the terminal events missed
+    meanwhile (from `status`, each once), as an async iterator; `close()` it when done."""
+
+    def __init__(self, client: LejonClient) -> None:
+        self._client = client
+        self._queue: asyncio.Queue[MotionEvent] = asyncio.Queue()
+
+    def __aiter__(self) -> EventFeed:
+        return self
+
+    async def __anext__(self) -> MotionEvent:
+        return await self._queue.get()
+
+    def _put(self, event: MotionEvent) -> None:
+        self._queue.put_nowait(event)
+
+    async def close(self) -> None:
+        self._client._feeds.discard(self)
 
 
 class Activity:
@@ -196,11 +234,19 @@ class LejonClient:
         *,
         timeout: float = DEFAULT_TIMEOUT_S,
         bus: Bus | None = None,
+        reconnect_grace: float = RECONNECT_GRACE_S,
     ) -> None:
         """`bus`: join an already open bus (it stays open when the client closes)."""
         self.keys = Keys(robot)
         self.options = options or BusOptions.for_client()
         self.timeout = timeout
+        self.reconnect_grace = reconnect_grace
+        self._feeds: set[EventFeed] = set()
+        self._ends: collections.OrderedDict[str, set[int]] = collections.OrderedDict()
+        """The terminal events seen of the most recent paths (`TRACKED_PATHS`), by id."""
+        self._ended: set[str] = set()
+        """Of those, the paths `status` said have ended."""
+        self._gone: asyncio.Task[None] | None = None
         self._bus = bus
         self._own_bus = bus is None
         self._handles: dict[str, PathHandle] = {}
@@ -278,6 +324,7 @@ class LejonClient:
                 lost = f"over {UNCLAIMED_EVENTS} events of unknown paths came while it was submitted"
                 handle._fail(EventsLost(f"{reply.command_id}: {lost}; some of its events may be lost"))
         else:
+            handle._back()
             for event in reply.terminal:
                 handle._add(event)
         return handle
@@ -321,6 +368,13 @@ class LejonClient:
 
     # -- streams --------------------------------------------------------------------------------------
 
+    def event_feed(self) -> EventFeed:
+        """Every event of the robot from now on, and the terminal events missed while the link was
+        down (asked for when the drive-model is back): what `lejon watch --events` prints."""
+        feed = EventFeed(self)
+        self._feeds.add(feed)
+        return feed
+
     def events(self) -> Subscription[MotionEvent]:
         """Every event of the robot from now on (an async iterator; `close()` it when done)."""
         return self._track(self.bus.subscribe(self.keys.events, MotionEvent))
@@ -347,6 +401,9 @@ class LejonClient:
 
     async def _dispatch(self, events: Subscription[MotionEvent]) -> None:
         async for event in events:
+            if self._seen(event):  # a terminal event caught up before it came: not twice
+                for feed in self._feeds:
+                    feed._put(event)
             handle = self._handles.get(event.command_id)
             if handle is not None:
                 handle._add(event)
@@ -380,13 +437,65 @@ class LejonClient:
             self._lossy |= self._anonymous
             log.warning("dropped %d events of an unknown path (over %d held)", len(dropped), UNCLAIMED_EVENTS)
 
+    def _seen(self, event: MotionEvent) -> bool:
+        """Follow the path's terminal events; False for one already seen (a caught-up one)."""
+        ends = self._ends.setdefault(event.command_id, set())
+        self._ends.move_to_end(event.command_id)
+        while len(self._ends) > TRACKED_PATHS:
+            oldest, _ = self._ends.popitem(last=False)
+            self._ended.discard(oldest)
+        if event.kind not in TERMINAL_EVENTS:
+            return True
+        if event.figure_index in ends:
+            return False
+        ends.add(event.figure_index)
+        return True
+
     async def _watch_daemon(self, presence: Subscription[PresenceChange]) -> None:
-        """A handle must not wait forever for a drive-model that is gone (its paths died with it)."""
+        """A handle must not wait forever for a drive-model that is gone (its paths died with it),
+        nor fail for a link that comes back within `reconnect_grace`: then what was missed is
+        asked for (`_catch_up`)."""
         async for change in presence:
             if not change.alive:
-                gone = NoDaemon(f"the drive-model of robot {self.keys.robot!r} went away")
+                if self._gone is None or self._gone.done():
+                    self._gone = self.bus.spawn(self._give_up(), f"client grace of {self.keys.robot}")
+                continue
+            if self._gone is not None:
+                self._gone.cancel()
+                self._gone = None
                 for handle in self._handles.values():
-                    handle._fail(gone)
+                    handle._back()
+                self.bus.spawn(self._catch_up(), f"client catch-up of {self.keys.robot}")
+
+    async def _give_up(self) -> None:
+        await asyncio.sleep(self.reconnect_grace)
+        gone = NoDaemon(
+            f"the drive-model of robot {self.keys.robot!r} went away "
+            f"(not back within {self.reconnect_grace:g} s)"
+        )
+        for handle in self._handles.values():
+            handle._fail(gone)
+
+    async def _catch_up(self) -> None:
+        """After a reconnect: `status` of every path not seen to end; the terminal events missed go
+        to the handles and the feeds, each once."""
+        waiting = [h.command_id for h in self._handles.values() if not h.done]
+        followed = [cid for cid in self._ends if cid not in self._ended]
+        for command_id in dict.fromkeys(waiting + followed):
+            try:
+                status = await self.status(command_id)
+            except ClientError as error:
+                log.warning("after a reconnect, the status of %s could not be asked: %s", command_id, error)
+                return
+            if status.status == "ended":
+                self._ended.add(command_id)
+            handle = self._handles.get(command_id)
+            for event in status.terminal:
+                if handle is not None:
+                    handle._add(event)
+                if self._seen(event):
+                    for feed in self._feeds:
+                        feed._put(event)
 
     async def _control(self, request: ControlRequest) -> Done:
         reply = await self._query(self.keys.control, request, ControlReply)

@@ -268,7 +268,7 @@ def state_text(state: DriveState) -> str:
 
 
 async def _watch(client: LejonClient, args: argparse.Namespace) -> int:
-    stream = client.events() if args.events else client.activity()
+    stream = client.event_feed() if args.events else client.activity()  # the feed catches up
     printed = 0
     async for message in stream:
         print(event_line(message, args.json), flush=True)
