@@ -76,8 +76,9 @@ class RcxFault(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 
 
 class RcxEvent(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    """Something the RCX did by itself, e.g. the deadman watchdog floating the motors."""
+    """Something the RCX did by itself, e.g. the deadman watchdog floating the motors, or a fault
+    it applied (`fault`: the reason is the RcxFault now in force, as JSON)."""
 
-    kind: Literal["deadman", "lockstep-timeout", "started", "stopped"]
+    kind: Literal["deadman", "lockstep-timeout", "started", "stopped", "fault"]
     seq: NonNegativeInt
     reason: str = ""

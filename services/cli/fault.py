@@ -1,7 +1,9 @@
 """`lejon fault`: inject faults into the simulated RCX (simulator only), to rehearse failures.
 
 Each command sets the whole fault state (`schemas.rcx.RcxFault`) on `rcx/fault`; `lejon fault`
-alone clears every fault. With the secure router only the `robot` identity may inject.
+alone clears every fault. With the secure router only the `robot` identity may inject. The
+command says "fault set" only once the RCX's `rcx/event` `fault` acknowledges it, and exits 1
+saying it could not be confirmed otherwise (a denied put vanishes without an error).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from lejon_bus.bridge import Bus, BusError
 from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import Keys
 from lejon_bus.session import BusOptions, add_bus_arguments
-from schemas.rcx import RcxFault
+from schemas.rcx import RcxEvent, RcxFault
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -52,16 +54,40 @@ def _fault(args: argparse.Namespace) -> int:
     except msgspec.ValidationError as error:
         raise InvalidInput.from_msgspec(error) from error
     try:
-        asyncio.run(_send(Keys(args.robot), fault, BusOptions.from_args(args, "client")))
+        confirmed = asyncio.run(_send(Keys(args.robot), fault, BusOptions.from_args(args, "client")))
     except zenoh.ZError as error:
         print(f"lejon: cannot join the bus ({str(error).split(' at /')[0].strip()})", file=sys.stderr)
         return 3
-    print(f"fault set on {args.robot}: {msgspec.json.encode(fault).decode()}")
+    wanted = msgspec.json.encode(fault).decode()
+    if not confirmed:
+        print(
+            f"lejon: the fault on {args.robot} could not be confirmed: the RCX did not acknowledge "
+            f"{wanted} within {CONFIRM_S:g} s (no simulator runs for {args.robot}, or the access control "
+            f"denies {Keys(args.robot).fault} to this user; only the robot identity may inject)",
+            file=sys.stderr,
+        )
+        return 1
+    print(f"fault set on {args.robot}: {wanted} (the RCX acknowledged it)")
     return 0
 
 
-async def _send(keys: Keys, fault: RcxFault, options: BusOptions) -> None:
+CONFIRM_S = 2.0
+"""How long `lejon fault` waits for the RCX's `fault` event before it says it is not confirmed."""
+
+
+async def _send(keys: Keys, fault: RcxFault, options: BusOptions) -> bool:
+    """Publish the fault; True once the RCX's `fault` event says this fault is in force (a put the
+    access control denies vanishes without an error: only the acknowledgement tells)."""
     async with await Bus.open(options) as bus:
-        bus.publish(keys.fault, fault)
-        with contextlib.suppress(BusError):  # a round trip, so that the put has left before we close
+        events = bus.subscribe(keys.rcx_event, RcxEvent)
+        with contextlib.suppress(BusError):  # a round trip: the subscription is declared at the router
             await bus.query_raw(keys.state, None, timeout=1.0)
+        bus.publish(keys.fault, fault)
+        try:
+            async with asyncio.timeout(CONFIRM_S):
+                while True:
+                    event = await events.get(CONFIRM_S)
+                    if event.kind == "fault" and event.reason == msgspec.json.encode(fault).decode():
+                        return True
+        except TimeoutError:
+            return False

@@ -21,6 +21,8 @@ import random
 import secrets
 from typing import Literal
 
+import msgspec
+
 from lejon_bus.bridge import Bus, PresenceChange, Subscription
 from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import Keys
@@ -91,6 +93,7 @@ class RcxSimService:
     def _on_fault(self, fault: RcxFault) -> None:
         log.warning("fault injected: %s", fault)
         self.core.fault = fault
+        self._event("fault", msgspec.json.encode(fault).decode())  # what `lejon fault` waits for
 
     def _publish(self, sample: SensorSample) -> None:
         self.sample = sample
@@ -98,7 +101,9 @@ class RcxSimService:
             self.bus.publish(self.keys.sensors, sample)
         self.bus.publish(self.keys.truth, self.core.truth())
 
-    def _event(self, kind: Literal["deadman", "lockstep-timeout", "started", "stopped"], reason: str) -> None:
+    def _event(
+        self, kind: Literal["deadman", "lockstep-timeout", "started", "stopped", "fault"], reason: str
+    ) -> None:
         seq = self.sample.seq if self.sample is not None else 0
         self.bus.publish(self.keys.rcx_event, RcxEvent(kind, seq, reason))
 
