@@ -3,7 +3,8 @@
 Queryables `drive/submit` (SubmitPath → Accepted | Rejected), `drive/control` (ControlRequest →
 Done | Rejected), `drive/state` ([StateRequest] → DriveState) and `drive/status` (StatusRequest →
 PathStatus | Rejected); it follows the steerer on `steer/odometry` and
-`steer/finished`, the services' liveliness tokens on `alive/*` and, only while it accounts the
+`steer/finished`, the services' liveliness tokens on `alive/*`, the RCX's deadman on `rcx/event`
+and, only while it accounts the
 coast of a lost steerer (`coast.py`), the RCX's samples on `rcx/sensors`; it publishes every effect of
 the core in order: MotionEvents on `drive/event/<kind>`, MotionReports on `drive/report`,
 SteerCommands on `steer/command`. A request that does not decode is refused with the field and
@@ -31,7 +32,7 @@ from schemas.drive import (
     SubmitReply,
 )
 from schemas.profile import ControllerName, DriveParameters
-from schemas.rcx import MotorCommand, SensorSample
+from schemas.rcx import MotorCommand, RcxEvent, SensorSample
 from schemas.steer import SteeringFinished, SteerOdometry, SteerSetup
 from services.drive_model.coast import Coast
 from services.drive_model.core import QUEUE_LIMIT, DriveModelCore, Effect
@@ -44,6 +45,10 @@ log = logging.getLogger("lejon.drive-model")
 NAME = "drive-model"
 STALL_TIMEOUT_S = 2.0
 """A moving figure without odometry for this long fails (20 of DIDI's time bases)."""
+DEADMAN_GRACE_TIME_BASES = 3
+"""After the RCX's deadman braked, the time bases the steerer has to answer again before its
+figure fails: a steerer late by a time base or two drives on, a stopped one fails within 0.3 s
+(DIDI) of the brake."""
 FLUSH_BATCH = 256
 """Effects published per loop turn after a control reply (a cancel of 10,000 figures: 40 turns)."""
 RCX_SERVICES = frozenset({"rcx-sim", "rcx"})
@@ -72,6 +77,7 @@ class DriveModelService:
         self.journal = journal
         """None: nothing outlives the process (tests, `lejon demo`)."""
         self._stall = StallWatch(profile)
+        self._time_base_s = profile.time_base_ms / 1000.0
         self._coast = Coast(profile)
         self._samples: Subscription[SensorSample] | None = None
         """`rcx/sensors`, declared only while the coast is accounted (`_follow_samples`)."""
@@ -101,6 +107,7 @@ class DriveModelService:
             bus.subscribe(keys.steer_finished, SteeringFinished), self._finished, "drive-model finished"
         )
         bus.handle(bus.watch_alive(keys.alive_all), self._presence, "drive-model presence")
+        bus.handle(bus.subscribe(keys.rcx_event, RcxEvent), self._rcx_event, "drive-model rcx events")
         if self.journal is not None:
             recovered = self.journal.load()
             effects = self.core.restore(recovered.issued, recovered.pose, recovered.paths)
@@ -238,6 +245,25 @@ class DriveModelService:
                     self.publish(self.core.on_stalled(reason))
                 except Exception:  # the watchdog must outlive any one failure
                     log.exception("drive-model watchdog")
+
+    def _rcx_event(self, event: RcxEvent) -> None:
+        """The RCX's deadman braked: it got no motor command for its deadman's time bases although
+        the steerer answers every sample. Its token may still be there (a stopped or hung process
+        keeps it for the lease), so unless odometry comes again within `DEADMAN_GRACE_TIME_BASES`
+        (a steerer that was only late goes on) the figure fails for the true cause, before the
+        wheels that stand braked would read as a stall."""
+        if event.kind != "deadman" or self.core.drive_state().state != "MOVING":
+            return
+        braked_at = self.bus.loop.time()
+        grace_s = DEADMAN_GRACE_TIME_BASES * self._time_base_s
+        self.bus.loop.call_later(grace_s, self._steerer_silent, braked_at, event.reason)
+
+    def _steerer_silent(self, braked_at: float, deadman: str) -> None:
+        if self.bus.closed or self._heard > braked_at or self.core.drive_state().state != "MOVING":
+            return
+        reason = f"the steerer stopped answering: the RCX's deadman says {deadman}"
+        log.warning(reason)
+        self.publish(self.core.on_stalled(reason))
 
     def _finished(self, msg: SteeringFinished) -> None:
         self.publish(self.core.on_finished(msg))
