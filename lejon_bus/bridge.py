@@ -76,6 +76,10 @@ RELIABLE_CAPACITY = 4096
 LATEST_CAPACITY = 256
 DROP_HOOK_TIMEOUT_S = 2.0
 
+IN_TURN = "/drive/"
+"""The drive-model's other outputs to clients (its reports) go out behind its events still in the
+fan-out queue, so that `activity()` (one subscription on `drive/**`) sees publication order."""
+
 _CONGESTION = {
     Delivery.RELIABLE: zenoh.CongestionControl.BLOCK,
     Delivery.LATEST: zenoh.CongestionControl.DROP,
@@ -260,7 +264,9 @@ class Bus:
                 self._fanned.add(key)
         if key in self._fanned:
             self._fan_out(publisher, payload)
-        else:
+        elif not (
+            self._fanout is not None and IN_TURN in key and self._fanout.put_in_turn(publisher, payload)
+        ):
             publisher.put(payload)
         local = self._local.get(key)
         if local is None:

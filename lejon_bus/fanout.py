@@ -34,6 +34,8 @@ class FanOut:
         self._items: collections.deque[tuple[zenoh.Publisher, bytes]] = collections.deque()
         self._ready = threading.Condition()
         self._closed = False
+        self._in_flight = False
+        """The thread is putting an item it took (under `_ready`)."""
         self.dropped = 0
         self.held_s = 0.0
         self._reported = (0, 0.0)
@@ -49,6 +51,21 @@ class FanOut:
             self._ready.notify()
         return True
 
+    def put_in_turn(self, publisher: zenoh.Publisher, payload: bytes) -> bool:
+        """Queue a put of another policy behind the events still going out (True), so that a
+        client reading both sees them in publication order; False when none are, and the caller
+        puts it at once. Only the loop queues items, so nothing can start between this check and
+        the caller's own put."""
+        with self._ready:
+            if not self._items and not self._in_flight:
+                return False
+            if self._closed or len(self._items) >= self.capacity:
+                self.dropped += 1
+                return True
+            self._items.append((publisher, payload))
+            self._ready.notify()
+        return True
+
     def _run(self) -> None:
         while True:
             with self._ready:
@@ -57,9 +74,12 @@ class FanOut:
                 if not self._items:
                     return
                 publisher, payload = self._items.popleft()
+                self._in_flight = True
             start = time.monotonic()
             with contextlib.suppress(zenoh.ZError):
                 publisher.put(payload)
+            with self._ready:
+                self._in_flight = False
             if (took := time.monotonic() - start) >= HELD_PUT_S:
                 self.held_s += took
 

@@ -27,7 +27,7 @@ import msgspec
 from lejon_bus.errors import InvalidInput
 from lejon_bus.figures import ORIGIN, compose, plan, reference, relative, target_pose, wrap_deg
 from lejon_bus.kinematics import Constants, per_profile
-from lejon_bus.ranges import MIN_TICKS, Ranges
+from lejon_bus.ranges import MIN_TICKS, Ranges, check_goto
 from schemas.common import Pose
 from schemas.figures import Curve, Figure, Frame, Goto, Rotate, Translate
 from schemas.profile import DriveParameters
@@ -73,6 +73,7 @@ def legs_of(figure: Figure, start: Pose, field: str = "figure") -> list[Leg]:
     """
     if not isinstance(figure, Goto):
         return [leg(figure, start)]
+    check_goto(figure, field)
     legs: list[Leg] = []
     pose = start
     distance = math.hypot(figure.x_cm - start.x_cm, figure.y_cm - start.y_cm)

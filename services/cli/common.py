@@ -36,6 +36,12 @@ class ExitCode(enum.IntEnum):
     """No daemon reachable."""
     LOGIN_REFUSED = 4
     """The router refused this client's session (user, password or TLS settings)."""
+    JOURNAL = 5
+    """The drive-model's journal cannot be used (damaged, unreadable, unwritable): a restart would
+    fail the same way (`lejon journal check|repair`; `RestartPreventExitStatus=5` in deploy/systemd)."""
+    PIPE_CLOSED = 141
+    """The reader of stdout went away (`lejon send ... --json | head -1`): 128 + SIGPIPE, as a
+    shell reports a tool that the signal ended."""
     INTERRUPTED = 130
     """Ctrl-C, as a shell reports SIGINT."""
     TERMINATED = 143

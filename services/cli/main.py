@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
@@ -40,6 +41,7 @@ COMMANDS: dict[str, str] = {
     "router": "router",
     "fit": "fit",
     "umbmark": "umbmark",
+    "journal": "journal",
 }
 """Each command → its module under services.cli, which has `register(subparsers)`; a sub-parser
 sets `func(args) -> exit code`. `control` serves the four requests without an argument."""
@@ -65,7 +67,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InvalidInput as error:
         print(f"lejon: invalid {error.field}: {error.rule}", file=sys.stderr)
         return ExitCode.REFUSED
+    except BrokenPipeError:
+        _quiet_stdout()
+        return ExitCode.PIPE_CLOSED
     return code
+
+
+def _quiet_stdout() -> None:
+    """A closed pipe ends a CLI quietly, as it ends `cat`: what is still buffered for stdout goes
+    to /dev/null, so that the interpreter's flush at exit raises nothing either."""
+    with open(os.devnull, "w") as devnull:
+        os.dup2(devnull.fileno(), sys.stdout.fileno())
 
 
 if __name__ == "__main__":

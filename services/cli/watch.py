@@ -18,7 +18,7 @@ def register(sub: Subparsers) -> None:
 
 async def _watch(client: LejonClient, args: argparse.Namespace) -> int:
     printed = 0
-    async with client.events() if args.events else client.activity() as stream:
+    async with client.event_feed() if args.events else client.activity() as stream:  # the feed catches up
         async for message in stream:
             print(event_line(message, args.json), flush=True)
             printed += 1

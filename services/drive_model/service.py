@@ -3,7 +3,8 @@
 Queryables `drive/submit` (SubmitPath → Accepted | Rejected), `drive/control` (ControlRequest →
 Done | Rejected), `drive/state` ([StateRequest] → DriveState) and `drive/status` (StatusRequest →
 PathStatus | Rejected); it follows the steerer on `steer/odometry` and
-`steer/finished`, the services' liveliness tokens on `alive/*` and, only while it accounts the
+`steer/finished`, the services' liveliness tokens on `alive/*`, the RCX's deadman on `rcx/event`
+and, only while it accounts the
 coast of a lost steerer (`coast.py`), the RCX's samples on `rcx/sensors`; it publishes every effect of
 the core in order: MotionEvents on `drive/event/<kind>`, MotionReports on `drive/report`,
 SteerCommands on `steer/command`. A request that does not decode is refused with the field and
@@ -31,11 +32,12 @@ from schemas.drive import (
     SubmitReply,
 )
 from schemas.profile import ControllerName, DriveParameters
-from schemas.rcx import MotorCommand, SensorSample
+from schemas.rcx import MotorCommand, RcxEvent, SensorSample
 from schemas.steer import SteeringFinished, SteerOdometry, SteerSetup
 from services.drive_model.coast import Coast
 from services.drive_model.core import QUEUE_LIMIT, DriveModelCore, Effect
-from services.drive_model.journal import Journal
+from services.drive_model.history import PathRecord
+from services.drive_model.journal import Journal, JournalError
 from services.drive_model.stall import StallWatch
 
 log = logging.getLogger("lejon.drive-model")
@@ -43,6 +45,10 @@ log = logging.getLogger("lejon.drive-model")
 NAME = "drive-model"
 STALL_TIMEOUT_S = 2.0
 """A moving figure without odometry for this long fails (20 of DIDI's time bases)."""
+DEADMAN_GRACE_TIME_BASES = 3
+"""After the RCX's deadman braked, the time bases the steerer has to answer again before its
+figure fails: a steerer late by a time base or two drives on, a stopped one fails within 0.3 s
+(DIDI) of the brake."""
 FLUSH_BATCH = 256
 """Effects published per loop turn after a control reply (a cancel of 10,000 figures: 40 turns)."""
 RCX_SERVICES = frozenset({"rcx-sim", "rcx"})
@@ -71,6 +77,7 @@ class DriveModelService:
         self.journal = journal
         """None: nothing outlives the process (tests, `lejon demo`)."""
         self._stall = StallWatch(profile)
+        self._time_base_s = profile.time_base_ms / 1000.0
         self._coast = Coast(profile)
         self._samples: Subscription[SensorSample] | None = None
         """`rcx/sensors`, declared only while the coast is accounted (`_follow_samples`)."""
@@ -101,6 +108,7 @@ class DriveModelService:
             bus.subscribe(keys.steer_finished, SteeringFinished), self._finished, "drive-model finished"
         )
         bus.handle(bus.watch_alive(keys.alive_all), self._presence, "drive-model presence")
+        bus.handle(bus.subscribe(keys.rcx_event, RcxEvent), self._rcx_event, "drive-model rcx events")
         if self.journal is not None:
             recovered = self.journal.load()
             effects = self.core.restore(recovered.issued, recovered.pose, recovered.paths)
@@ -152,7 +160,10 @@ class DriveModelService:
         accepted = {
             e.command_id: p for e in events if e.kind == "accepted" and (p := self.core.path(e.command_id))
         }
-        self.journal.record(events, accepted, self.core.issued, self.core.base_pose)
+        try:
+            self.journal.record(events, accepted, self.core.issued, self.core.base_pose)
+        except JournalError as error:  # published all the same: a client must hear how it ended
+            log.error("%s; the events go out, but a restart will not know them", error)
 
     def _flush(self, count: int) -> None:
         batch = [self._outbox.popleft() for _ in range(min(count, len(self._outbox)))]
@@ -198,7 +209,18 @@ class DriveModelService:
         self._follow_samples()
 
     def _submit(self, request: SubmitPath) -> SubmitReply:
-        reply, effects = self.core.submit(request)
+        """Checked, then journaled, then queued: a journal that cannot write (the disk is full)
+        refuses the submit, and nothing has changed, neither the queue nor the file."""
+        admitted = self.core.admit(request)
+        if not isinstance(admitted, PathRecord):
+            return admitted
+        if self.journal is not None:
+            try:
+                self.journal.admit(admitted, self.core.issued_with(admitted))
+            except JournalError as error:
+                log.error("submit refused: %s", error)
+                return Rejected("journal", f"{error.problem}: the path was not accepted ({error.way_out})")
+        reply, effects = self.core.enqueue(admitted)
         self.publish(effects)
         return reply
 
@@ -233,6 +255,25 @@ class DriveModelService:
                     self.publish(self.core.on_stalled(reason))
                 except Exception:  # the watchdog must outlive any one failure
                     log.exception("drive-model watchdog")
+
+    def _rcx_event(self, event: RcxEvent) -> None:
+        """The RCX's deadman braked: it got no motor command for its deadman's time bases although
+        the steerer answers every sample. Its token may still be there (a stopped or hung process
+        keeps it for the lease), so unless odometry comes again within `DEADMAN_GRACE_TIME_BASES`
+        (a steerer that was only late goes on) the figure fails for the true cause, before the
+        wheels that stand braked would read as a stall."""
+        if event.kind != "deadman" or self.core.drive_state().state != "MOVING":
+            return
+        braked_at = self.bus.loop.time()
+        grace_s = DEADMAN_GRACE_TIME_BASES * self._time_base_s
+        self.bus.loop.call_later(grace_s, self._steerer_silent, braked_at, event.reason)
+
+    def _steerer_silent(self, braked_at: float, deadman: str) -> None:
+        if self.bus.closed or self._heard > braked_at or self.core.drive_state().state != "MOVING":
+            return
+        reason = f"the steerer stopped answering: the RCX's deadman says {deadman}"
+        log.warning(reason)
+        self.publish(self.core.on_stalled(reason))
 
     def _finished(self, msg: SteeringFinished) -> None:
         self.publish(self.core.on_finished(msg))
