@@ -11,7 +11,7 @@ DIDI_TOML = (Path(__file__).parents[1] / "lejon_bus" / "profiles" / "didi.toml")
 
 
 def test_shipped_profiles() -> None:
-    assert shipped_profiles() == ["didi", "didi2006", "hilde", "nxt"]
+    assert shipped_profiles() == ["didi", "didi2006", "hilde", "nxt", "spike"]
 
 
 def test_didi_has_the_appendix_a_values() -> None:
@@ -34,6 +34,19 @@ def test_hilde_is_a_dual_differential_drive_and_nxt_has_100_levels() -> None:
         100,
         101,
     )
+
+
+def test_spike_is_a_build_hat_driving_base_on_ports_a_and_b() -> None:
+    p = load_profile("spike")
+    assert (p.ticks_nominal, p.wheel_diameter_cm, p.axle_cm, p.gear_teeth) == (360, 5.6, 11.2, (1, 1))
+    assert (p.ports.motor_left, p.ports.motor_right, p.ports.sensor_left, p.ports.sensor_right) == (
+        "A",
+        "B",
+        "A",
+        "B",
+    )
+    assert (p.power_max, len(p.velocity_vector), p.counter_max) == (100, 101, 2**31 - 1)
+    assert max(p.velocity_vector) <= p.max_ticks_per_time_base
 
 
 def test_a_user_profile_loads_from_a_path(tmp_path: Path) -> None:

@@ -1,0 +1,1 @@
+"""Bridges from the bus to real robots: one package per device family."""
