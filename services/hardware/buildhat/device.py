@@ -226,7 +226,11 @@ class BuildHatDevice:
             self._arrived[wheel] = time.monotonic()
             self.reports += 1
             limit = self._limits[wheel]
-            if limit is not None and not self._braked[wheel] and abs(count - self._since[wheel]) >= limit:
+            if (
+                limit is not None
+                and not self._braked[wheel]
+                and abs(_wrap(count - self._since[wheel])) >= limit
+            ):
                 self._braked[wheel] = True
                 self._write_locked(f"port {self.ports[wheel]} ; pwm ; set 0")
                 self._sent[wheel] = "stop"
@@ -265,7 +269,7 @@ class BuildHatDevice:
                 port = self.ports[wheel]
                 current = self._positions[wheel]
                 if out.mode in ("forward", "backward") and (
-                    ticks <= 0 or (current is not None and abs(current - base) >= ticks)
+                    ticks <= 0 or (current is not None and abs(_wrap(current - base)) >= ticks)
                 ):
                     out = MotorOutput("stop")  # already at (or past) its limit: brake, do not start
                 self._limits[wheel], self._since[wheel] = ticks, base
@@ -339,7 +343,8 @@ class _Reports:
 
 
 def _wrap(count: int) -> int:
-    """The HAT's POS is a signed 32-bit counter; a mirrored motor's negated count wraps the same."""
+    """The HAT's POS is a signed 32-bit counter; a mirrored motor's negated count wraps the same,
+    and so does a difference of two counts across the wrap."""
     return (count + 2**31) % 2**32 - 2**31
 
 

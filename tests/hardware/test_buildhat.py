@@ -1,0 +1,157 @@
+"""The Build HAT device through the real `buildhat` library against the fake HAT on a pty."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+
+import msgspec
+import pytest
+
+from lejon_bus.errors import InvalidInput
+from lejon_bus.profile import load_profile
+from schemas.common import WheelPair
+from schemas.rcx import MotorOutput
+from services.hardware.buildhat.device import BuildHatDevice, DeviceError, Reading
+from services.hardware.buildhat.fake_device import FakeBuildHatDevice
+from services.hardware.buildhat.fake_hat import FakeHat
+
+SPIKE = load_profile("spike")
+FULL = MotorOutput("forward", 100)
+FAR = WheelPair(100_000, 100_000)
+
+
+def wait_for(condition: object, timeout_s: float = 3.0) -> None:
+    """Poll a condition on the position stream (the HAT's lines are not awaitable events)."""
+    assert callable(condition)
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, "timed out"
+        time.sleep(0.005)
+
+
+def drive(device: BuildHatDevice, left: MotorOutput, right: MotorOutput, seconds: float) -> Reading:
+    """Renew the command every time base, as the bridge's clock does."""
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        device.apply(left, right, FAR, device.read())
+        time.sleep(SPIKE.time_base_ms / 1000.0)
+    return device.read()
+
+
+@pytest.fixture
+def device() -> Iterator[FakeBuildHatDevice]:
+    d = FakeBuildHatDevice(SPIKE, noise=False)
+    d.open(SPIKE.ports)
+    try:
+        yield d
+    finally:
+        d.close()
+
+
+def test_the_library_opens_the_fake_hat_and_streams_both_motors_at_100_hz(device: FakeBuildHatDevice) -> None:
+    assert device.describe()["A"] == "Medium Angular Motor (Cyan) (type 48)"
+    assert device.describe()["C"] == "nothing"
+    before = device.reports
+    time.sleep(0.5)
+    assert 80 <= device.reports - before <= 105  # two motors, a line each every 10 ms: 100 in 0.5 s
+    reading = device.read()
+    assert time.monotonic() - reading.read_at < 0.05
+    assert device.fake.firmware is not None and device.fake.firmware.unsupported == []
+
+
+def test_full_power_drives_the_robot_forward_with_both_counts_rising(device: FakeBuildHatDevice) -> None:
+    start = device.read()
+    end = drive(device, FULL, FULL, 1.0)
+    assert end.left - start.left > 600 and end.right - start.right > 600  # the mirrored left counted up
+    assert device.fake.truth().pose.x_cm > 25
+    assert abs(device.fake.truth().pose.y_cm) < 2
+
+
+def test_a_wheel_is_braked_on_the_line_that_shows_its_limit(device: FakeBuildHatDevice) -> None:
+    drive(device, FULL, FULL, 0.5)
+    since = device.read()
+    for _ in range(30):  # the command renewed every time base, counting from the same sample
+        device.apply(FULL, FULL, WheelPair(90, 180), since)
+        time.sleep(SPIKE.time_base_ms / 1000.0)
+    end = device.read()
+    assert 90 <= end.left - since.left <= 90 + 25  # a report (≤ 9 ticks), the link, then the braked coast
+    assert 180 <= end.right - since.right <= 180 + 25
+    assert [state for state, _ in device.fake.motor_state()[:2]] == ["pwm", "pwm"]
+
+
+def test_brake_and_float(device: FakeBuildHatDevice) -> None:
+    coasted = {}
+    for mode in ("stop", "float"):
+        drive(device, FULL, FULL, 0.6)
+        at = device.read()
+        device.apply(MotorOutput(mode), MotorOutput(mode), FAR, at)  # type: ignore[arg-type]
+        time.sleep(0.5)
+        coasted[mode] = device.read().right - at.right
+    assert device.fake.motor_state()[1][0] == "coast"
+    assert 0 < coasted["stop"] < coasted["float"]
+
+
+def test_the_hat_brakes_by_itself_when_no_command_renews_the_pulse(device: FakeBuildHatDevice) -> None:
+    drive(device, FULL, FULL, 0.5)
+    device.apply(FULL, FULL, FAR, device.read())  # the last command: nobody renews it
+    time.sleep(device.pulse_s + 0.2)
+    assert device.fake.motor_state()[:2] == [("pwm", 0.0), ("pwm", 0.0)]
+    a = device.read()
+    time.sleep(0.1)
+    assert device.read().right == a.right
+
+
+def test_a_silent_link_is_reported_and_the_hat_still_stops_by_itself(device: FakeBuildHatDevice) -> None:
+    drive(device, FULL, FULL, 0.5)
+    device.fake.go_silent()
+    with pytest.raises(DeviceError, match="no position line"):
+        wait_for(lambda: device.read() is None, timeout_s=1.0)
+    time.sleep(device.pulse_s)
+    assert device.fake.motor_state()[:2] == [("pwm", 0.0), ("pwm", 0.0)]
+
+
+def test_a_profile_whose_ports_do_not_fit_is_refused() -> None:
+    wrong = msgspec.structs.replace(SPIKE.ports, motor_left="C", sensor_left="C")  # nothing on the fake's C
+    d = FakeBuildHatDevice(SPIKE)
+    with pytest.raises(InvalidInput) as caught:
+        d.open(wrong)
+    assert caught.value.field == "ports.motor_left"
+    assert "nothing on port C" in caught.value.rule
+    split = msgspec.structs.replace(SPIKE.ports, sensor_right="D")
+    with pytest.raises(InvalidInput) as caught:
+        FakeBuildHatDevice(SPIKE).open(split)
+    assert caught.value.field == "ports.sensor_right"
+    with pytest.raises(InvalidInput, match="one of A, B, C, D"):
+        FakeBuildHatDevice(SPIKE).open(msgspec.structs.replace(SPIKE.ports, motor_left="S1"))
+
+
+def test_no_hat_on_the_path_is_a_device_error() -> None:
+    with FakeHat(SPIKE) as fake:
+        fake.go_silent()  # a pty that never answers
+        d = BuildHatDevice(SPIKE, fake.path, open_timeout_s=1.0)
+        with pytest.raises(DeviceError, match="no Build HAT answered"):
+            d.open(SPIKE.ports)
+    with pytest.raises(DeviceError, match="no Build HAT on /nonexistent"):
+        BuildHatDevice(SPIKE, "/nonexistent/serial").open(SPIKE.ports)
+
+
+def test_the_counts_wrap_as_the_hat_counter_does() -> None:
+    d = FakeBuildHatDevice(SPIKE, noise=False, initial_position=2**31 - 300)
+    d.open(SPIKE.ports)
+    try:
+        start = d.read()
+        assert (start.left, start.right) == (-(2**31 - 300), 2**31 - 300)  # the left motor is mirrored
+        end = drive(d, FULL, FULL, 0.8)
+        assert end.right < 0  # past 2**31 − 1 on to −2**31 and up
+        assert (end.right - start.right) % 2**32 == pytest.approx(end.left - start.left, abs=30)
+    finally:
+        d.close()
+
+
+def test_a_closed_hat_opens_again_in_the_same_process() -> None:
+    for _ in range(2):
+        d = FakeBuildHatDevice(SPIKE)
+        info = d.open(SPIKE.ports)
+        assert (info.kind, info.battery_mv, info.counter_max) == ("Build HAT", 8100, 2**31 - 1)
+        d.close()
