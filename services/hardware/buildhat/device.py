@@ -112,7 +112,8 @@ class BuildHatDevice:
         outward; the left one in Pybricks' DriveBase example). Its duty and its count are negated
         here, as part of the device as it is built: the profile's `motors_reversed` and
         `sensors_count_backward` (both wheels at once, the steerer's business) cannot say it.
-        `pulse_s`: T of the HAT's own stop (default PULSE_TIME_BASES time bases)."""
+        `pulse_s`: T of the HAT's own stop (default PULSE_TIME_BASES time bases); 0 sends plain
+        duties, which the HAT holds for ever without a host (only to measure what the stop is worth)."""
         self.profile = profile
         self.device = device
         self.signs = (-1 if mirrored == "left" else 1, -1 if mirrored == "right" else 1)
@@ -280,13 +281,24 @@ class BuildHatDevice:
                     command = f"port {port} ; pwm ; set 0"
                 else:  # PROTOCOL `set pulse`: the HAT brakes by itself after pulse_s
                     duty = (1 if out.mode == "forward" else -1) * self.signs[wheel] * out.power / power_max
-                    command = f"port {port} ; pwm ; set pulse {duty:.3f} 0 {self.pulse_s:.3f} 0"
-                    self._expect_pulse_done(port)
+                    if self.pulse_s > 0:
+                        command = f"port {port} ; pwm ; set pulse {duty:.3f} 0 {self.pulse_s:.3f} 0"
+                        self._expect_pulse_done(port)
+                    else:  # no HAT-side stop (to measure what it is worth): the duty holds until changed
+                        command = f"port {port} ; pwm ; set {duty:.3f}"
                 if command != self._sent[wheel] or "pulse" in command:
                     parts.append(command)
                     self._sent[wheel] = command
             if parts:
                 self._write_locked(" ; ".join(parts))
+
+    def brake(self) -> None:
+        """Both motors braked now, whatever came before (the bridge's watchdog: never a float)."""
+        with self._lock:
+            self._limits = [None, None]
+            self._braked = [True, True]
+            self._sent = [f"port {port} ; pwm ; set 0" for port in self.ports]
+            self._write_locked(" ; ".join(self._sent))
 
     def _expect_pulse_done(self, port: int) -> None:
         """LIBRARY `BuildHAT.loop` pops a future for every `P<n>: pulse done` and dies of an
