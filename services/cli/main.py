@@ -13,6 +13,7 @@ from services.cli import (
     daemon,
     demo,
     evaluate,
+    fake_device,
     fault,
     fit,
     inspect,
@@ -22,7 +23,21 @@ from services.cli import (
     web,
 )
 
-COMMAND_MODULES = (inspect, client, daemon, demo, simulate, evaluate, fault, web, bench, router, fit, umbmark)
+COMMAND_MODULES = (
+    inspect,
+    client,
+    daemon,
+    demo,
+    simulate,
+    evaluate,
+    fault,
+    fake_device,
+    web,
+    bench,
+    router,
+    fit,
+    umbmark,
+)
 """Each module has `register(subparsers)`; a sub-parser sets `func(args) -> exit code`."""
 
 

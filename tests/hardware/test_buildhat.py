@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import signal
+import subprocess
+import sys
 import time
 from collections.abc import Iterator
 
@@ -155,3 +158,30 @@ def test_a_closed_hat_opens_again_in_the_same_process() -> None:
         info = d.open(SPIKE.ports)
         assert (info.kind, info.battery_mv, info.counter_max) == ("Build HAT", 8100, 2**31 - 1)
         d.close()
+
+
+def test_lejon_fake_device_buildhat_prints_its_pty_and_serves_the_library() -> None:
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "services.cli.main", "fake-device", "buildhat", "--no-noise"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert proc.stdout is not None
+        path = proc.stdout.readline().strip()
+        assert path.startswith("/dev/pts/")
+        d = BuildHatDevice(SPIKE, path)
+        info = d.open(SPIKE.ports)
+        try:
+            assert info.transport == f"serial {path}"
+            end = drive(d, FULL, FULL, 0.5)
+            assert end.left > 200 and end.right > 200
+        finally:
+            d.close()
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=5) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

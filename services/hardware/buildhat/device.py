@@ -373,3 +373,13 @@ def _forget_hat() -> None:
     Device._instance = None
     for port in Device._used:
         Device._used[port] = False
+
+
+def make_device(profile: DriveParameters, device: str | None = None, *, seed: int = 0) -> BuildHatDevice:
+    """The HAT on `device` (default /dev/serial0), or `fake`: a fake HAT served in this process on
+    a pty (the whole hardware path without a HAT: `lejon run --hardware buildhat --device fake`)."""
+    if device == "fake":
+        from services.hardware.buildhat.fake_device import FakeBuildHatDevice
+
+        return FakeBuildHatDevice(profile, seed=seed)
+    return BuildHatDevice(profile, device or DEFAULT_DEVICE)
