@@ -144,10 +144,10 @@ def test_the_counts_wrap_as_the_hat_counter_does() -> None:
     d.open(SPIKE.ports)
     try:
         start = d.read()
-        assert (start.left, start.right) == (-(2**31 - 300), 2**31 - 300)  # the left motor is mirrored
+        assert (start.left, start.right) == (2**31 - 300, 2**31 - 300)
         end = drive(d, FULL, FULL, 0.8)
-        assert end.right < 0  # past 2**31 − 1 on to −2**31 and up
-        assert (end.right - start.right) % 2**32 == pytest.approx(end.left - start.left, abs=30)
+        assert end.right < 0 and end.left < 0  # past 2**31 − 1 on to −2**31 and up
+        assert (end.right - start.right) % 2**32 == pytest.approx((end.left - start.left) % 2**32, abs=30)
     finally:
         d.close()
 

@@ -18,6 +18,7 @@ class FakeBuildHatDevice(BuildHatDevice):
         self,
         profile: DriveParameters,
         *,
+        robot: DriveParameters | None = None,
         link: Link | None = None,
         seed: int = 0,
         noise: bool = True,
@@ -25,9 +26,11 @@ class FakeBuildHatDevice(BuildHatDevice):
         mirrored: Literal["left", "right", "none"] = "left",
         pulse_s: float | None = None,
     ) -> None:
+        """`robot`: the simulated robot behind the fake HAT, its motors on `robot.ports` (default
+        `profile`: the robot the bridge is told about); `initial_position`: its counts at power-on."""
         super().__init__(profile, "", mirrored=mirrored, pulse_s=pulse_s)
         self.fake = FakeHat(
-            profile,
+            robot or profile,
             link=link or Link(),
             seed=seed,
             noise=noise,

@@ -110,7 +110,8 @@ class HatFirmware:
         """`version`: what `version` answers (the library uploads its own firmware unless it matches);
         `mirrored`: the wheel whose motor faces the other way (a driving base's two motors face
         outward, so one turns backward for forward: Pybricks' DriveBase example, left);
-        `initial_position`: the motors' POS at power-on (a counter near its wrap for tests)."""
+        `initial_position`: the wheels' counts at power-on (a mirrored motor's POS is its negative):
+        a counter near its wrap, for tests."""
         self.version = version
         self.vin = vin
         self.echo = False
@@ -137,7 +138,7 @@ class HatFirmware:
         p = self.ports[index]
         if p.wheel is None:
             return 0
-        return wrap_int32(self._initial + p.sign * self._counts[p.wheel])
+        return wrap_int32(p.sign * (self._initial + self._counts[p.wheel]))
 
     def _values(self, index: int, mode: int) -> int:
         """A motor mode's value: 0 POWER (% duty), 1 SPEED (% of ~1000 °/s: °/s ÷ 10, as a HAT
@@ -150,7 +151,7 @@ class HatFirmware:
         if mode == 2:
             return self.position(index)
         if mode == 3:
-            return (self.position(index) - self._initial + self._apos0[index] + 180) % 360 - 180
+            return (self.position(index) - p.sign * self._initial + self._apos0[index] + 180) % 360 - 180
         raise InvalidInput(f"ports[{index}].mode", f"mode {mode} is not one a motor streams here (0..3)")
 
     def _duty(self, p: Port, now: float) -> float:
