@@ -30,8 +30,9 @@ from pathlib import Path
 from lejon_bus.profile import load_profile
 from schemas.common import WheelPair
 from schemas.rcx import MotorOutput
-from services.hardware.buildhat.device import BuildHatDevice, DeviceError
+from services.hardware.buildhat.device import BuildHatDevice
 from services.hardware.buildhat.fake_hat import FakeHat
+from services.hardware.contract import DeviceError
 
 ROOT = Path(__file__).resolve().parents[1]
 PROFILE = load_profile("spike")

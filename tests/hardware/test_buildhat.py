@@ -15,9 +15,11 @@ from lejon_bus.errors import InvalidInput
 from lejon_bus.profile import load_profile
 from schemas.common import WheelPair
 from schemas.rcx import MotorOutput
-from services.hardware.buildhat.device import BuildHatDevice, DeviceError, Reading
+from services.hardware.buildhat.check import check
+from services.hardware.buildhat.device import BuildHatDevice
 from services.hardware.buildhat.fake_device import FakeBuildHatDevice
 from services.hardware.buildhat.fake_hat import FakeHat
+from services.hardware.contract import DeviceError, Reading
 
 SPIKE = load_profile("spike")
 FULL = MotorOutput("forward", 100)
@@ -185,3 +187,26 @@ def test_lejon_fake_device_buildhat_prints_its_pty_and_serves_the_library() -> N
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def test_hardware_check_spins_each_wheel_and_says_which_way_it_counted() -> None:
+    lines: list[str] = []
+    assert check(FakeBuildHatDevice(SPIKE, noise=False), SPIKE, spin=True, say=lines.append)
+    assert lines[0].startswith("Build HAT on /dev/pts/") and "input 8.10 V" in lines[0]
+    assert "  port A: Medium Angular Motor (Cyan) (type 48)  <- the left wheel" in lines
+    assert any(line.startswith("counts: left 0, right 0; position lines") for line in lines)
+    spins = [line for line in lines if "commanded forward" in line]
+    assert [line.split(":")[0] for line in spins] == ["left wheel", "right wheel"]
+    assert all("as the profile expects" in line for line in spins)
+    moved = [int(line.split("counted ")[1].split()[0]) for line in spins]
+    assert all(45 <= m <= 70 for m in moved)  # the limit, then the braked coast
+    assert all(line.endswith("the other wheel +0") for line in spins)
+
+
+def test_hardware_check_finds_a_wheel_that_counts_the_wrong_way_for_the_profile() -> None:
+    told = msgspec.structs.replace(SPIKE, sensors_count_backward=True)  # the robot's do not
+    lines: list[str] = []
+    assert not check(FakeBuildHatDevice(told, robot=SPIKE, noise=False), told, spin=True, say=lines.append)
+    assert any(
+        "left wheel: commanded forward, counted +" in line and "the wrong way" in line for line in lines
+    )

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from lejon_bus.profile import load_profile
-from services.hardware.buildhat.firmware import STEP_S, HatFirmware, wrap_int32
+from services.hardware.buildhat.firmware import HatFirmware, wrap_int32
 
 SPIKE = load_profile("spike")
 
@@ -112,8 +112,19 @@ def test_the_position_counter_wraps_as_a_signed_32_bit_integer() -> None:
     assert wrap_int32(2**31) == -(2**31)
 
 
-def test_the_physics_steps_every_10_ms() -> None:
+def test_the_sensors_update_every_10_ms_and_a_brake_acts_within_2_ms() -> None:
     f = hat()
     f.command("port 1 ; combi 0 1 0 2 0 3 0 ; select 0 ; selrate 0", 0.0)
     assert len(reports(f.advance(0.095), "P1C0:")) == 9
-    assert f.time == pytest.approx(9 * STEP_S)
+    assert f.time == pytest.approx(0.094)
+    f.command("plimit 1 ; port 1 ; pwm ; set 1", f.time)
+    run(f, 1.0)
+    early, late = hat(), hat()
+    for g in (early, late):
+        g.command("plimit 1 ; port 1 ; pwm ; set 1", 0.0)
+        run(g, 1.0)
+    early.command("port 1 ; pwm ; set 0", early.time + 0.0005)
+    late.command("port 1 ; pwm ; set 0", late.time + 0.0045)  # two steps later
+    run(early, 0.5)
+    run(late, 0.5)
+    assert 0 < late.position(1) - early.position(1) <= 5  # ~900 ticks/s × 4 ms, one tick of rounding

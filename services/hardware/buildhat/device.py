@@ -32,9 +32,10 @@ from __future__ import annotations
 
 import concurrent.futures
 import logging
+import math
 import threading
 import time
-from dataclasses import dataclass
+from collections import deque
 from typing import Any, Literal
 
 from lejon_bus.errors import InvalidInput
@@ -42,6 +43,7 @@ from schemas.common import WheelPair
 from schemas.profile import DriveParameters, Ports
 from schemas.rcx import MotorOutput
 from services.hardware.buildhat.fake_hat import library_firmware_version
+from services.hardware.contract import DeviceError, DeviceInfo, Reading
 
 log = logging.getLogger("lejon.buildhat")
 
@@ -55,36 +57,12 @@ PULSE_TIME_BASES = 4
 STREAM_TIMEOUT_REPORTS = 10
 """The link is lost when no position line came for this many report periods (100 ms)."""
 REPORT_S = 0.010
-
-
-class DeviceError(RuntimeError):
-    """The HAT or its link failed (not found, gone, silent): what happened and what to do."""
-
-
-@dataclass(frozen=True)
-class DeviceInfo:
-    """What the HAT says about itself when opened."""
-
-    kind: str
-    name: str
-    firmware: str
-    battery_mv: int | None
-    motor_ports: tuple[str, ...]
-    counter_max: int
-    transport: str
-
-
-@dataclass(frozen=True)
-class Reading:
-    """Both wheels' raw counts: the newest position line of each motor."""
-
-    left: int
-    right: int
-    read_at: float
-    """Host monotonic time (s) the older of the two lines arrived (they carry no time)."""
-    wall_ms: float
-    """The same instant on the host's wall clock (Unix ms)."""
-    marks: tuple[int, ...] = ()
+DEAD_S = 0.005
+"""The brake's dead time: a position line's way from the HAT to the callback (its ~2 ms on the
+wire at 115200 baud, the HAT's and the library's handling) plus the brake command's way back
+(~2 ms on the wire)."""
+PAIR_S = 0.006
+"""The two motors' lines of one report arrive within this of each other (a line is ~2 ms on the wire)."""
 
 
 def hat_port(name: str, field: str) -> int:
@@ -123,13 +101,28 @@ class BuildHatDevice:
         self._lock = threading.Lock()
         """Guards the positions (written by the library's callback thread) and every write."""
         self._positions: list[int | None] = [None, None]
+        self._positions_before: list[tuple[int, float] | None] = [None, None]
+        """Per wheel: its previous line's count and arrival, for its speed."""
         self._arrived = [0.0, 0.0]
+        self._paired = [True, True]
+        """Per wheel: its newest line already went into a pair."""
+        self._pairs: deque[tuple[float, int, int]] = deque(maxlen=16)
+        """Both motors' lines of one report (arrival of the later line, left, right), newest last."""
+        self._new_pair = threading.Condition(self._lock)
+        self._last_read = -math.inf
         self.reports = 0
         """Position lines received, both motors (200 a second when all is well)."""
         self._limits: list[int | None] = [None, None]
         """Per wheel: how many ticks past `_since` the callback brakes it, or None."""
         self._since = [0, 0]
         self._braked = [True, True]
+        self._at_limit = [False, False]
+        """Per wheel: braked by its limit; a renewed command to the same target keeps it braked."""
+        self._generation = [0, 0]
+        """Per wheel: bumped when a command moves the target, so that a timed brake for the old
+        one does nothing."""
+        self._speed: list[float | None] = [None, None]
+        """Per wheel: ticks/s from its last two lines (10 ms apart on the HAT's clock)."""
         self._sent = ["", ""]
         self._hat: Any = None
         self._motors: list[Any] = []
@@ -223,30 +216,81 @@ class BuildHatDevice:
         wheel past its limit is braked here, on the line that shows it."""
         count = _wrap(self.signs[wheel] * int(data[1]))
         with self._lock:
+            now = time.monotonic()
             self._positions[wheel] = count
-            self._arrived[wheel] = time.monotonic()
+            self._arrived[wheel] = now
+            self._paired[wheel] = False
             self.reports += 1
-            limit = self._limits[wheel]
-            if (
-                limit is not None
-                and not self._braked[wheel]
-                and abs(_wrap(count - self._since[wheel])) >= limit
-            ):
-                self._braked[wheel] = True
-                self._write_locked(f"port {self.ports[wheel]} ; pwm ; set 0")
-                self._sent[wheel] = "stop"
+            other = 1 - wheel
+            if not self._paired[other] and now - self._arrived[other] < PAIR_S:
+                left, right = self._positions
+                assert left is not None and right is not None
+                self._pairs.append((now, left, right))
+                self._paired = [True, True]
+                self._new_pair.notify_all()
+            previous = self._positions_before[wheel]
+            self._positions_before[wheel] = (count, now)
+            consecutive = previous is not None and now - previous[1] < 1.5 * REPORT_S
+            self._speed[wheel] = _wrap(count - previous[0]) / REPORT_S if consecutive and previous else None
+            self._check_limit(wheel, count)
+
+    def _check_limit(self, wheel: int, count: int) -> None:
+        """Brake a wheel at its limit: now if this line shows it there, or timed between lines
+        when the next line would come too late: from the wheel's speed, at the instant it reaches
+        the limit less the brake's dead time (the line's way here and the brake's way back). Locked."""
+        limit = self._limits[wheel]
+        if limit is None or self._braked[wheel]:
+            return
+        remaining = limit - abs(_wrap(count - self._since[wheel]))
+        speed = abs(self._speed[wheel] or 0.0)
+        if remaining <= 0 or remaining <= speed * DEAD_S:
+            self._brake_at_limit(wheel)
+        elif remaining < speed * (REPORT_S + DEAD_S):
+            delay = remaining / speed - DEAD_S
+            timer = threading.Timer(delay, self._timed_brake, (wheel, self._generation[wheel]))
+            timer.daemon = True
+            self._braked[wheel] = True  # decided: no second timer, no renewal restarts it
+            self._at_limit[wheel] = True
+            timer.start()
+
+    def _timed_brake(self, wheel: int, generation: int) -> None:
+        with self._lock:
+            if generation == self._generation[wheel] and self._at_limit[wheel]:
+                self._brake_at_limit(wheel)
+
+    def _brake_at_limit(self, wheel: int) -> None:
+        self._braked[wheel] = self._at_limit[wheel] = True
+        command = f"port {self.ports[wheel]} ; pwm ; set 0"
+        self._write_locked(command)
+        self._sent[wheel] = command
 
     def read(self) -> Reading:
-        """The newest counts, no serial round trip; `DeviceError` when the stream is silent."""
+        """Both motors' counts of one report, every other report: the HAT's stream is the clock.
+
+        The motors' lines of one 10 ms report arrive together; a sample takes the first pair at
+        least a time base (less half a report) after the previous sample's, waiting for it up to
+        one and a half reports, so that samples lie a time base apart on the HAT's own grid instead
+        of where the host's clock happened to wake (which would make them 10 or 30 ms apart). A
+        pair older than a time base is skipped for the newest (the host fell behind). No serial
+        round trip; `DeviceError` when the stream has been silent for STREAM_TIMEOUT_REPORTS."""
+        time_base_s = self.profile.time_base_ms / 1000.0
         with self._lock:
-            left, right = self._positions
-            arrived = min(self._arrived)
-        now = time.monotonic()
-        if left is None or right is None:
-            raise DeviceError("no position line from the Build HAT yet")
-        if now - arrived > STREAM_TIMEOUT_REPORTS * REPORT_S:
-            raise DeviceError(f"no position line from the Build HAT for {now - arrived:.2f} s")
-        return Reading(left, right, arrived, time.time() * 1000.0 - (now - arrived) * 1000.0)
+            target = self._last_read + time_base_s - REPORT_S / 2
+            self._new_pair.wait_for(
+                lambda: bool(self._pairs) and self._pairs[-1][0] >= target, 1.5 * REPORT_S
+            )
+            now = time.monotonic()
+            if not self._pairs or now - self._pairs[-1][0] > STREAM_TIMEOUT_REPORTS * REPORT_S:
+                silent = f"for {now - self._pairs[-1][0]:.2f} s" if self._pairs else "yet"
+                raise DeviceError(
+                    f"no position lines from the Build HAT {silent}: is it powered and on the header?"
+                )
+            pick = next((pair for pair in self._pairs if pair[0] >= target), self._pairs[-1])
+            if now - pick[0] > time_base_s:
+                pick = self._pairs[-1]
+            self._last_read = pick[0]
+        at, left, right = pick
+        return Reading(left, right, at, time.time() * 1000.0 - (now - at) * 1000.0)
 
     # -- power -----------------------------------------------------------------------------------
     def apply(self, left: MotorOutput, right: MotorOutput, limit: WheelPair, since: Reading) -> None:
@@ -269,11 +313,24 @@ class BuildHatDevice:
                     )
                 port = self.ports[wheel]
                 current = self._positions[wheel]
-                if out.mode in ("forward", "backward") and (
-                    ticks <= 0 or (current is not None and abs(_wrap(current - base)) >= ticks)
+                driven = out.mode in ("forward", "backward")
+                if current is not None and self._limits[wheel] is not None:
+                    old = self._limits[wheel] - abs(_wrap(current - self._since[wheel]))  # type: ignore[operator]
+                    same_target = driven and abs((ticks - abs(_wrap(current - base))) - old) <= 1
+                else:
+                    same_target = False
+                if not same_target:
+                    self._generation[wheel] += 1
+                    self._at_limit[wheel] = False
+                if driven and (
+                    ticks <= 0
+                    or self._at_limit[wheel]
+                    or (current is not None and abs(_wrap(current - base)) >= ticks)
                 ):
-                    out = MotorOutput("stop")  # already at (or past) its limit: brake, do not start
+                    out = MotorOutput("stop")  # at (or past, or timed to) its limit: brake, do not start
                 self._limits[wheel], self._since[wheel] = ticks, base
+                if self._at_limit[wheel]:
+                    continue  # braked, or about to be, by its limit: leave it so
                 self._braked[wheel] = out.mode in ("stop", "float")
                 if out.mode == "float":  # PROTOCOL `coast`
                     command = f"port {port} ; coast"
@@ -297,6 +354,8 @@ class BuildHatDevice:
         with self._lock:
             self._limits = [None, None]
             self._braked = [True, True]
+            self._at_limit = [False, False]
+            self._generation = [g + 1 for g in self._generation]
             self._sent = [f"port {port} ; pwm ; set 0" for port in self.ports]
             self._write_locked(" ; ".join(self._sent))
 

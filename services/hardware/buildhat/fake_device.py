@@ -7,8 +7,9 @@ from typing import Literal
 
 from schemas.common import Pose
 from schemas.profile import DriveParameters, Ports
-from services.hardware.buildhat.device import BuildHatDevice, DeviceInfo
+from services.hardware.buildhat.device import BuildHatDevice
 from services.hardware.buildhat.fake_hat import FakeHat, Link
+from services.hardware.contract import DeviceInfo
 
 
 class FakeBuildHatDevice(BuildHatDevice):

@@ -2,8 +2,9 @@
 
 It interprets the HAT's plain-text command protocol as the firmware does (PROTOCOL, cited by
 command beside each rule) for the commands a host driving two motors sends, and drives the two
-motors with the simulated robot's physics (`RcxSimCore`), stepped every 10 ms: the SPIKE/Technic
-motors' sensors update at 100 Hz (LEGO's motor fact sheets), so the HAT cannot report faster.
+motors with the simulated robot's physics (`RcxSimCore`), stepped every 2 ms, so that a command
+takes effect within 2 ms, while the motors' sensors update every 10 ms: the SPIKE/Technic motors'
+sensors update at 100 Hz (LEGO's motor fact sheets), so the HAT cannot report faster.
 
 What the real firmware does when its host goes away is modelled as it is: nothing. There is no
 host watchdog in PROTOCOL; a motor keeps its last setpoint until a command changes it (a public
@@ -32,7 +33,10 @@ from schemas.rcx import MotorCommand, MotorMode, MotorOutput, TruthPose
 from services.rcx_sim.core import RcxSimCore
 
 STEP_S = 0.010
-"""The physics step and the fastest report: the motors' sensors update at 100 Hz."""
+"""The sensors' update and the fastest report: the motors' sensors update at 100 Hz."""
+PHYSICS_S = 0.002
+"""The physics' step: a command takes effect within it (the HAT's PWM follows a `set` at once)."""
+SENSOR_STEPS = round(STEP_S / PHYSICS_S)
 PORTS = 4
 """PROTOCOL: ports 0..3 (A..D on the board)."""
 MEDIUM_ANGULAR = 0x30
@@ -121,14 +125,17 @@ class HatFirmware:
         for index, wheel in wheels.items():
             sign = -1 if (mirrored, wheel) in (("left", 0), ("right", 1)) else 1
             self.ports[index] = Port(typeid, wheel=wheel, sign=sign)
-        physics = msgspec.structs.replace(profile, time_base_ms=round(STEP_S * 1000))
+        physics = msgspec.structs.replace(profile, time_base_ms=round(PHYSICS_S * 1000))
         self.core = RcxSimCore(physics, seed=seed, noise=noise)
         self._initial = initial_position
         self._apos0 = [random.Random(seed * 7 + i).randrange(-180, 180) for i in range(PORTS)]
         self._counts = (0, 0)
         self._speeds = (0.0, 0.0)
         self.time = start
-        """The physics has run up to here (a multiple of STEP_S from `start`)."""
+        """The physics has run up to here (a multiple of PHYSICS_S from `start`)."""
+        self._steps = 0
+        self._latched = (0, 0)
+        """The counts at the last sensor update, from which the speeds come."""
         self.unsupported: list[str] = []
         """Commands answered `Error` because the fake does not model them (for a test to show)."""
 
@@ -175,23 +182,28 @@ class HatFirmware:
         return MotorOutput(mode, level)
 
     def advance(self, now: float) -> list[str]:
-        """Run the physics up to `now` in 10 ms steps; the report and event lines due on the way."""
+        """Run the physics up to `now` in 2 ms steps, the sensors updating every 10 ms; the report
+        and event lines due on the way."""
         lines: list[str] = []
-        while self.time + STEP_S <= now + 1e-9:
+        while self.time + PHYSICS_S <= now + 1e-9:
             step_start = self.time
-            self.time = round(self.time + STEP_S, 9)
+            self.time = round(self.time + PHYSICS_S, 9)
             outputs = [MotorOutput("float"), MotorOutput("float")]
             for p in self.ports:
                 if p.wheel is not None:
                     outputs[p.wheel] = self._output(p, step_start)
-            before = self._counts
-            sample = self.core.step(MotorCommand(self.core.seq, (outputs[0], outputs[1])))
-            self._counts = (sample.ticks_left, sample.ticks_right)
-            self._speeds = tuple((a - b) / STEP_S for a, b in zip(self._counts, before, strict=True))  # type: ignore[assignment]
+            self.core.step(MotorCommand(self.core.seq, (outputs[0], outputs[1])))
+            self._steps += 1
             for index, p in enumerate(self.ports):
                 if p.setpoint.pulse and p.setpoint.ends_at <= self.time:
                     p.setpoint = Setpoint(p.setpoint.after)
                     lines.append(f"P{index}: pulse done")  # PROTOCOL `set pulse`; LIBRARY BuildHAT.PULSEDONE
+            if self._steps % SENSOR_STEPS:
+                continue
+            sample = self.core.sample()
+            before, self._counts = self._counts, (sample.ticks_left, sample.ticks_right)
+            self._speeds = ((self._counts[0] - before[0]) / STEP_S, (self._counts[1] - before[1]) / STEP_S)
+            for index, p in enumerate(self.ports):
                 lines.extend(self._report(index, p))
         return lines
 
