@@ -6,7 +6,7 @@ from typing import Annotated, Literal
 
 import msgspec
 
-from schemas.common import NonNegativeInt, Pose, WheelPair
+from schemas.common import NonNegativeFloat, NonNegativeInt, Pose, WheelPair
 
 MotorMode = Literal["forward", "backward", "stop", "float"]
 
@@ -17,7 +17,9 @@ class SensorSample(msgspec.Struct, frozen=True, forbid_unknown_fields=True, omit
 
     seq: NonNegativeInt
     time_ms: float
-    """Simulated (or robot) time since power-on."""
+    """Simulated (or robot) time since power-on; a bridge: host monotonic time since it started, when
+    the counts were read. The steerer takes the interval between samples from it, never from
+    the nominal time base (hardware samples come late and irregular)."""
     ticks_left: int
     ticks_right: int
     """Raw counts as the sensors give them (counting backward where the profile says so)."""
@@ -25,6 +27,12 @@ class SensorSample(msgspec.Struct, frozen=True, forbid_unknown_fields=True, omit
     """Boot epoch: a new value each time the RCX (the simulator or a brick's bridge) starts, when
     `seq`, the time and the counts start again; a steerer that sees a new one takes the counts
     as a new baseline. 0: not announced."""
+    read_at_ms: NonNegativeFloat = 0.0
+    """Host wall-clock time (Unix ms) at which a bridge read the counts: the middle of the read's
+    round trip (a brick stamps nothing itself). 0: not given (the simulator)."""
+    age_ms: NonNegativeFloat = 0.0
+    """How old the counts were when the sample was published: publish time − `read_at_ms` (half
+    the read's round trip plus the bridge's own work). 0: not given or fresh (the simulator)."""
 
 
 class MotorOutput(msgspec.Struct, frozen=True, forbid_unknown_fields=True):

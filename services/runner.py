@@ -25,7 +25,7 @@ import asyncio
 import contextlib
 import dataclasses
 import logging
-from collections.abc import AsyncIterator, Iterable, Sequence
+from collections.abc import AsyncIterator, Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -39,6 +39,8 @@ from schemas.profile import ControllerName, DriveParameters
 from services.drive_model.core import QUEUE_LIMIT
 from services.drive_model.journal import Journal
 from services.drive_model.service import STALL_TIMEOUT_S, DriveModelService
+from services.hardware.contract import WheelDevice
+from services.hardware.service import BridgeService
 from services.rcx_sim.service import LOCKSTEP_TIMEOUT_S, Mode, RcxSimService
 from services.steerer.service import SteererService
 
@@ -124,6 +126,9 @@ class RobotOptions:
     """The drive-model's journal lives there (None: it keeps nothing across a restart)."""
     noise_stream: int = 0
     """The simulated robot's slip noise (RcxSimBatch `stream`): > 0 the same robots on new runs."""
+    device: Callable[[DriveParameters, int], WheelDevice] | None = None
+    """A real robot: the RCX's place goes to a bridge (`services/hardware`) to the device this
+    makes of (profile, seed); None: the simulated RCX."""
 
 
 async def start_robot(
@@ -140,7 +145,9 @@ async def start_robot(
     try:
         for name in names:
             service: Service
-            if name == "rcx-sim":
+            if name == "rcx-sim" and options.device is not None:  # the RCX's slot, a bridge in it
+                service = BridgeService(bus, keys, drive, options.device(drive, seed))
+            elif name == "rcx-sim":
                 service = RcxSimService(
                     bus,
                     keys,
@@ -169,7 +176,7 @@ async def start_robot(
                 )
             service.start()
             running.services[name] = service
-            if isinstance(service, RcxSimService) and service.task is not None:
+            if isinstance(service, RcxSimService | BridgeService) and service.task is not None:
                 service.task.add_done_callback(lambda task: _on_clock_done(running, task))
     except BaseException:
         await running.stop()

@@ -1,0 +1,320 @@
+"""The bridge service: any `WheelDevice` on the bus in the simulated RCX's place (the contract is
+`services/hardware/contract.py`).
+
+One worker thread talks to the device, so the event loop never blocks on a link: reads come on
+the clock's absolute deadlines, commands are written as they arrive (only the newest waiting one:
+a command the link had no time for is stale by then), a KEEPALIVE now and then. The counts are
+extended past the counter's wrap here, once for every device.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import logging
+import secrets
+import time
+from collections import OrderedDict
+from typing import Literal
+
+from lejon_bus.bridge import Bus, Subscription
+from lejon_bus.errors import InvalidInput
+from lejon_bus.keys import Keys
+from schemas.common import WheelPair
+from schemas.profile import DriveParameters
+from schemas.rcx import MotorCommand, MotorOutput, RcxEvent, SensorSample, TruthPose
+from services.hardware.contract import (
+    DEADMAN_TIME_BASES,
+    GUARD_CM,
+    KEEPALIVE_S,
+    LINK_TIMEOUT_S,
+    RCX_NAME,
+    DeviceError,
+    DeviceInfo,
+    Reading,
+    TrueRobot,
+    WheelDevice,
+    guard_ticks,
+    unwrap,
+)
+
+log = logging.getLogger("lejon.bridge")
+
+NAME = RCX_NAME
+KEPT_READINGS = 32
+"""Readings kept by seq: a command's `stop_after` counts from its sample's read."""
+
+STOP_WATCH_S = 1.0
+"""How long a wheel near its `stop_after` is watched at most (a wheel that never gets there)."""
+
+_STOP = (MotorOutput("stop"), MotorOutput("stop"))
+
+
+class BridgeService:
+    def __init__(
+        self,
+        bus: Bus,
+        keys: Keys,
+        profile: DriveParameters,
+        device: WheelDevice,
+        *,
+        deadman_time_bases: int = DEADMAN_TIME_BASES,
+        guard_cm: float = GUARD_CM,
+        link_timeout_s: float = LINK_TIMEOUT_S,
+        keepalive_s: float = KEEPALIVE_S,
+    ) -> None:
+        self.bus = bus
+        self.keys = keys
+        self.profile = profile
+        self.device = device
+        self.time_base_s = profile.time_base_ms / 1000.0
+        self.deadman_time_bases = deadman_time_bases
+        self.guard = guard_ticks(profile, guard_cm)
+        self.link_timeout_s = link_timeout_s
+        self.keepalive_s = keepalive_s
+        self.epoch = secrets.randbelow(2**53 - 1) + 1
+        """A fresh boot epoch per start: the steerer takes a restarted bridge's counts as new."""
+        self.info: DeviceInfo | None = None
+        self.task: asyncio.Task[None] | None = None
+        self.seq = 0
+        self.samples = 0
+        """Samples published (seq − samples: ticks without one, a late or failed read)."""
+        self.counts: tuple[int, int] | None = None
+        self._readings: OrderedDict[int, Reading] = OrderedDict()
+        self._last_command: MotorCommand | None = None
+        self._pending: MotorCommand | None = None
+        self._outputs: tuple[MotorCommand, list[MotorOutput], WheelPair, Reading] | None = None
+        """The command applied last, its outputs as they are now (a timed stop changes them)."""
+        self._wake = asyncio.Event()
+        self._silent = 0
+        self._armed = False
+        self._t0 = time.monotonic()
+        self._worker = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="lejon-bridge-device")
+        self._motors: Subscription[MotorCommand] | None = None
+        self._writer: asyncio.Task[None] | None = None
+        self.cycle_s: list[float] = []
+        """Wall time of each tick's read (s), for the measurements."""
+
+    def start(self) -> None:
+        self._motors = self.bus.subscribe(self.keys.motors, MotorCommand)
+        self.task = self.bus.loop.create_task(self._run(), name="bridge clock")
+
+    async def _call(self, fn: object, *args: object) -> object:
+        assert callable(fn)
+        return await self.bus.loop.run_in_executor(self._worker, fn, *args)
+
+    def _event(self, kind: Literal["deadman", "started", "stopped"], reason: str) -> None:
+        self.bus.publish(self.keys.rcx_event, RcxEvent(kind, self.seq, reason))
+
+    async def _run(self) -> None:
+        try:
+            info = await self._call(self.device.open, self.profile.ports)
+        except (InvalidInput, DeviceError) as error:
+            log.error("the device was refused: %s", error)
+            self._event("stopped", f"refused: {error}")
+            raise
+        assert isinstance(info, DeviceInfo)
+        self.info = info
+        log.info("%s %r (firmware %s) on %s", info.kind, info.name, info.firmware, info.transport)
+        self.bus.declare_token(self.keys.alive(NAME))
+        self._writer = self.bus.loop.create_task(self._write(), name="bridge motors")
+        self.bus.handle(self._motors_sub(), self._on_command, "bridge motors")
+        self._event("started", f"{info.kind} {info.name} over {info.transport}")
+        await self._clock()
+
+    def _motors_sub(self) -> Subscription[MotorCommand]:
+        assert self._motors is not None
+        return self._motors
+
+    def _on_command(self, command: MotorCommand) -> None:
+        latest = self._last_command
+        if latest is not None and command.seq < latest.seq:
+            return  # older than one already applied
+        self._last_command = command
+        self._silent = 0
+        self._armed = True
+        self._pending = command
+        self._wake.set()
+
+    async def _write(self) -> None:
+        while True:
+            await self._wake.wait()
+            self._wake.clear()
+            command, self._pending = self._pending, None
+            if command is None:
+                continue
+            try:
+                await self._apply(command)
+            except DeviceError as error:
+                log.warning("motor command %d not written: %s", command.seq, error)
+
+    async def _apply(self, command: MotorCommand) -> None:
+        since = self._readings.get(command.seq)
+        if since is None:  # a command for a sample this bridge never read (or long gone): brake
+            since = next(reversed(self._readings.values()), None)
+            if since is None:
+                return
+            command = MotorCommand(command.seq, _STOP, idle=True)
+        limit = WheelPair(self.guard, self.guard)
+        if command.stop_after is not None:
+            stop = command.stop_after
+            if self.profile.drive == "ddd":  # both motors, once the two counts add up to the sum
+                total = stop.left + stop.right
+                stop = WheelPair(total, total)
+            limit = WheelPair(min(stop.left, self.guard), min(stop.right, self.guard))
+        left, right = command.motors
+        self._outputs = (command, [left, right], limit, since)
+        await self._call(self.device.apply, left, right, limit, since)
+        if command.stop_after is not None and self.profile.drive == "dd":
+            due = [
+                w
+                for w in (0, 1)
+                if self._near((command.stop_after.left, command.stop_after.right)[w], command.motors[w])
+            ]
+            if due:
+                self.bus.loop.create_task(self._stop_on_the_tick(command, due, since))
+
+    def _near(self, ticks: int, output: MotorOutput) -> bool:
+        """A driven wheel that may reach its stop within two time bases at its level's speed."""
+        if output.mode not in ("forward", "backward"):
+            return False
+        p = self.profile
+        level = min(max(output.power, p.power_min), p.power_max) - p.power_min
+        return ticks <= 2.0 * max(p.velocity_vector[level], 1.0)
+
+    async def _stop_on_the_tick(self, command: MotorCommand, wheels: list[int], since: Reading) -> None:
+        """Brake each wheel in `wheels` on its `stop_after` tick where that comes before the next
+        command could: a device whose limit coasts on (the NXT's runs its power down over 100 ms)
+        stops on the tick then. Reads in between, as often as the link allows, and brakes half a
+        read's round trip early at the speed between the last two reads. Bounded: STOP_WATCH_S;
+        a newer command ends it."""
+        assert command.stop_after is not None
+        ticks = (command.stop_after.left, command.stop_after.right)
+        loop = self.bus.loop
+        until = loop.time() + STOP_WATCH_S
+        last = since
+        pending = list(wheels)
+        speeds = [0.0, 0.0]
+        while pending and loop.time() < until:
+            if self._outputs is None or self._outputs[0] is not command or self._pending is not None:
+                return  # a newer command decides
+            reading = await self._call(self.device.read)
+            assert isinstance(reading, Reading)
+            one_way = max(0.0, time.monotonic() - reading.read_at)
+            span = reading.read_at - last.read_at
+            if span < 0.01:  # too close to the last for a speed
+                continue
+            for wheel in list(pending):
+                now = (reading.left, reading.right)[wheel]
+                before = (last.left, last.right)[wheel]
+                left = ticks[wheel] - abs(now - (since.left, since.right)[wheel])
+                measured = abs(now - before) / span
+                speed = max(measured, 2.0 * measured - speeds[wheel])  # still speeding up: ahead of it
+                speeds[wheel] = measured
+                if left <= 0:
+                    pending.remove(wheel)
+                    await self._brake_one(command, wheel)
+                elif speed > 0 and left / speed < 6.0 * one_way:  # before the next read could tell
+                    pending.remove(wheel)
+                    brake_at = reading.read_at + left / speed - 1.5 * one_way  # a read may be ahead
+                    await asyncio.sleep(max(0.0, brake_at - time.monotonic()))
+                    await self._brake_one(command, wheel)
+            last = reading
+
+    async def _brake_one(self, command: MotorCommand, wheel: int) -> None:
+        if self._outputs is None or self._outputs[0] is not command:
+            return
+        _, outputs, limit, since = self._outputs
+        outputs[wheel] = MotorOutput("stop")
+        await self._call(self.device.apply, outputs[0], outputs[1], limit, since)
+
+    async def _clock(self) -> None:
+        loop = self.bus.loop
+        deadline = loop.time()
+        last_ok = loop.time()
+        next_keepalive = loop.time() + self.keepalive_s
+        while True:
+            deadline += self.time_base_s
+            if loop.time() - deadline > self.time_base_s:  # a read overran: skip ticks, do not rush
+                skipped = int((loop.time() - deadline) / self.time_base_s)
+                self.seq += skipped
+                deadline += skipped * self.time_base_s
+            await asyncio.sleep(max(0.0, deadline - loop.time()))
+            self.seq += 1
+            started = time.perf_counter()
+            try:
+                reading = await self._call(self.device.read)
+            except DeviceError as error:
+                if loop.time() - last_ok > self.link_timeout_s:
+                    reason = f"link lost: no read for {self.link_timeout_s:g} s ({error})"
+                    log.error("%s", reason)
+                    self._event("stopped", reason)
+                    raise
+                log.warning("sample %d not read: %s", self.seq, error)
+                continue
+            assert isinstance(reading, Reading)
+            self.cycle_s.append(time.perf_counter() - started)
+            last_ok = loop.time()
+            self._publish(reading)
+            self._deadman()
+            if loop.time() >= next_keepalive:
+                next_keepalive = loop.time() + self.keepalive_s
+                try:
+                    await self._call(self.device.keep_alive)
+                except DeviceError as error:
+                    log.warning("keep-alive not answered: %s", error)
+
+    def _publish(self, reading: Reading) -> None:
+        assert self.info is not None
+        top = self.profile.counter_max
+        if self.counts is None:
+            counts = (reading.left, reading.right)
+        else:
+            counts = (unwrap(self.counts[0], reading.left, top), unwrap(self.counts[1], reading.right, top))
+        self.counts = counts
+        self._readings[self.seq] = reading
+        while len(self._readings) > KEPT_READINGS:
+            self._readings.popitem(last=False)
+        now = time.monotonic()
+        sample = SensorSample(
+            self.seq,
+            round((reading.read_at - self._t0) * 1000.0, 3),
+            counts[0],
+            counts[1],
+            self.epoch,
+            read_at_ms=reading.wall_ms,
+            age_ms=round(max(0.0, now - reading.read_at) * 1000.0, 3),
+        )
+        self.bus.publish(self.keys.sensors, sample)
+        self.samples += 1
+        if isinstance(self.device, TrueRobot):
+            time_ms, pose = self.device.true_pose()
+            self.bus.publish(self.keys.truth, TruthPose(self.seq, time_ms, pose))
+
+    def _deadman(self) -> None:
+        self._silent += 1
+        if self._armed and self._silent == self.deadman_time_bases:
+            reason = f"no motor command for {self.deadman_time_bases} time bases: motors braked"
+            log.warning("deadman: %s", reason)
+            self._pending = MotorCommand(self.seq, _STOP, idle=True)
+            self._wake.set()
+            self._event("deadman", reason)
+
+    async def shutdown(self, reason: str) -> None:
+        """Stop the clock, brake, close the link; say so on `rcx/event`."""
+        for task in (self.task, self._writer):
+            if task is not None:
+                task.cancel()
+                await asyncio.gather(task, return_exceptions=True)
+        if self.info is not None:
+            last = next(reversed(self._readings.values()), None)
+            try:
+                if last is not None:
+                    await self._call(self.device.apply, *_STOP, WheelPair(0, 0), last)
+            except DeviceError as error:
+                log.warning("motors not braked at shutdown: %s", error)
+            self._event("stopped", reason)
+        try:
+            await self._call(self.device.close)
+        finally:
+            self._worker.shutdown(wait=False)
