@@ -24,6 +24,7 @@ from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import SERVICES
 from lejon_bus.session import BusOptions, add_bus_arguments
 from schemas.profile import ControllerName
+from services.cli.hardware import add_run_arguments, device_factory, robot_profile
 from services.drive_model.core import QUEUE_LIMIT
 from services.drive_model.journal import default_state_dir
 from services.rcx_sim.service import LOCKSTEP_TIMEOUT_S
@@ -45,7 +46,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="a fleet on one session instead of --robot: each robot its own keys and services, "
         "robot i with seed S + i",
     )
-    p.add_argument("--profile", default="didi", metavar="NAME|PATH")
+    p.add_argument("--profile", default=None, metavar="NAME|PATH", help="default didi (--hardware nxt: nxt)")
     p.add_argument(
         "--services", default=",".join(SERVICES), help=f"comma-separated subset of {','.join(SERVICES)}"
     )
@@ -80,6 +81,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help=f"figures that may wait before a submit is refused (default {QUEUE_LIMIT})",
     )
     p.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
+    add_run_arguments(p)
     add_bus_arguments(p, "daemon")
     p.set_defaults(func=run)
 
@@ -94,6 +96,14 @@ def run(args: argparse.Namespace) -> int:
     if args.noise_stream < 0:
         raise InvalidInput("noise-stream", f"must be 0 or more, got {args.noise_stream}")
     args.robots = parse_robots(args.robots) if args.robots is not None else (args.robot,)
+    args.device = None
+    if args.hardware is not None:  # a real robot: a bridge in the RCX's place
+        if args.mode != "realtime" or len(args.robots) != 1:
+            raise InvalidInput("hardware", "runs one robot in realtime (a brick keeps its own time)")
+        args.device, _ = device_factory(args)
+        args.profile = robot_profile(args, args.profile)
+    elif args.profile is None:
+        args.profile = "didi"
     return asyncio.run(_serve(args))
 
 
@@ -114,6 +124,7 @@ async def _serve(args: argparse.Namespace) -> int:
             queue_limit=args.queue_limit,
             state_dir=args.state_dir or default_state_dir(),
             noise_stream=args.noise_stream,
+            device=args.device,
         )
         context = running_fleet(args.robots, options, args.seed, BusOptions.from_args(args, "daemon"))
         fleet = await stack.enter_async_context(context)

@@ -13,8 +13,10 @@ from services.cli import (
     daemon,
     demo,
     evaluate,
+    fake_device,
     fault,
     fit,
+    hardware,
     inspect,
     router,
     simulate,
@@ -22,7 +24,10 @@ from services.cli import (
     web,
 )
 
-COMMAND_MODULES = (inspect, client, daemon, demo, simulate, evaluate, fault, web, bench, router, fit, umbmark)
+COMMAND_MODULES = (
+    inspect, client, daemon, demo, simulate, evaluate, fault, web, bench, router, fit, umbmark,
+    hardware, fake_device,
+)  # fmt: skip
 """Each module has `register(subparsers)`; a sub-parser sets `func(args) -> exit code`."""
 
 
