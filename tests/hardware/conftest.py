@@ -28,11 +28,13 @@ from lejon_bus.session import BusOptions
 from schemas.common import WheelPair
 from schemas.profile import DriveParameters
 from schemas.rcx import MotorCommand, MotorOutput, RcxEvent, SensorSample, TruthPose
+from services.drive_model.service import DriveModelService
 from services.hardware.nxt.bridge import FakeNxt
 from services.hardware.nxt.fake_brick import LATENCIES, FakeBrick
 from services.hardware.nxt.firmware import Wiring
 from services.hardware.service import BridgeService
 from services.rcx_sim.service import RcxSimService
+from services.steerer.service import SteererService
 
 ROBOT = "conf"
 
@@ -120,6 +122,8 @@ class BridgeRig:
     events: Subscription[RcxEvent]
     truth: Subscription[TruthPose]
     seen: list[RcxEvent] = field(default_factory=list)
+    above: list[SteererService | DriveModelService] = field(default_factory=list)
+    """The steerer and the drive-model when the rig is `full`."""
 
     @property
     def service(self) -> BridgeService | RcxSimService:
@@ -158,10 +162,12 @@ async def open_bridge(
     robot: DriveParameters | None = None,
     *,
     ready: bool = True,
+    full: bool = False,
     **options: Any,
 ) -> AsyncIterator[BridgeRig]:
     """Start `kind` (with `profile`, default the kind's; the device's robot `robot`, default the
-    profile) and a client; `ready`: wait for its first sample."""
+    profile) and a client; `ready`: wait for its first sample; `full`: the steerer and the
+    drive-model too, on the same daemon session (submit through `rig.client`)."""
     profile = profile or load_profile(kind.profile)
     robot = robot or profile
     endpoint = free_endpoint()
@@ -169,6 +175,7 @@ async def open_bridge(
     daemon = await Bus.open(BusOptions.for_daemon(listen=(endpoint,)))
     client = await Bus.open(BusOptions.for_client(connect=(endpoint,)))
     started: Started | None = None
+    rig: BridgeRig | None = None
     try:
         samples = client.subscribe(keys.sensors, SensorSample)
         events = client.subscribe(keys.rcx_event, RcxEvent)
@@ -179,8 +186,16 @@ async def open_bridge(
         rig = BridgeRig(kind, keys, profile, daemon, client, started, samples, events, truth)
         if ready:
             await rig.sample(timeout=10.0)
+        if full:
+            rig.above = [SteererService(daemon, keys, profile), DriveModelService(daemon, keys, profile)]
+            for service in rig.above:
+                service.start()
         yield rig
     finally:
+        if started is not None and rig is not None:
+            for above in reversed(rig.above):
+                with contextlib.suppress(Exception):
+                    await above.shutdown("test over")
         if started is not None:
             with contextlib.suppress(Exception):
                 await started.service.shutdown("test over")
