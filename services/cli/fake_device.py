@@ -1,7 +1,10 @@
-"""`lejon fake-device`: serve a fake device with a simulated robot behind it, to try the whole
-hardware path without the hardware. `lejon fake-device buildhat` prints its pty's path, for
-`lejon run --hardware buildhat --device PATH` and `lejon hardware check`; it serves until SIGINT
-or SIGTERM (exit 0). Each kind of device is a sub-command."""
+"""`lejon fake-device`: a fake device with a simulated robot behind it, to try the whole hardware
+path without the hardware. Runs until SIGINT/SIGTERM (exit 0).
+
+- `lejon fake-device nxt`: a fake NXT brick (`lejon run --hardware nxt --transport
+  socket:HOST:PORT` or `devfile:PATH` connects to it);
+- `lejon fake-device buildhat`: a fake Raspberry Pi Build HAT on a pty, whose path it prints
+  first on its own line (`lejon run --hardware buildhat --device PATH`)."""
 
 from __future__ import annotations
 
@@ -13,15 +16,27 @@ import threading
 from lejon_bus.errors import InvalidInput
 from lejon_bus.profile import load_profile
 
+DEFAULT_PROFILE = {"nxt": "nxt", "buildhat": "spike"}
+
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    p = sub.add_parser("fake-device", help="serve a fake device (a simulated robot behind its protocol)")
-    kinds = p.add_subparsers(dest="kind", required=True, metavar="KIND")
-    hat = kinds.add_parser(
-        "buildhat", help="a fake Raspberry Pi Build HAT on a pty, two motors on the profile's ports"
+    p = sub.add_parser("fake-device", help="serve a fake device with a simulated robot behind it")
+    p.add_argument("device", choices=["nxt", "buildhat"])
+    p.add_argument(
+        "--listen", default="127.0.0.1:2727", metavar="HOST:PORT", help="nxt: the socket backend's address"
     )
-    hat.add_argument("--profile", default="spike", metavar="NAME|PATH")
-    hat.add_argument("--seed", type=int, default=0, metavar="S")
+    p.add_argument(
+        "--devfile", action="store_true", help="nxt: also serve it on a pty (devfile:PATH), printed"
+    )
+    p.add_argument("--latency", default="usb", metavar="LINK", help="nxt: the link's timing (default usb)")
+    p.add_argument(
+        "--profile",
+        default=None,
+        metavar="NAME|PATH",
+        help="the robot behind it (default nxt; buildhat: spike)",
+    )
+    p.add_argument("--seed", type=int, default=0, metavar="S")
+    hat = p.add_argument_group("buildhat: the serial link (115200 baud) and the robot")
     hat.add_argument("--no-noise", action="store_true", help="an ideal simulated robot")
     hat.add_argument("--latency-ms", type=float, default=1.0, metavar="MS", help="the HAT's own delay a line")
     hat.add_argument("--jitter-ms", type=float, default=0.5, metavar="MS", help="uniform jitter a line")
@@ -29,9 +44,37 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--drop", type=float, default=0.0, metavar="P", help="lose each report line with probability P"
     )
     hat.add_argument(
-        "--initial-position", type=int, default=0, metavar="DEG", help="the motors' POS at power-on"
+        "--initial-position", type=int, default=0, metavar="DEG", help="the wheels' counts at power-on"
     )
-    hat.set_defaults(func=_buildhat)
+    p.set_defaults(func=_serve)
+
+
+def _serve(args: argparse.Namespace) -> int:
+    return _buildhat(args) if args.device == "buildhat" else _nxt(args)
+
+
+def _nxt(args: argparse.Namespace) -> int:
+    from services.hardware.nxt.fake_brick import LATENCIES, FakeBrick
+    from services.hardware.nxt.firmware import Wiring
+
+    if args.latency not in LATENCIES:
+        raise InvalidInput("latency", f"must be one of {', '.join(sorted(LATENCIES))}, got {args.latency!r}")
+    host, _, port = args.listen.rpartition(":")
+    if not host or not port.isdigit() or not 0 <= int(port) < 65536:
+        raise InvalidInput("listen", f"must be HOST:PORT, got {args.listen!r}")
+    robot = load_profile(args.profile or DEFAULT_PROFILE["nxt"])
+    wiring = Wiring(robot.ports.motor_left, robot.ports.motor_right)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    with FakeBrick(robot, LATENCIES[args.latency], wiring=wiring, seed=args.seed) as brick:
+        bound = brick.serve_socket(host, int(port))
+        print(f"fake NXT ({args.latency} latency, robot {robot.name}, motors on {wiring.left} and "
+              f"{wiring.right}): --transport socket:{bound[0]}:{bound[1]}", flush=True)  # fmt: skip
+        if args.devfile:
+            print(f"and --transport devfile:{brick.serve_pty()}", flush=True)
+        stop.wait()
+    return 0
 
 
 def _buildhat(args: argparse.Namespace) -> int:
@@ -42,7 +85,7 @@ def _buildhat(args: argparse.Namespace) -> int:
     for name in ("latency_ms", "jitter_ms"):
         if getattr(args, name) < 0:
             raise InvalidInput(name.replace("_", "-"), f"must be 0 or more, got {getattr(args, name)}")
-    profile = load_profile(args.profile)
+    profile = load_profile(args.profile or DEFAULT_PROFILE["buildhat"])
     link = Link(latency_ms=args.latency_ms, jitter_ms=args.jitter_ms, drop=args.drop, seed=args.seed)
     done = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):

@@ -16,6 +16,7 @@ from services.cli import (
     fake_device,
     fault,
     fit,
+    hardware,
     inspect,
     router,
     simulate,
@@ -24,20 +25,9 @@ from services.cli import (
 )
 
 COMMAND_MODULES = (
-    inspect,
-    client,
-    daemon,
-    demo,
-    simulate,
-    evaluate,
-    fault,
-    fake_device,
-    web,
-    bench,
-    router,
-    fit,
-    umbmark,
-)
+    inspect, client, daemon, demo, simulate, evaluate, fault, web, bench, router, fit, umbmark,
+    hardware, fake_device,
+)  # fmt: skip
 """Each module has `register(subparsers)`; a sub-parser sets `func(args) -> exit code`."""
 
 
