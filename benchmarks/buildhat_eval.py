@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import itertools
 import math
 import socket
 import statistics
@@ -70,7 +71,9 @@ async def standstill(truth: list[TruthPose], samples: int = 8, timeout: float = 
     raise TimeoutError("the robot did not come to rest")
 
 
-async def through_the_hat(seed: int, power: int, stats: dict[str, list[float]]) -> dict[tuple[str, float], tuple[float, float]]:
+async def through_the_hat(
+    seed: int, power: int, stats: dict[str, list[float]]
+) -> dict[tuple[str, float], tuple[float, float]]:
     endpoint = free_endpoint()
     keys = Keys("hat")
 
@@ -95,7 +98,9 @@ async def through_the_hat(seed: int, power: int, stats: dict[str, list[float]]) 
             for name in FIGURES:
                 for size in SIZES[name]:
                     start = await standstill(truth)
-                    await client.query_raw(keys.submit, _encode(SubmitPath([figure(name, size, power)])), timeout=5.0)
+                    await client.query_raw(
+                        keys.submit, _encode(SubmitPath([figure(name, size, power)])), timeout=5.0
+                    )
                     while (event := await events.get(60.0)).kind not in ("finished", "failed", "cancelled"):
                         pass
                     assert event.kind == "finished", event
@@ -104,9 +109,11 @@ async def through_the_hat(seed: int, power: int, stats: dict[str, list[float]]) 
             stats["cpu_per_s"].append((time.process_time() - cpu0) / elapsed)
             stats["reports_per_s"].append((bridge.device.reports - reports0) / elapsed)  # type: ignore[attr-defined]
             seqs = [s.seq for s in samples]
-            stats["gaps"].append(sum(b - a - 1 for a, b in zip(seqs, seqs[1:], strict=False) if b > a))
+            stats["gaps"].append(sum(b - a - 1 for a, b in itertools.pairwise(seqs) if b > a))
             stats["samples"].append(len(samples))
-            stats["interval"].extend(b.time_ms - a.time_ms for a, b in zip(samples, samples[1:], strict=False) if b.seq == a.seq + 1)
+            stats["interval"].extend(
+                b.time_ms - a.time_ms for a, b in itertools.pairwise(samples) if b.seq == a.seq + 1
+            )
             stats["age"].extend(s.age_ms for s in samples)
         finally:
             await client.close()
@@ -130,7 +137,9 @@ def main() -> None:
     parser.add_argument("--power", type=int, default=PROFILE.power_max)
     args = parser.parse_args()
     print(f"load before {Path('/proc/loadavg').read_text().split()[:3]}")
-    stats: dict[str, list[float]] = {k: [] for k in ("cpu_per_s", "reports_per_s", "gaps", "samples", "interval", "age")}
+    stats: dict[str, list[float]] = {
+        k: [] for k in ("cpu_per_s", "reports_per_s", "gaps", "samples", "interval", "age")
+    }
     hat = [asyncio.run(through_the_hat(seed, args.power, stats)) for seed in range(args.runs)]
     print(f"load after {Path('/proc/loadavg').read_text().split()[:3]}")
     reference = evaluate(
@@ -146,19 +155,21 @@ def main() -> None:
         ratios = (pos / ref_pos, head / ref_head)
         worst = max(worst, *ratios)
         print(
-            f"{row.figure:10s} {row.size:6.0f}  {ref_pos:6.2f} cm {ref_head:5.2f}°  {pos:6.2f} cm {head:5.2f}°"
-            f"  {ratios[0]:.2f} {ratios[1]:.2f}"
+            f"{row.figure:10s} {row.size:6.0f}  {ref_pos:6.2f} cm {ref_head:5.2f}°  "
+            f"{pos:6.2f} cm {head:5.2f}°  {ratios[0]:.2f} {ratios[1]:.2f}"
         )
     print(f"worst ratio {worst:.2f} ({args.runs} robots, power {args.power})")
     tb = PROFILE.time_base_ms
     print(
         f"samples {sum(stats['samples']):.0f}, seq gaps {sum(stats['gaps']):.0f}; interval median "
-        f"{statistics.median(stats['interval']):.2f} ms p99 {pct(stats['interval'], 0.99):.2f} ms (time base {tb} ms); "
+        f"{statistics.median(stats['interval']):.2f} ms p99 {pct(stats['interval'], 0.99):.2f} ms "
+        f"(time base {tb} ms); "
         f"age median {statistics.median(stats['age']):.2f} ms p99 {pct(stats['age'], 0.99):.2f} ms"
     )
     print(
         f"position lines {statistics.mean(stats['reports_per_s']):.1f}/s (200 sent); whole process CPU "
-        f"{100 * statistics.mean(stats['cpu_per_s']):.0f} % of a core (bridge, fake HAT, steerer, drive-model)"
+        f"{100 * statistics.mean(stats['cpu_per_s']):.0f} % of a core "
+        "(bridge, fake HAT, steerer, drive-model)"
     )
 
 

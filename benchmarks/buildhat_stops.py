@@ -50,7 +50,7 @@ def child(path: str, pulse_s: float | None) -> None:
     while True:
         deadline += time_base_s
         try:
-            device.apply(FULL, FULL, far, device.read())
+            device.apply(FULL, FULL, far, device.latest())
         except DeviceError:  # the stream went silent: brake (into the void when the link is gone)
             device.brake()
         time.sleep(max(0.0, deadline - time.monotonic()))

@@ -29,6 +29,7 @@ from schemas.common import WheelPair
 from schemas.profile import DriveParameters
 from schemas.rcx import MotorCommand, MotorOutput, RcxEvent, SensorSample, TruthPose
 from services.drive_model.service import DriveModelService
+from services.hardware.buildhat.fake_device import FakeBuildHatDevice
 from services.hardware.nxt.bridge import FakeNxt
 from services.hardware.nxt.fake_brick import LATENCIES, FakeBrick
 from services.hardware.nxt.firmware import Wiring
@@ -97,6 +98,16 @@ def _nxt(link: str) -> Callable[[Bus, Keys, DriveParameters, DriveParameters, di
     return start
 
 
+def _buildhat(
+    bus: Bus, keys: Keys, profile: DriveParameters, robot: DriveParameters, options: dict[str, Any]
+) -> Started:
+    """The Build HAT's device through the buildhat library, its fake HAT on a pty in this process."""
+    device = FakeBuildHatDevice(
+        profile, robot=robot, seed=options.get("seed", 0), initial_position=options.get("rotation_start", 0)
+    )
+    return Started(BridgeService(bus, keys, profile, device), device.fake.go_silent, device.fake.stop)
+
+
 BRIDGES: list[BridgeKind] = [
     BridgeKind(
         "rcx-sim", "didi", _rcx_sim, token="rcx-sim", refuses_ports=False, wraps=False, stop_after_ticks=3
@@ -104,6 +115,9 @@ BRIDGES: list[BridgeKind] = [
     # the NXT at full power over USB's latency: its coasting (6-9 ticks) and half a read late
     BridgeKind("nxt-socket", "nxt", _nxt("socket"), stop_after_ticks=20),
     BridgeKind("nxt-devfile", "nxt", _nxt("devfile"), stop_after_ticks=20),
+    # the HAT at full power (~18 ticks a time base): the brake timed between its 10 ms position
+    # lines from the wheel's speed, then its coasting (~12 ticks)
+    BridgeKind("buildhat", "spike", _buildhat, stop_after_ticks=20),
 ]
 """Every bridge the suite checks; add one entry for a new bridge."""
 

@@ -39,9 +39,9 @@ def drive(device: BuildHatDevice, left: MotorOutput, right: MotorOutput, seconds
     """Renew the command every time base, as the bridge's clock does."""
     end = time.monotonic() + seconds
     while time.monotonic() < end:
-        device.apply(left, right, FAR, device.read())
+        device.apply(left, right, FAR, device.latest())
         time.sleep(SPIKE.time_base_ms / 1000.0)
-    return device.read()
+    return device.latest()
 
 
 @pytest.fixture
@@ -60,13 +60,13 @@ def test_the_library_opens_the_fake_hat_and_streams_both_motors_at_100_hz(device
     before = device.reports
     time.sleep(0.5)
     assert 80 <= device.reports - before <= 105  # two motors, a line each every 10 ms: 100 in 0.5 s
-    reading = device.read()
+    reading = device.latest()
     assert time.monotonic() - reading.read_at < 0.05
     assert device.fake.firmware is not None and device.fake.firmware.unsupported == []
 
 
 def test_full_power_drives_the_robot_forward_with_both_counts_rising(device: FakeBuildHatDevice) -> None:
-    start = device.read()
+    start = device.latest()
     end = drive(device, FULL, FULL, 1.0)
     assert end.left - start.left > 600 and end.right - start.right > 600  # the mirrored left counted up
     assert device.fake.truth().pose.x_cm > 25
@@ -75,11 +75,11 @@ def test_full_power_drives_the_robot_forward_with_both_counts_rising(device: Fak
 
 def test_a_wheel_is_braked_on_the_line_that_shows_its_limit(device: FakeBuildHatDevice) -> None:
     drive(device, FULL, FULL, 0.5)
-    since = device.read()
+    since = device.latest()
     for _ in range(30):  # the command renewed every time base, counting from the same sample
         device.apply(FULL, FULL, WheelPair(90, 180), since)
         time.sleep(SPIKE.time_base_ms / 1000.0)
-    end = device.read()
+    end = device.latest()
     assert 90 <= end.left - since.left <= 90 + 25  # a report (≤ 9 ticks), the link, then the braked coast
     assert 180 <= end.right - since.right <= 180 + 25
     assert [state for state, _ in device.fake.motor_state()[:2]] == ["pwm", "pwm"]
@@ -89,31 +89,30 @@ def test_brake_and_float(device: FakeBuildHatDevice) -> None:
     coasted = {}
     for mode in ("stop", "float"):
         drive(device, FULL, FULL, 0.6)
-        at = device.read()
+        at = device.latest()
         device.apply(MotorOutput(mode), MotorOutput(mode), FAR, at)  # type: ignore[arg-type]
         time.sleep(0.5)
-        coasted[mode] = device.read().right - at.right
+        coasted[mode] = device.latest().right - at.right
     assert device.fake.motor_state()[1][0] == "coast"
     assert 0 < coasted["stop"] < coasted["float"]
 
 
 def test_the_hat_brakes_by_itself_when_no_command_renews_the_pulse(device: FakeBuildHatDevice) -> None:
     drive(device, FULL, FULL, 0.5)
-    device.apply(FULL, FULL, FAR, device.read())  # the last command: nobody renews it
+    device.apply(FULL, FULL, FAR, device.latest())  # the last command: nobody renews it
     time.sleep(device.pulse_s + 0.2)
     assert device.fake.motor_state()[:2] == [("pwm", 0.0), ("pwm", 0.0)]
-    a = device.read()
+    a = device.latest()
     time.sleep(0.1)
-    assert device.read().right == a.right
+    assert device.latest().right == a.right
 
 
 def test_a_silent_link_is_reported_and_the_hat_still_stops_by_itself(device: FakeBuildHatDevice) -> None:
     drive(device, FULL, FULL, 0.5)
     device.fake.go_silent()
-    with pytest.raises(DeviceError, match="no position line"):
-        wait_for(lambda: device.read() is None, timeout_s=1.0)
-    time.sleep(device.pulse_s)
-    assert device.fake.motor_state()[:2] == [("pwm", 0.0), ("pwm", 0.0)]
+    with pytest.raises(DeviceError, match="position line"):
+        wait_for(lambda: device.latest() is None, timeout_s=1.0)
+    wait_for(lambda: device.fake.motor_state()[:2] == [("pwm", 0.0), ("pwm", 0.0)], timeout_s=1.0)
 
 
 def test_a_profile_whose_ports_do_not_fit_is_refused() -> None:
@@ -145,7 +144,7 @@ def test_the_counts_wrap_as_the_hat_counter_does() -> None:
     d = FakeBuildHatDevice(SPIKE, noise=False, initial_position=2**31 - 300)
     d.open(SPIKE.ports)
     try:
-        start = d.read()
+        start = d.latest()
         assert (start.left, start.right) == (2**31 - 300, 2**31 - 300)
         end = drive(d, FULL, FULL, 0.8)
         assert end.right < 0 and end.left < 0  # past 2**31 − 1 on to −2**31 and up

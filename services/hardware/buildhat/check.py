@@ -47,7 +47,7 @@ def check(
             say(f"  port {port}: {what}" + (f"  <- the {role[0]} wheel" if role else ""))
         start = device.reports
         time.sleep(STREAM_S)
-        reading = device.read()
+        reading = device.latest()
         rate = (device.reports - start) / STREAM_S
         say(
             f"counts: left {reading.left}, right {reading.right}; "
@@ -63,18 +63,18 @@ def check(
 def _spin(device: BuildHatDevice, profile: DriveParameters, wheel: int, say: Callable[[str], None]) -> bool:
     level = max(profile.power_min, round(SPIN_LEVEL_SHARE * profile.power_max))
     drive, still = MotorOutput("forward", level), MotorOutput("stop")
-    start = device.read()
+    start = device.latest()
     limit = WheelPair(SPIN_TICKS, SPIN_TICKS)
     deadline = time.monotonic() + 1.0
     while time.monotonic() < deadline:
         device.apply(*((drive, still) if wheel == 0 else (still, drive)), limit, start)
         time.sleep(profile.time_base_ms / 1000.0)
-        now = device.read()
+        now = device.latest()
         if abs((now.left, now.right)[wheel] - (start.left, start.right)[wheel]) >= SPIN_TICKS:
             break
     device.apply(still, still, WheelPair(0, 0), start)
     time.sleep(0.2)
-    end = device.read()
+    end = device.latest()
     name = ("left", "right")[wheel]
     counted = (end.left - start.left, end.right - start.right)[wheel]
     other = (end.right - start.right, end.left - start.left)[wheel]

@@ -61,6 +61,9 @@ DEAD_S = 0.005
 """The brake's dead time: a position line's way from the HAT to the callback (its ~2 ms on the
 wire at 115200 baud, the HAT's and the library's handling) plus the brake command's way back
 (~2 ms on the wire)."""
+PHASE_REPORTS = 64
+"""The HAT's 10 ms grid is found again over this many reports (0.64 s; a crystal's drift is
+microseconds in that time)."""
 PAIR_S = 0.006
 """The two motors' lines of one report arrive within this of each other (a line is ~2 ms on the wire)."""
 
@@ -107,7 +110,13 @@ class BuildHatDevice:
         self._paired = [True, True]
         """Per wheel: its newest line already went into a pair."""
         self._pairs: deque[tuple[float, int, int]] = deque(maxlen=16)
-        """Both motors' lines of one report (arrival of the later line, left, right), newest last."""
+        """Both motors' lines of one report (when the HAT measured them, left, right), newest last."""
+        self._lines = [0, 0]
+        """Per wheel: position lines received."""
+        self._phases: deque[float] = deque(maxlen=PHASE_REPORTS)
+        self._lags: deque[float] = deque(maxlen=8)
+        """Arrival − grid time of the last pairs: all large, and the grid has moved."""
+        """Arrival − report index × 10 ms of the recent pairs: their least is the HAT's grid."""
         self._new_pair = threading.Condition(self._lock)
         self._last_read = -math.inf
         self.reports = 0
@@ -221,11 +230,23 @@ class BuildHatDevice:
             self._arrived[wheel] = now
             self._paired[wheel] = False
             self.reports += 1
+            self._lines[wheel] += 1
             other = 1 - wheel
             if not self._paired[other] and now - self._arrived[other] < PAIR_S:
                 left, right = self._positions
                 assert left is not None and right is not None
-                self._pairs.append((now, left, right))
+                index = max(self._lines)  # a line lost on one motor does not shift the count
+                self._phases.append(now - index * REPORT_S)
+                at = min(self._phases) + index * REPORT_S
+                self._lags.append(now - at)
+                if len(self._lags) == self._lags.maxlen and min(self._lags) > 0.7 * REPORT_S:
+                    # every recent pair late by most of a report: the count lost lines (or the
+                    # stream stopped and went on), the grid moved: find it again from here
+                    self._phases.clear()
+                    self._lags.clear()
+                    self._phases.append(now - index * REPORT_S)
+                    at = now
+                self._pairs.append((at, left, right))
                 self._paired = [True, True]
                 self._new_pair.notify_all()
             previous = self._positions_before[wheel]
@@ -267,12 +288,16 @@ class BuildHatDevice:
     def read(self) -> Reading:
         """Both motors' counts of one report, every other report: the HAT's stream is the clock.
 
-        The motors' lines of one 10 ms report arrive together; a sample takes the first pair at
-        least a time base (less half a report) after the previous sample's, waiting for it up to
-        one and a half reports, so that samples lie a time base apart on the HAT's own grid instead
-        of where the host's clock happened to wake (which would make them 10 or 30 ms apart). A
-        pair older than a time base is skipped for the newest (the host fell behind). No serial
-        round trip; `DeviceError` when the stream has been silent for STREAM_TIMEOUT_REPORTS."""
+        The HAT reports on its own 10 ms grid, but a line's arrival here is late by the wire and
+        by however long the library's threads waited for the interpreter (on a busy host, lines
+        come in bunches). So a pair's time is its place on the grid: its report's index × 10 ms
+        from the grid's phase, the least (arrival − index × 10 ms) of the recent pairs, the least
+        delayed. A sample takes the newest pair once one is at least a time base (less half a
+        report) after the previous sample's, waiting for it up to one and a half reports: samples
+        lie a whole number of reports apart on the HAT's clock, a time base when all is well, not
+        where the host's clock happened to wake; a late host takes the fresher report (one longer
+        interval), and then stays in step with it. No serial round trip; `DeviceError` when the
+        stream has been silent for STREAM_TIMEOUT_REPORTS."""
         time_base_s = self.profile.time_base_ms / 1000.0
         with self._lock:
             target = self._last_read + time_base_s - REPORT_S / 2
@@ -285,11 +310,23 @@ class BuildHatDevice:
                 raise DeviceError(
                     f"no position lines from the Build HAT {silent}: is it powered and on the header?"
                 )
-            pick = next((pair for pair in self._pairs if pair[0] >= target), self._pairs[-1])
-            if now - pick[0] > time_base_s:
-                pick = self._pairs[-1]
+            pick = self._pairs[-1]
+            if pick[0] < target:  # none new within a report and a half: a gap, never a repeat
+                raise DeviceError(
+                    f"no new position line from the Build HAT within {1.5 * REPORT_S * 1000:.0f} ms"
+                )
             self._last_read = pick[0]
         at, left, right = pick
+        return Reading(left, right, at, time.time() * 1000.0 - (now - at) * 1000.0)
+
+    def latest(self) -> Reading:
+        """The newest pair now, without the clock's cadence (a check, a test); `DeviceError`
+        when the stream is silent."""
+        with self._lock:
+            now = time.monotonic()
+            if not self._pairs or now - self._pairs[-1][0] > STREAM_TIMEOUT_REPORTS * REPORT_S:
+                raise DeviceError("no position lines from the Build HAT: is it powered and on the header?")
+            at, left, right = self._pairs[-1]
         return Reading(left, right, at, time.time() * 1000.0 - (now - at) * 1000.0)
 
     # -- power -----------------------------------------------------------------------------------
