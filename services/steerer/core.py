@@ -72,6 +72,8 @@ class SteererCore:
         self._paused_at: int | None = None
         """The first sample answered while paused: the motors floated from there (realtime)."""
         self._resuming = False
+        self._last_time_ms: float | None = None
+        """The time of the last sample stepped: the interval to the next is the real one."""
 
     @property
     def active(self) -> tuple[str, int] | None:
@@ -131,8 +133,18 @@ class SteererCore:
             self._engine.last,
         )
 
+    def _span(self, sample: SensorSample) -> float:
+        """How many time bases lie between the last sample stepped and this one, by the samples'
+        own times (hardware: when the counts were read): 2 after a dropped sample, 1.4 after a
+        late read. Bounded to [0.25, 4]: a clock that jumped is not believed."""
+        last, self._last_time_ms = self._last_time_ms, sample.time_ms
+        if last is None or sample.time_ms <= last:
+            return 1.0
+        return min(4.0, max(0.25, (sample.time_ms - last) / self.profile.time_base_ms))
+
     def on_sample(self, sample: SensorSample) -> SteerStep:
         if self._phase is not Phase.MOVING or self._figure is None:
+            self._last_time_ms = sample.time_ms
             if self._phase is not Phase.PAUSED:
                 return SteerStep(MotorCommand(sample.seq, self._idle, idle=True), None, None)
             if self._paused_at is None:
@@ -147,7 +159,13 @@ class SteererCore:
                 self._engine.resume()
             self._resuming = False
         raw = np.array([[sample.ticks_left, sample.ticks_right]], dtype=np.int64)
+        span = self._span(sample)
+        lejon = self._engine.lejon
+        if span != 1.0:
+            lejon.speed *= span  # the observer compares like with like: ticks over this real interval
         out = self._engine.step(raw, np.ones(1, dtype=np.bool_))
+        if span != 1.0:
+            lejon.speed /= span  # and keeps ticks per nominal time base
         motors = (
             MotorOutput(MODES[int(out.mode[0, 0])], int(out.power[0, 0])),
             MotorOutput(MODES[int(out.mode[0, 1])], int(out.power[0, 1])),
