@@ -46,7 +46,7 @@ from schemas.rcx import MotorOutput
 RCX_NAME = "rcx"
 """The token a bridge holds: `alive/rcx` (the drive-model takes `rcx` or `rcx-sim` as the RCX)."""
 DEADMAN_TIME_BASES = 5
-GUARD_CM = 8.0
+GUARD_CM = 5.0
 """Wheel travel past the last sample's counts after which the device stops a motor by itself
 (the ≤ 10 cm stop rule: this, plus the coasting from full speed)."""
 KEEPALIVE_S = 30.0

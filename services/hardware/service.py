@@ -195,6 +195,24 @@ class BridgeService:
         last = since
         pending = list(wheels)
         speeds = [0.0, 0.0]
+        one_way = (self.cycle_s[-1] / 2.0) if self.cycle_s else 0.0
+        recent = list(self._readings.values())[-2:]
+        if len(recent) == 2 and recent[1].read_at > recent[0].read_at:  # due before a read could say?
+            span = recent[1].read_at - recent[0].read_at
+            dues = []
+            for wheel in pending:
+                speed = (
+                    abs((recent[1].left, recent[1].right)[wheel] - (recent[0].left, recent[0].right)[wheel])
+                    / span
+                )
+                speeds[wheel] = speed
+                if speed > 0:
+                    dues.append((since.read_at + ticks[wheel] / speed - one_way, wheel))
+            for due, wheel in sorted(dues):
+                if due - time.monotonic() < 3.0 * one_way:
+                    pending.remove(wheel)
+                    await asyncio.sleep(max(0.0, due - time.monotonic()))
+                    await self._brake_one(command, wheel)
         while pending and loop.time() < until:
             if self._outputs is None or self._outputs[0] is not command or self._pending is not None:
                 return  # a newer command decides
