@@ -35,7 +35,7 @@ from schemas.figures import Figure, Rotate, Translate
 from schemas.profile import DriveParameters
 from schemas.rcx import MotorCommand, MotorOutput, SensorSample
 from services.drive_model.service import DriveModelService
-from services.evaluation import SIZES, evaluate
+from services.evaluation import evaluate
 from services.hardware.nxt.bridge import FakeNxt, with_time_base
 from services.hardware.nxt.device import NxtDevice, Transport
 from services.hardware.nxt.fake_brick import LATENCIES, FakeBrick
@@ -51,6 +51,11 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+def load() -> str:
+    with open("/proc/loadavg") as f:
+        return " ".join(f.read().split()[:3])
 
 
 def pct(values: list[float], q: float) -> float:
@@ -69,7 +74,7 @@ def fake_process(latency: str) -> tuple[subprocess.Popen[str], str, str]:
 
 
 async def cycle(seconds: float) -> None:
-    print(f"load {open('/proc/loadavg').read().split()[:3]}")
+    print(f"load {load()}")
     print(
         "transport  latency    tb ms  read med/p99  writes med/p99  cycle med/p99 ms  CPU ms/cycle  dropped  writes/cycle"
     )
@@ -146,7 +151,7 @@ async def drive(
 
 
 async def accuracy(latency: str, seeds: int) -> None:
-    print(f"load {open('/proc/loadavg').read().split()[:3]}; {latency}, {seeds} seeds, full power")
+    print(f"load {load()}; {latency}, {seeds} seeds, full power")
     nominal = load_profile("nxt")
     profile = with_time_base(nominal, 50 if latency == "usb" else 200)
     inproc = evaluate(
@@ -171,9 +176,7 @@ async def accuracy(latency: str, seeds: int) -> None:
 
 
 def stop(latency: str) -> None:
-    print(
-        f"load {open('/proc/loadavg').read().split()[:3]}; {latency} latency, TRANSLATE 400 cm at full power"
-    )
+    print(f"load {load()}; {latency} latency, TRANSLATE 400 cm at full power")
     for victim in ("bridge", "steerer", "link"):
         profile = load_profile("nxt")
         brick = FakeBrick(profile, LATENCIES[latency], seed=1)
@@ -187,8 +190,13 @@ def stop(latency: str) -> None:
         above = subprocess.Popen([*LEJON, "run", "--services", "drive-model,steerer", "--profile", "nxt",
                                   "--connect", zenoh, *common])  # fmt: skip
         try:
-            time.sleep(4.0)
-            sender = subprocess.Popen([*LEJON, "send", "translate", "400", "100", "--robot", "stop",
+            for _ in range(60):  # until the drive-model answers and the bridge holds its token
+                state = subprocess.run([*LEJON, "state", "--robot", "stop", "--connect", zenoh],
+                                       capture_output=True, text=True)  # fmt: skip
+                if state.returncode == 0 and "rcx alive" in state.stdout:
+                    break
+                time.sleep(0.5)
+            sender = subprocess.Popen([*LEJON, "send", "translate", "400", "--power", "100", "--robot", "stop",
                                        "--connect", zenoh], stdout=subprocess.DEVNULL)  # fmt: skip
             _, before = brick.true_pose()
             deadline = time.monotonic() + 15
