@@ -92,7 +92,13 @@ class Reading:
 
 @runtime_checkable
 class WheelDevice(Protocol):
-    """Two motors with encoders behind a link; blocking calls, made one at a time from one thread."""
+    """Two motors with encoders behind a link; blocking calls, made one at a time from one thread.
+
+    A device whose motors coast on past a limit (the NXT: its power runs down over 100 ms) says
+    `limit_brakes = False`: its limits are then only the guard, and the bridge brakes each wheel
+    on its `stop_after` tick itself (reading as often as the link allows near the stop)."""
+
+    limit_brakes: bool
 
     def open(self, ports: Ports) -> DeviceInfo:
         """Connect and identify; refuse (`InvalidInput` on `ports.*`) a profile that does not fit."""

@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures
 import logging
+import math
 import secrets
 import time
 from collections import OrderedDict
@@ -156,13 +157,20 @@ class BridgeService:
                 return
             command = MotorCommand(command.seq, _STOP, idle=True)
         limit = WheelPair(self.guard, self.guard)
+        left, right = command.motors
         if command.stop_after is not None:
             stop = command.stop_after
             if self.profile.drive == "ddd":  # both motors, once the two counts add up to the sum
                 total = stop.left + stop.right
                 stop = WheelPair(total, total)
-            limit = WheelPair(min(stop.left, self.guard), min(stop.right, self.guard))
-        left, right = command.motors
+            if getattr(self.device, "limit_brakes", True):
+                limit = WheelPair(min(stop.left, self.guard), min(stop.right, self.guard))
+            # else the device coasts on past a limit: its limit stays the guard, the wheel is braked
+            # on its tick from here (_stop_on_the_tick)
+            if stop.left <= 0:
+                left = MotorOutput("stop")
+            if stop.right <= 0:
+                right = MotorOutput("stop")
         self._outputs = (command, [left, right], limit, since)
         await self._call(self.device.apply, left, right, limit, since)
         if command.stop_after is not None and self.profile.drive == "dd":
@@ -185,59 +193,87 @@ class BridgeService:
     async def _stop_on_the_tick(self, command: MotorCommand, wheels: list[int], since: Reading) -> None:
         """Brake each wheel in `wheels` on its `stop_after` tick where that comes before the next
         command could: a device whose limit coasts on (the NXT's runs its power down over 100 ms)
-        stops on the tick then. Reads in between, as often as the link allows, and brakes half a
-        read's round trip early at the speed between the last two reads. Bounded: STOP_WATCH_S;
-        a newer command ends it."""
+        stops on the tick then. A brake is timed at once from the wheel's speed between the last
+        two reads (from rest: through the motor's lag), then reads follow as often as the link
+        allows, each one timing the brake again (half a read's round trip early, for the link),
+        or braking at once past the tick. Bounded: STOP_WATCH_S; a newer command ends it."""
         assert command.stop_after is not None
         ticks = (command.stop_after.left, command.stop_after.right)
         loop = self.bus.loop
         until = loop.time() + STOP_WATCH_S
-        last = since
-        pending = list(wheels)
-        speeds = [0.0, 0.0]
         one_way = (self.cycle_s[-1] / 2.0) if self.cycle_s else 0.0
+        timers: dict[int, asyncio.TimerHandle] = {}
+        dues: dict[int, float] = {}
+        braked: set[int] = set()
+
+        def brake_at(wheel: int, when: float) -> None:
+            if wheel in timers:
+                timers[wheel].cancel()
+            dues[wheel] = when
+            timers[wheel] = loop.call_later(max(0.0, when - time.monotonic()), brake, wheel)
+
+        def brake(wheel: int) -> None:
+            if wheel not in braked:
+                braked.add(wheel)
+                loop.create_task(self._brake_one(command, wheel))
+
         recent = list(self._readings.values())[-2:]
-        if len(recent) == 2 and recent[1].read_at > recent[0].read_at:  # due before a read could say?
+        speeds = [0.0, 0.0]
+        if len(recent) == 2 and recent[1].read_at > recent[0].read_at:
             span = recent[1].read_at - recent[0].read_at
-            dues = []
-            for wheel in pending:
-                speed = (
-                    abs((recent[1].left, recent[1].right)[wheel] - (recent[0].left, recent[0].right)[wheel])
-                    / span
-                )
-                speeds[wheel] = speed
-                if speed > 0:
-                    dues.append((since.read_at + ticks[wheel] / speed - one_way, wheel))
-            for due, wheel in sorted(dues):
-                if due - time.monotonic() < 3.0 * one_way:
-                    pending.remove(wheel)
-                    await asyncio.sleep(max(0.0, due - time.monotonic()))
-                    await self._brake_one(command, wheel)
-        while pending and loop.time() < until:
-            if self._outputs is None or self._outputs[0] is not command or self._pending is not None:
-                return  # a newer command decides
-            reading = await self._call(self.device.read)
-            assert isinstance(reading, Reading)
-            one_way = max(0.0, time.monotonic() - reading.read_at)
-            span = reading.read_at - last.read_at
-            if span < 0.01:  # too close to the last for a speed
-                continue
-            for wheel in list(pending):
-                now = (reading.left, reading.right)[wheel]
-                before = (last.left, last.right)[wheel]
-                left = ticks[wheel] - abs(now - (since.left, since.right)[wheel])
-                measured = abs(now - before) / span
-                speed = max(measured, 2.0 * measured - speeds[wheel])  # still speeding up: ahead of it
-                speeds[wheel] = measured
-                if left <= 0:
-                    pending.remove(wheel)
-                    await self._brake_one(command, wheel)
-                elif speed > 0 and left / speed < 6.0 * one_way:  # before the next read could tell
-                    pending.remove(wheel)
-                    brake_at = reading.read_at + left / speed - 1.5 * one_way  # a read may be ahead
-                    await asyncio.sleep(max(0.0, brake_at - time.monotonic()))
-                    await self._brake_one(command, wheel)
-            last = reading
+            for wheel in wheels:
+                counts = [(r.left, r.right)[wheel] for r in recent]
+                speeds[wheel] = abs(counts[1] - counts[0]) / span
+        for wheel in wheels:
+            if speeds[wheel] > 0:
+                brake_at(wheel, since.read_at + ticks[wheel] / speeds[wheel] - one_way)
+            else:  # from rest: it starts one way after the write that was just made
+                brake_at(wheel, time.monotonic() + self._from_rest(ticks[wheel], command.motors[wheel]))
+        last = since
+        try:
+            while set(wheels) - braked and loop.time() < until:
+                if self._outputs is None or self._outputs[0] is not command or self._pending is not None:
+                    return  # a newer command decides
+                soonest = min((dues[w] for w in set(wheels) - braked if w in dues), default=math.inf)
+                if soonest - time.monotonic() < 3.0 * one_way:  # a read now would hold the brake up
+                    await asyncio.sleep(max(0.0, soonest - time.monotonic()) + 0.001)
+                    continue
+                reading = await self._call(self.device.read)
+                assert isinstance(reading, Reading)
+                one_way = max(0.0, time.monotonic() - reading.read_at)
+                span = reading.read_at - last.read_at
+                for wheel in set(wheels) - braked:
+                    now = (reading.left, reading.right)[wheel]
+                    left = ticks[wheel] - abs(now - (since.left, since.right)[wheel])
+                    if left <= 0:
+                        brake(wheel)
+                    elif span >= 0.01:
+                        speed = abs(now - (last.left, last.right)[wheel]) / span
+                        if speed > 0:
+                            brake_at(wheel, reading.read_at + left / speed - one_way)
+                if span >= 0.01:
+                    last = reading
+        finally:
+            for wheel, timer in timers.items():
+                if wheel not in braked and (self._outputs is None or self._outputs[0] is not command):
+                    timer.cancel()
+
+    def _from_rest(self, ticks: int, output: MotorOutput) -> float:
+        """Seconds a wheel standing still takes for `ticks` at `output`'s level: the level's speed V
+        (the velocity vector) reached through the first-order lag τ of [control] motor_lag_ms,
+        x(t) = V (t − τ (1 − e^(−t/τ))), solved by bisection."""
+        p = self.profile
+        level = min(max(output.power, p.power_min), p.power_max) - p.power_min
+        v = max(p.velocity_vector[level], 1e-3) / self.time_base_s
+        tau = p.control.motor_lag_ms / 1000.0
+        low, high = 0.0, ticks / v + 5 * tau
+        for _ in range(40):
+            t = (low + high) / 2.0
+            if v * (t - tau * (1.0 - math.exp(-t / tau))) < ticks:
+                low = t
+            else:
+                high = t
+        return (low + high) / 2.0
 
     async def _brake_one(self, command: MotorCommand, wheel: int) -> None:
         if self._outputs is None or self._outputs[0] is not command:

@@ -101,9 +101,9 @@ BRIDGES: list[BridgeKind] = [
     BridgeKind(
         "rcx-sim", "didi", _rcx_sim, token="rcx-sim", refuses_ports=False, wraps=False, stop_after_ticks=3
     ),
-    # the NXT at full power over USB's latency: its coasting (6-9 ticks) and half a read late
-    BridgeKind("nxt-socket", "nxt", _nxt("socket"), stop_after_ticks=20),
-    BridgeKind("nxt-devfile", "nxt", _nxt("devfile"), stop_after_ticks=20),
+    # the NXT at full power from rest over USB's latency: its brake coast (6-9 ticks), the link's jitter
+    BridgeKind("nxt-socket", "nxt", _nxt("socket"), stop_after_ticks=30),
+    BridgeKind("nxt-devfile", "nxt", _nxt("devfile"), stop_after_ticks=30),
 ]
 """Every bridge the suite checks; add one entry for a new bridge."""
 

@@ -127,6 +127,11 @@ class _Wheel:
 class NxtDevice:
     """A `WheelDevice` on one NXT brick; blocking, to be called from one thread."""
 
+    limit_brakes = False
+    """At its tacho limit an NXT output goes idle and runs its power down by one level a ms
+    (d_output.c `dOutputMotorIdleControl`): from full power ~50 ticks on. The bridge brakes on
+    the tick; the tacho limit is the guard only."""
+
     def __init__(self, transport: Transport | str) -> None:
         self.transport = Transport.parse(transport) if isinstance(transport, str) else transport
         self.brick: nxt.brick.Brick | None = None
