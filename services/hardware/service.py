@@ -195,8 +195,8 @@ class BridgeService:
         command could: a device whose limit coasts on (the NXT's runs its power down over 100 ms)
         stops on the tick then. A brake is timed at once from the wheel's speed between the last
         two reads (from rest: through the motor's lag), then reads follow as often as the link
-        allows, each one timing the brake again (half a read's round trip early, for the link),
-        or braking at once past the tick. Bounded: STOP_WATCH_S; a newer command ends it."""
+        allows, each one timing the brake sooner where it finds the wheel ahead of the timing (half
+        a read's round trip early, for the link), or braking at once past the tick. Bounded: STOP_WATCH_S; a newer command ends it."""
         assert command.stop_after is not None
         ticks = (command.stop_after.left, command.stop_after.right)
         loop = self.bus.loop
@@ -249,8 +249,9 @@ class BridgeService:
                         brake(wheel)
                     elif span >= 0.01:
                         speed = abs(now - (last.left, last.right)[wheel]) / span
-                        if speed > 0:
-                            brake_at(wheel, reading.read_at + left / speed - one_way)
+                        due = reading.read_at + left / speed - one_way if speed > 0 else math.inf
+                        if due < dues.get(wheel, math.inf):  # sooner than timed: a read only hastens
+                            brake_at(wheel, due)
                 if span >= 0.01:
                     last = reading
         finally:
