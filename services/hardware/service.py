@@ -196,7 +196,8 @@ class BridgeService:
         stops on the tick then. A brake is timed at once from the wheel's speed between the last
         two reads (from rest: through the motor's lag), then reads follow as often as the link
         allows, each one timing the brake sooner where it finds the wheel ahead of the timing (half
-        a read's round trip early, for the link), or braking at once past the tick. Bounded: STOP_WATCH_S; a newer command ends it."""
+        a read's round trip early, for the link), or braking at once past the tick. Bounded:
+        STOP_WATCH_S; a newer command ends it."""
         assert command.stop_after is not None
         ticks = (command.stop_after.left, command.stop_after.right)
         loop = self.bus.loop
