@@ -2,9 +2,10 @@
 
 `lejon hardware check` is the first thing to run when wiring a robot: it finds the brick, prints
 its firmware, battery, ports and counts, and with `--spin` turns each wheel's motor a few degrees
-forward and says which way its count went (so the profile's `motors_reversed` and
-`sensors_count_backward` can be set from what the robot does). Exit 0 when all is well, 4 when
-the device cannot be reached or refuses the profile's ports.
+forward and says which way its count went, and whether it counted at all (a motor in another
+port); which way the wheel turned a person sees (an NXT motor's encoder always counts up when it
+is driven forward: a wheel that turned backward is `motors_reversed` and `sensors_count_backward`).
+Exit 0 when all is well, 4 when the device cannot be reached or refuses the profile's ports.
 """
 
 from __future__ import annotations
@@ -130,13 +131,12 @@ def _spin(wheels: WheelDevice, profile: DriveParameters, side: str) -> None:
     time.sleep(0.2)
     after = wheels.read()
     counted = (after.left - before.left) if side == "left" else (after.right - before.right)
-    expected = -1 if profile.sensors_count_backward else 1
     if counted == 0:
-        verdict = "did not count: is the motor plugged into that port?"
-    elif (counted > 0) == (expected > 0):
-        verdict = "as the profile says"
+        verdict = "did not count: is its motor plugged into that port?"
+    elif counted > 0:
+        verdict = "its encoder counts with it; the wheel should have turned forward, else set motors_reversed"
     else:
-        verdict = "the other way from the profile: flip sensors_count_backward (and motors_reversed)"
+        verdict = "it counted backward: its encoder and its motor disagree (a motor's own encoder never does)"
     port = profile.ports.motor_left if side == "left" else profile.ports.motor_right
-    direction = "up" if counted > 0 else "down"
+    direction = "up" if counted > 0 else "down" if counted < 0 else "none"
     print(f"{side} motor ({port}) forward: counted {counted:+d} ({direction}), {verdict}")
