@@ -236,7 +236,7 @@ class BridgeService:
                 if self._outputs is None or self._outputs[0] is not command or self._pending is not None:
                     return  # a newer command decides
                 soonest = min((dues[w] for w in set(wheels) - braked if w in dues), default=math.inf)
-                if soonest - time.monotonic() < 3.0 * one_way:  # a read now would hold the brake up
+                if soonest - time.monotonic() < 5.0 * one_way:  # a read now would hold the brake up
                     await asyncio.sleep(max(0.0, soonest - time.monotonic()) + 0.001)
                     continue
                 reading = await self._call(self.device.read)
