@@ -84,6 +84,8 @@ class BridgeService:
         self._readings: OrderedDict[int, Reading] = OrderedDict()
         self._last_command: MotorCommand | None = None
         self._pending: MotorCommand | None = None
+        self._brake_due = math.inf
+        """When the soonest timed brake is due (`time.monotonic`): the clock's read waits for it."""
         self._outputs: tuple[MotorCommand, list[MotorOutput], WheelPair, Reading] | None = None
         """The command applied last, its outputs as they are now (a timed stop changes them)."""
         self._wake = asyncio.Event()
@@ -211,12 +213,20 @@ class BridgeService:
             if wheel in timers:
                 timers[wheel].cancel()
             dues[wheel] = when
+            self._brake_due = min(dues[w] for w in dues if w not in braked)
             timers[wheel] = loop.call_later(max(0.0, when - time.monotonic()), brake, wheel)
 
         def brake(wheel: int) -> None:
-            if wheel not in braked:
-                braked.add(wheel)
-                loop.create_task(self._brake_one(command, wheel))
+            if wheel in braked:
+                return
+            soon = time.monotonic() + 0.005  # the other wheel too when it is as good as due: one write
+            both = [wheel] + [w for w in dues if w not in braked and w != wheel and dues[w] < soon]
+            for w in both:
+                braked.add(w)
+                if w in timers:
+                    timers[w].cancel()
+            self._brake_due = min((dues[w] for w in dues if w not in braked), default=math.inf)
+            loop.create_task(self._brake_one(command, both))
 
         recent = list(self._readings.values())[-2:]
         speeds = [0.0, 0.0]
@@ -259,6 +269,7 @@ class BridgeService:
             for wheel, timer in timers.items():
                 if wheel not in braked and (self._outputs is None or self._outputs[0] is not command):
                     timer.cancel()
+                    self._brake_due = math.inf
 
     def _from_rest(self, ticks: int, output: MotorOutput) -> float:
         """Seconds a wheel standing still takes for `ticks` at `output`'s level: the level's speed V
@@ -277,11 +288,12 @@ class BridgeService:
                 high = t
         return (low + high) / 2.0
 
-    async def _brake_one(self, command: MotorCommand, wheel: int) -> None:
+    async def _brake_one(self, command: MotorCommand, wheels: list[int]) -> None:
         if self._outputs is None or self._outputs[0] is not command:
             return
         _, outputs, limit, since = self._outputs
-        outputs[wheel] = MotorOutput("stop")
+        for wheel in wheels:
+            outputs[wheel] = MotorOutput("stop")
         await self._call(self.device.apply, outputs[0], outputs[1], limit, since)
 
     async def _clock(self) -> None:
@@ -296,6 +308,9 @@ class BridgeService:
                 self.seq += skipped
                 deadline += skipped * self.time_base_s
             await asyncio.sleep(max(0.0, deadline - loop.time()))
+            due = self._brake_due - time.monotonic()
+            if 0.0 < due < 2.0 * (self.cycle_s[-1] if self.cycle_s else 0.0):  # a read now would hold a
+                await asyncio.sleep(due + 0.001)  # timed brake up: read after it (the sample says when)
             self.seq += 1
             started = time.perf_counter()
             try:

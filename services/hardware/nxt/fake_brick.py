@@ -8,7 +8,8 @@
   reply behind a 2-byte little-endian length, here on a pty whose path the client opens.
 
 One reply per telegram that asks for one, in order. A `Latency` model delays each telegram's
-effect by half a round trip and its reply by the other half, keeps a gap between telegrams (the
+effect by half a round trip from its arrival and its reply by the other half (telegrams in flight
+overlap, as on a link), keeps a gap between telegrams (the
 Bluetooth module's 30 ms rule), drops telegrams at random, and `cut()` takes the link away (the
 brick runs on: its motors stop only by their tacho limits).
 """
@@ -19,6 +20,7 @@ import contextlib
 import logging
 import os
 import pty
+import queue
 import random
 import select
 import socket
@@ -26,6 +28,7 @@ import struct
 import threading
 import time
 import tty
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from schemas.common import Pose
@@ -162,9 +165,23 @@ class FakeBrick:
             self._closers.append(channel)
             self._spawn(self._serve_channel, "fake-nxt channel", channel)
 
+    def _answer(self, inbox: queue.Queue[tuple[float, bytes] | None], send: Callable[[bytes], None]) -> None:
+        """Serve the telegrams in the order they arrived, each from its own arrival time (so the
+        link's latency overlaps as a link's does), and send the replies."""
+        last = 0.0
+        while (item := inbox.get()) is not None and not self._stop.is_set():
+            arrived, telegram = item
+            reply, last = self._serve_telegram(telegram, arrived, last)
+            if self._cut.is_set():
+                return
+            if reply is not None:
+                with contextlib.suppress(OSError):
+                    send(reply)
+
     def _serve_channel(self, channel: socket.socket) -> None:
         split = Telegrams()
-        last = 0.0
+        inbox: queue.Queue[tuple[float, bytes] | None] = queue.Queue()
+        self._spawn(self._answer, "fake-nxt answers", inbox, channel.sendall)
         channel.settimeout(0.2)
         with contextlib.closing(channel):
             while not self._stop.is_set() and not self._cut.is_set():
@@ -173,21 +190,19 @@ class FakeBrick:
                 except TimeoutError:
                     continue
                 except OSError:
-                    return
+                    break
                 if not data:
-                    return
+                    break
                 arrived = time.monotonic()
                 while data and data[0] in (HANDSHAKE, GOODBYE) and not split.buffer:
                     if data[0] == GOODBYE:
+                        inbox.put(None)
                         return
                     channel.sendall(b"usb")  # the connection type nxt-server passes on
                     data = data[1:]
                 for telegram in split.feed(data):
-                    reply, last = self._serve_telegram(telegram, arrived, last)
-                    if self._cut.is_set():
-                        return
-                    if reply is not None:
-                        channel.sendall(reply)
+                    inbox.put((arrived, telegram))
+        inbox.put(None)
 
     # -- devfile: 2-byte length prefix, on a pty ---------------------------------------------------
 
@@ -203,7 +218,9 @@ class FakeBrick:
 
     def _serve_pty(self, master: int) -> None:
         buffer = bytearray()
-        last = 0.0
+        inbox: queue.Queue[tuple[float, bytes] | None] = queue.Queue()
+        self._spawn(self._answer, "fake-nxt answers", inbox,
+                    lambda reply: os.write(master, struct.pack("<H", len(reply)) + reply))  # fmt: skip
         while not self._stop.is_set() and not self._cut.is_set():
             ready, _, _ = select.select([master], [], [], 0.2)
             if not ready:
@@ -211,20 +228,16 @@ class FakeBrick:
             try:
                 data = os.read(master, 1024)
             except OSError:
-                return
+                break
             arrived = time.monotonic()
             buffer += data
             while len(buffer) >= 2:
                 (length,) = struct.unpack_from("<H", buffer)
                 if len(buffer) < 2 + length:
                     break
-                telegram = bytes(buffer[2 : 2 + length])
+                inbox.put((arrived, bytes(buffer[2 : 2 + length])))
                 del buffer[: 2 + length]
-                reply, last = self._serve_telegram(telegram, arrived, last)
-                if self._cut.is_set():
-                    return
-                if reply is not None:
-                    os.write(master, struct.pack("<H", len(reply)) + reply)
+        inbox.put(None)
 
     # -- the link goes away; the end ----------------------------------------------------------------
 
