@@ -196,7 +196,7 @@ class BridgeService:
         """Brake each wheel in `wheels` on its `stop_after` tick where that comes before the next
         command could: a device whose limit coasts on (the NXT's runs its power down over 100 ms)
         stops on the tick then. A brake is timed at once from the wheel's speed between the last
-        two reads (from rest: through the motor's lag), then reads follow as often as the link
+        two reads and the motor's lag towards its level's speed, then reads follow as often as the link
         allows, each one timing the brake sooner where it finds the wheel ahead of the timing (half
         a read's round trip early, for the link), or braking at once past the tick. Bounded:
         STOP_WATCH_S; a newer command ends it."""
@@ -236,10 +236,11 @@ class BridgeService:
                 counts = [(r.left, r.right)[wheel] for r in recent]
                 speeds[wheel] = abs(counts[1] - counts[0]) / span
         for wheel in wheels:
+            out = command.motors[wheel]
             if speeds[wheel] > 0:
-                brake_at(wheel, since.read_at + ticks[wheel] / speeds[wheel] - one_way)
+                brake_at(wheel, since.read_at + self._arrival(ticks[wheel], out, speeds[wheel]) - one_way)
             else:  # from rest: it starts one way after the write that was just made
-                brake_at(wheel, time.monotonic() + self._from_rest(ticks[wheel], command.motors[wheel]))
+                brake_at(wheel, time.monotonic() + self._arrival(ticks[wheel], out, 0.0))
         last = since
         try:
             while set(wheels) - braked and loop.time() < until:
@@ -260,7 +261,8 @@ class BridgeService:
                         brake(wheel)
                     elif span >= 0.01:
                         speed = abs(now - (last.left, last.right)[wheel]) / span
-                        due = reading.read_at + left / speed - one_way if speed > 0 else math.inf
+                        arrival = self._arrival(left, command.motors[wheel], speed)
+                        due = reading.read_at + arrival - one_way if speed > 0 else math.inf
                         if due < dues.get(wheel, math.inf):  # sooner than timed: a read only hastens
                             brake_at(wheel, due)
                 if span >= 0.01:
@@ -271,18 +273,21 @@ class BridgeService:
                     timer.cancel()
                     self._brake_due = math.inf
 
-    def _from_rest(self, ticks: int, output: MotorOutput) -> float:
-        """Seconds a wheel standing still takes for `ticks` at `output`'s level: the level's speed V
-        (the velocity vector) reached through the first-order lag τ of [control] motor_lag_ms,
-        x(t) = V (t − τ (1 − e^(−t/τ))), solved by bisection."""
+    def _arrival(self, ticks: int, output: MotorOutput, speed: float) -> float:
+        """Seconds a wheel at `speed` (ticks/s) takes for `ticks` at `output`'s level: the level's
+        speed V (the velocity vector) approached through the first-order lag τ of [control]
+        motor_lag_ms, x(t) = V t − (V − v₀) τ (1 − e^(−t/τ)), solved by bisection (a wheel still
+        speeding up gets there later than its speed now says, one slowing down sooner)."""
         p = self.profile
         level = min(max(output.power, p.power_min), p.power_max) - p.power_min
-        v = max(p.velocity_vector[level], 1e-3) / self.time_base_s
+        top = max(p.velocity_vector[level], 1e-3) / self.time_base_s
         tau = p.control.motor_lag_ms / 1000.0
-        low, high = 0.0, ticks / v + 5 * tau
+        low, high = 0.0, 1.0
+        while top * high - (top - speed) * tau * (1.0 - math.exp(-high / tau)) < ticks and high < 60.0:
+            high *= 2.0
         for _ in range(40):
             t = (low + high) / 2.0
-            if v * (t - tau * (1.0 - math.exp(-t / tau))) < ticks:
+            if top * t - (top - speed) * tau * (1.0 - math.exp(-t / tau)) < ticks:
                 low = t
             else:
                 high = t
