@@ -112,9 +112,9 @@ BRIDGES: list[BridgeKind] = [
     BridgeKind(
         "rcx-sim", "didi", _rcx_sim, token="rcx-sim", refuses_ports=False, wraps=False, stop_after_ticks=3
     ),
-    # the NXT at full power over USB's latency: its coasting (6-9 ticks) and half a read late
-    BridgeKind("nxt-socket", "nxt", _nxt("socket"), stop_after_ticks=20),
-    BridgeKind("nxt-devfile", "nxt", _nxt("devfile"), stop_after_ticks=20),
+    # the NXT at full power from rest over USB's latency: its brake coast (6-9 ticks), the link's jitter
+    BridgeKind("nxt-socket", "nxt", _nxt("socket"), stop_after_ticks=30),
+    BridgeKind("nxt-devfile", "nxt", _nxt("devfile"), stop_after_ticks=30),
     # the HAT at full power (~18 ticks a time base): the brake timed between its 10 ms position
     # lines from the wheel's speed, then its coasting (~12 ticks)
     BridgeKind("buildhat", "spike", _buildhat, stop_after_ticks=20),
