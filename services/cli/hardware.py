@@ -23,8 +23,8 @@ from schemas.rcx import MotorOutput
 from services.hardware.contract import DeviceError, WheelDevice
 from services.hardware.nxt.bridge import FAKE, nxt_device, time_base_for, with_time_base
 
-HARDWARE = ("nxt",)
-DEFAULT_PROFILE = {"nxt": "nxt"}
+HARDWARE = ("nxt", "buildhat")
+DEFAULT_PROFILE = {"nxt": "nxt", "buildhat": "spike"}
 NO_DEVICE = 4
 SPIN_TICKS = 30
 """Degrees each motor turns in `check --spin`: a few, so a robot on the desk barely moves."""
@@ -42,6 +42,13 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         "process) (default usb)",
     )
     group.add_argument(
+        "--device",
+        dest="hat_device",
+        default=None,
+        metavar="PATH",
+        help="buildhat: the HAT's serial port (default /dev/serial0), or fake (a fake HAT in this process)",
+    )
+    group.add_argument(
         "--time-base",
         type=int,
         default=None,
@@ -53,7 +60,10 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
 def robot_profile(args: argparse.Namespace, given: str | None) -> DriveParameters:
     """The profile of a `--hardware` run, on its transport's time base (or `--time-base`)."""
     profile = load_profile(given or DEFAULT_PROFILE[args.hardware])
-    time_base = args.time_base if args.time_base is not None else time_base_for(args.transport)
+    if args.hardware == "buildhat":  # the HAT's stream is the same whatever the link: the profile's
+        time_base = args.time_base if args.time_base is not None else profile.time_base_ms
+    else:
+        time_base = args.time_base if args.time_base is not None else time_base_for(args.transport)
     if time_base < 10:
         raise InvalidInput("time-base", f"must be at least 10 ms, got {time_base}")
     return with_time_base(profile, time_base)
@@ -61,6 +71,15 @@ def robot_profile(args: argparse.Namespace, given: str | None) -> DriveParameter
 
 def device_factory(args: argparse.Namespace) -> tuple[object, str]:
     """(a RobotOptions.device factory, the transport) for `lejon run --hardware`."""
+    if args.hardware == "buildhat":
+        from services.hardware.buildhat.device import DEFAULT_DEVICE, make_device
+
+        path = args.hat_device or DEFAULT_DEVICE
+
+        def hat(profile: DriveParameters, seed: int) -> WheelDevice:
+            return make_device(profile, path, seed=seed)
+
+        return hat, f"serial {path}"
     transport = args.transport
     logging.getLogger("nxt.backend").setLevel(logging.CRITICAL)  # a brick not found: our message says it
     if transport != FAKE:
@@ -81,8 +100,17 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "check", help="find the brick; firmware, battery, ports, counts; spin the motors"
     )
     check.add_argument("--hardware", choices=HARDWARE, default="nxt")
-    check.add_argument("--transport", default="usb", metavar="T", help="as for lejon run (default usb)")
-    check.add_argument("--profile", default=None, metavar="NAME|PATH", help="its [ports] (default: nxt)")
+    check.add_argument("--transport", default="usb", metavar="T", help="nxt: as for lejon run (default usb)")
+    check.add_argument(
+        "--device",
+        dest="hat_device",
+        default=None,
+        metavar="PATH",
+        help="buildhat: as for lejon run (default /dev/serial0)",
+    )
+    check.add_argument(
+        "--profile", default=None, metavar="NAME|PATH", help="its [ports] (default: nxt; buildhat: spike)"
+    )
     check.add_argument(
         "--spin", action="store_true", help=f"turn each motor {SPIN_TICKS}° forward and say how it counted"
     )
@@ -91,6 +119,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 def _check(args: argparse.Namespace) -> int:
     profile = load_profile(args.profile or DEFAULT_PROFILE[args.hardware])
+    if args.hardware == "buildhat":
+        return _check_buildhat(args, profile)
     device = device_factory(args)[0]
     assert callable(device)
     wheels: WheelDevice = device(profile, 0)
@@ -140,3 +170,20 @@ def _spin(wheels: WheelDevice, profile: DriveParameters, side: str) -> None:
     port = profile.ports.motor_left if side == "left" else profile.ports.motor_right
     direction = "up" if counted > 0 else "down" if counted < 0 else "none"
     print(f"{side} motor ({port}) forward: counted {counted:+d} ({direction}), {verdict}")
+
+
+def _check_buildhat(args: argparse.Namespace, profile: DriveParameters) -> int:
+    """The HAT's own check (services/hardware/buildhat/check.py): its pulse is renewed while a
+    wheel spins, and it says which way each wheel counted against the profile."""
+    from services.hardware.buildhat.check import check
+    from services.hardware.buildhat.device import make_device
+
+    try:
+        ok = check(make_device(profile, args.hat_device), profile, args.spin)
+    except DeviceError as error:
+        print(f"lejon: {error}", file=sys.stderr)
+        return NO_DEVICE
+    except InvalidInput as error:
+        print(f"lejon: the profile does not fit the device: {error.field}: {error.rule}", file=sys.stderr)
+        return NO_DEVICE
+    return 0 if ok else 1

@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import concurrent.futures
 import logging
-import math
 import threading
 import time
 from collections import deque
@@ -79,6 +78,9 @@ class BuildHatDevice:
     """Two motors of a Build HAT as one robot's wheels (a `WheelDevice`: one thread calls it; the
     library's callback thread feeds it positions)."""
 
+    limit_brakes = True
+    """It brakes a wheel at its limit itself, on (or timed between) the 10 ms position lines."""
+
     def __init__(
         self,
         profile: DriveParameters,
@@ -117,8 +119,6 @@ class BuildHatDevice:
         self._lags: deque[float] = deque(maxlen=8)
         """Arrival − grid time of the last pairs: all large, and the grid has moved."""
         """Arrival − report index × 10 ms of the recent pairs: their least is the HAT's grid."""
-        self._new_pair = threading.Condition(self._lock)
-        self._last_read = -math.inf
         self.reports = 0
         """Position lines received, both motors (200 a second when all is well)."""
         self._limits: list[int | None] = [None, None]
@@ -248,7 +248,6 @@ class BuildHatDevice:
                     at = now
                 self._pairs.append((at, left, right))
                 self._paired = [True, True]
-                self._new_pair.notify_all()
             previous = self._positions_before[wheel]
             self._positions_before[wheel] = (count, now)
             consecutive = previous is not None and now - previous[1] < 1.5 * REPORT_S
@@ -286,37 +285,24 @@ class BuildHatDevice:
         self._sent[wheel] = command
 
     def read(self) -> Reading:
-        """Both motors' counts of one report, every other report: the HAT's stream is the clock.
+        """Both motors' counts of the newest report, timed on the HAT's own clock; never waits.
 
         The HAT reports on its own 10 ms grid, but a line's arrival here is late by the wire and
         by however long the library's threads waited for the interpreter (on a busy host, lines
         come in bunches). So a pair's time is its place on the grid: its report's index × 10 ms
         from the grid's phase, the least (arrival − index × 10 ms) of the recent pairs, the least
-        delayed. A sample takes the newest pair once one is at least a time base (less half a
-        report) after the previous sample's, waiting for it up to one and a half reports: samples
-        lie a whole number of reports apart on the HAT's clock, a time base when all is well, not
-        where the host's clock happened to wake; a late host takes the fresher report (one longer
-        interval), and then stays in step with it. No serial round trip; `DeviceError` when the
-        stream has been silent for STREAM_TIMEOUT_REPORTS."""
-        time_base_s = self.profile.time_base_ms / 1000.0
+        delayed. Samples are then a whole number of reports apart (20 ms ± one report at a 20 ms
+        time base), where the HAT measured them, not where the host happened to wake. It never
+        blocks the bridge's worker (a command waits behind a read); `DeviceError` when the stream
+        has been silent for STREAM_TIMEOUT_REPORTS. No serial round trip."""
         with self._lock:
-            target = self._last_read + time_base_s - REPORT_S / 2
-            self._new_pair.wait_for(
-                lambda: bool(self._pairs) and self._pairs[-1][0] >= target, 1.5 * REPORT_S
-            )
             now = time.monotonic()
             if not self._pairs or now - self._pairs[-1][0] > STREAM_TIMEOUT_REPORTS * REPORT_S:
                 silent = f"for {now - self._pairs[-1][0]:.2f} s" if self._pairs else "yet"
                 raise DeviceError(
                     f"no position lines from the Build HAT {silent}: is it powered and on the header?"
                 )
-            pick = self._pairs[-1]
-            if pick[0] < target:  # none new within a report and a half: a gap, never a repeat
-                raise DeviceError(
-                    f"no new position line from the Build HAT within {1.5 * REPORT_S * 1000:.0f} ms"
-                )
-            self._last_read = pick[0]
-        at, left, right = pick
+            at, left, right = self._pairs[-1]
         return Reading(left, right, at, time.time() * 1000.0 - (now - at) * 1000.0)
 
     def latest(self) -> Reading:
