@@ -76,7 +76,8 @@ def fake_process(latency: str) -> tuple[subprocess.Popen[str], str, str]:
 async def cycle(seconds: float) -> None:
     print(f"load {load()}")
     print(
-        "transport  latency    tb ms  read med/p99  writes med/p99  cycle med/p99 ms  CPU ms/cycle  dropped  writes/cycle"
+        "transport  latency    tb ms  read med/p99  writes med/p99  cycle med/p99 ms  "
+        "CPU ms/cycle  dropped  writes/cycle"
     )
     for latency, link, base in [("usb", "socket", 50), ("usb", "devfile", 50), ("bluetooth", "devfile", 100),
                                 ("bluetooth", "devfile", 150), ("bluetooth", "devfile", 200)]:  # fmt: skip
@@ -112,10 +113,12 @@ async def cycle(seconds: float) -> None:
             writes = [1000 * a for a in applies[-cycles:]]
             whole = [r + w for r, w in zip(reads, writes, strict=False)]
             wpc = device.writes / max(1, device.reads)
-            print(f"{link:9}  {latency:9}  {base:5}  {statistics.median(reads):5.1f}/{pct(reads, 0.99):5.1f}  "
-                  f"{statistics.median(writes):6.1f}/{pct(writes, 0.99):5.1f}  {statistics.median(whole):7.1f}/"
-                  f"{pct(whole, 0.99):6.1f}    {1000 * cpu / max(1, cycles):8.2f}  {dropped:3d} of {cycles + dropped:4d}"
-                  f"  {wpc:5.2f}")  # fmt: skip
+            print(
+                f"{link:9}  {latency:9}  {base:5}  {statistics.median(reads):5.1f}/{pct(reads, 0.99):5.1f}  "
+                f"{statistics.median(writes):6.1f}/{pct(writes, 0.99):5.1f}  "
+                f"{statistics.median(whole):7.1f}/{pct(whole, 0.99):6.1f}    "
+                f"{1000 * cpu / max(1, cycles):8.2f}  {dropped:3d} of {cycles + dropped:4d}  {wpc:5.2f}"
+            )
             await bridge.shutdown("bench over")
             await bus.close()
         finally:
@@ -171,7 +174,8 @@ async def accuracy(latency: str, seeds: int) -> None:
         bridged = statistics.mean(errors)
         unit = "cm" if row.figure == "translate" else "°"
         print(
-            f"{row.figure:9} {row.size:5.0f}   {inside:7.2f} {unit:2}   {bridged:7.2f} {unit:2}   {bridged / max(inside, 1e-9):8.2f}"
+            f"{row.figure:9} {row.size:5.0f}   {inside:7.2f} {unit:2}   {bridged:7.2f} {unit:2}   "
+            f"{bridged / max(inside, 1e-9):8.2f}"
         )
 
 
@@ -196,8 +200,9 @@ def stop(latency: str) -> None:
                 if state.returncode == 0 and "rcx alive" in state.stdout:
                     break
                 time.sleep(0.5)
-            sender = subprocess.Popen([*LEJON, "send", "translate", "400", "--power", "100", "--robot", "stop",
-                                       "--connect", zenoh], stdout=subprocess.DEVNULL)  # fmt: skip
+            send = [*LEJON, "send", "translate", "400", "--power", "100", "--robot", "stop"]
+            send += ["--connect", zenoh]
+            sender = subprocess.Popen(send, stdout=subprocess.DEVNULL)
             _, before = brick.true_pose()
             deadline = time.monotonic() + 15
             while time.monotonic() < deadline:  # until at full speed: 10 cm in 0.25 s
