@@ -42,6 +42,8 @@ COMMANDS: dict[str, str] = {
     "fit": "fit",
     "umbmark": "umbmark",
     "journal": "journal",
+    "hardware": "hardware",
+    "fake-device": "fake_device",
 }
 """Each command → its module under services.cli, which has `register(subparsers)`; a sub-parser
 sets `func(args) -> exit code`. `control` serves the four requests without an argument."""

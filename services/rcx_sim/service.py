@@ -63,6 +63,7 @@ class RcxSimService:
         lockstep_timeout_s: float = LOCKSTEP_TIMEOUT_S,
         phase_s: float = 0.0,
         stream: int = 0,
+        deadman_time_bases: int = DEADMAN_TIME_BASES,
     ) -> None:
         self.bus = bus
         self.keys = keys
@@ -72,6 +73,7 @@ class RcxSimService:
         self.core = RcxSimCore(profile, seed=seed, noise=noise, epoch=epoch, stream=stream)
         """A fresh boot epoch per start: a steerer tells a restarted simulator from stale samples."""
         self.lockstep_timeout_s = lockstep_timeout_s
+        self.deadman_time_bases = deadman_time_bases
         self.time_base_s = profile.time_base_ms / 1000.0
         self.phase_s = phase_s
         """realtime: the clock's first step comes this much later than one time base (a fleet
@@ -173,8 +175,8 @@ class RcxSimService:
                 command, silent, armed = latest, 0, True
             else:
                 silent += 1
-                if armed and silent == DEADMAN_TIME_BASES:
-                    reason = f"no motor command for {DEADMAN_TIME_BASES} time base(s): motors braked"
+                if armed and silent == self.deadman_time_bases:
+                    reason = f"no motor command for {self.deadman_time_bases} time base(s): motors braked"
                     log.warning("deadman: %s", reason)
                     command = MotorCommand(command.seq, _STOP, idle=True)
                     self._event("deadman", reason)
