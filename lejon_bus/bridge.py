@@ -475,6 +475,28 @@ class Bus:
 
         return self._queryable(key, answer)
 
+    def serve_keyed(
+        self,
+        key: str,
+        request_type: Any,
+        handler: Callable[[str, Any], Any | Awaitable[Any]],
+        on_invalid: Callable[[InvalidInput], Any],
+    ) -> Subscription[zenoh.Query]:
+        """As `serve`, for a key with a wildcard: `handler(query_key, request)`, e.g. the identity of
+        `drive/submit/<client>` (the router's access control decides who may query which key)."""
+
+        async def answer(query: zenoh.Query) -> Any:
+            payload = b"" if query.payload is None else query.payload.to_bytes()
+            try:
+                request = decode(payload, request_type)
+            except InvalidInput as error:
+                log.info("refused request on %s: %s: %s", query.key_expr, error.field, error.rule)
+                return on_invalid(error)
+            result = handler(str(query.key_expr), request)
+            return await result if isinstance(result, Awaitable) else result
+
+        return self._queryable(key, answer)
+
     def serve_empty(self, key: str, handler: Callable[[], Any]) -> Subscription[zenoh.Query]:
         """Answer queries without payload (e.g. `drive/state`) with `handler()`."""
 

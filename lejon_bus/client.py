@@ -22,9 +22,13 @@ from __future__ import annotations
 
 import asyncio
 import collections
+import contextlib
+import getpass
 import itertools
 import json
 import logging
+import os
+import re
 import socket
 from collections.abc import AsyncIterator, Sequence
 from typing import Any
@@ -35,9 +39,21 @@ import zenoh
 from lejon_bus.bridge import Bus, ErrorReply, NoReply, PresenceChange, Raw, Subscription
 from lejon_bus.codec import decode
 from lejon_bus.errors import InvalidInput
-from lejon_bus.keys import Keys
+from lejon_bus.keys import Keys, check_client
 from lejon_bus.navigation import Frame
 from lejon_bus.session import BusOptions, make_config
+from schemas.clients import (
+    Lease,
+    LeaseAcquire,
+    LeaseEvent,
+    LeaseKeepAlive,
+    LeaseRequest,
+    LeaseReturn,
+    LeaseState,
+    LeaseStatus,
+    LeaseTake,
+    OnLapse,
+)
 from schemas.drive import (
     STATE_PAGE,
     TERMINAL_EVENTS,
@@ -61,6 +77,8 @@ from schemas.drive import (
     SubmitPath,
     SubmitReply,
 )
+from schemas.drive import LeaseReply as LeaseReplyType
+from schemas.estop import EStopCheckIn, EStopEvent
 from schemas.figures import Figure
 from schemas.rcx import TruthPose
 
@@ -87,6 +105,10 @@ class Refused(ClientError):
         self.rule = rule
 
 
+class Leased(Refused):
+    """Another client holds the robot's lease: the rule says who and until when."""
+
+
 class NoDaemon(ClientError):
     """No daemon could be reached, or none answered within the timeout."""
 
@@ -94,6 +116,25 @@ class NoDaemon(ClientError):
 class LoginRefused(ClientError):
     """Something listens at the endpoint but refused the session: wrong user or password, TLS
     settings that do not match, or not a zenoh router (zenoh says only "unable to connect")."""
+
+
+def default_identity(options: BusOptions | None = None) -> str:
+    """Who this client is when it does not say (`--as`): `LEJON_CLIENT`, else the zenoh user of a
+    config that logs in (behind the secure router the identity is the user's), else user@host."""
+    named = os.environ.get("LEJON_CLIENT")
+    if named:
+        return named
+    if options is not None and (options.config_file is not None or options.extra):
+        with contextlib.suppress(zenoh.ZError, ValueError, InvalidInput):
+            user = json.loads(make_config(options).get_json("transport/auth/usrpwd/user"))
+            if isinstance(user, str) and user:
+                return user
+    try:
+        user = getpass.getuser()
+    except (KeyError, OSError):
+        user = "user"
+    raw = f"{user}@{socket.gethostname().split('.')[0]}"
+    return re.sub(r"[^A-Za-z0-9_.@-]", "-", raw).lstrip("@")[:64] or "user"
 
 
 class EventsLost(ClientError):
@@ -196,10 +237,14 @@ class LejonClient:
         *,
         timeout: float = DEFAULT_TIMEOUT_S,
         bus: Bus | None = None,
+        client: str | None = None,
     ) -> None:
-        """`bus`: join an already open bus (it stays open when the client closes)."""
+        """`bus`: join an already open bus (it stays open when the client closes); `client`: who
+        asks (default: `default_identity`); every request goes on that client's own keys."""
         self.keys = Keys(robot)
         self.options = options or BusOptions.for_client()
+        self.client = client if client is not None else default_identity(self.options)
+        check_client(self.client)
         self.timeout = timeout
         self._bus = bus
         self._own_bus = bus is None
@@ -259,8 +304,8 @@ class LejonClient:
         elif command_id not in self._handles:
             self._held.setdefault(command_id, [])
         try:
-            request = SubmitPath(list(figures), command_id, frame=frame)
-            reply = await self._query(self.keys.submit, request, SubmitReply)
+            request = SubmitPath(list(figures), command_id, frame=frame, client=self.client)
+            reply = await self._query(self.keys.submit_as(self.client), request, SubmitReply)
         except BaseException:
             self._submitted(token, command_id, None)
             raise
@@ -268,7 +313,7 @@ class LejonClient:
             token, command_id, None if isinstance(reply, Rejected) else reply.command_id
         )
         if isinstance(reply, Rejected):
-            raise Refused(reply.field, reply.rule)
+            raise _refused(reply)
         handle = self._handles.get(reply.command_id)
         if handle is None:  # a retry of a path submitted by this client keeps its handle
             handle = self._handles[reply.command_id] = PathHandle(reply)
@@ -293,21 +338,92 @@ class LejonClient:
     # -- control --------------------------------------------------------------------------------------
 
     async def pause(self) -> Done:
-        return await self._control(Pause())
+        """Pause the running figure (this client's own, or anyone's with the lease or as supervisor)."""
+        return await self._control(Pause(self.client))
 
     async def resume(self) -> Done:
-        return await self._control(Resume())
+        """Resume the paused figure; after an e-stop, once every endpoint has released it."""
+        return await self._control(Resume(self.client))
 
     async def cancel(self, command_id: str | None = None, *, all: bool = False) -> Done:
-        """Cancel one path (running or queued) by id, or with all=True every path."""
-        return await self._control(Cancel(command_id, all))
+        """Cancel one path (running or queued) by id, or with all=True every path of this client
+        (everybody's with the lease or as supervisor)."""
+        return await self._control(Cancel(command_id, all, self.client))
 
     async def clear(self) -> Done:
-        """Drop every queued path that has not started."""
-        return await self._control(Clear())
+        """Drop this client's queued paths that have not started (everybody's with the lease)."""
+        return await self._control(Clear(self.client))
 
     async def reset_pose(self) -> Done:
-        return await self._control(ResetPose())
+        return await self._control(ResetPose(self.client))
+
+    # -- the lease --------------------------------------------------------------------------------
+
+    async def acquire_lease(self, ttl_s: float = 10.0, on_lapse: OnLapse = "stop") -> Lease:
+        """The exclusive right to submit and control, until `ttl_s` after the last keep-alive;
+        Leased (who holds it, until when) when another client holds it."""
+        return await self._lease_request(LeaseAcquire(ttl_s, on_lapse, self.client))
+
+    async def take_lease(self, ttl_s: float = 10.0, on_lapse: OnLapse = "stop") -> Lease:
+        """A supervisor takes the lease from its holder, who is told (LeaseEvent `taken`)."""
+        return await self._lease_request(LeaseTake(ttl_s, on_lapse, self.client))
+
+    async def keep_lease(self) -> Lease:
+        return await self._lease_request(LeaseKeepAlive(self.client))
+
+    async def return_lease(self) -> None:
+        await self._lease_request(LeaseReturn(self.client), held=False)
+
+    async def lease_status(self) -> Lease | None:
+        """Who holds the lease now (None: nobody)."""
+        reply = await self._query(self.keys.lease_as(self.client), LeaseStatus(self.client), LeaseReplyType)
+        if isinstance(reply, Rejected):
+            raise _refused(reply)
+        assert isinstance(reply, LeaseState)
+        return reply.lease
+
+    @contextlib.asynccontextmanager
+    async def lease(self, ttl_s: float = 10.0, on_lapse: OnLapse = "stop") -> AsyncIterator[Lease]:
+        """Acquire the lease, keep it alive (three times per `ttl_s`) and return it on the way out."""
+        lease = await self.acquire_lease(ttl_s, on_lapse)
+
+        async def keep() -> None:
+            while True:
+                await asyncio.sleep(ttl_s / 3)
+                try:
+                    await self.keep_lease()
+                except Refused as error:  # taken or lapsed: nothing left to keep
+                    log.warning("lease lost: %s", error.rule)
+                    return
+
+        task = self.bus.spawn(keep(), f"lease keep-alive of {self.client}")
+        try:
+            yield lease
+        finally:
+            task.cancel()
+            with contextlib.suppress(ClientError):
+                await self.return_lease()
+
+    def lease_events(self) -> Subscription[LeaseEvent]:
+        """The lease's events from now on (`taken` tells the displaced holder)."""
+        return self._track(self.bus.subscribe(self.keys.lease_event, LeaseEvent))
+
+    def estop_events(self) -> Subscription[EStopEvent]:
+        """What the steerer and the RCX did on an e-stop (stopped, released, resumed)."""
+        return self._track(self.bus.subscribe(self.keys.estop_events, EStopEvent))
+
+    def estop(self, timeout_s: float = 1.0, *, stop_on_exit: bool = True) -> EStopEndpoint:
+        """An e-stop endpoint of this client (`async with client.estop() as stop: stop.press()`)."""
+        return EStopEndpoint(self.bus, self.keys, self.client, timeout_s, stop_on_exit=stop_on_exit)
+
+    async def _lease_request(self, request: LeaseRequest, held: bool = True) -> Lease:
+        reply = await self._query(self.keys.lease_as(self.client), request, LeaseReplyType)
+        if isinstance(reply, Rejected):
+            raise _refused(reply)
+        assert isinstance(reply, LeaseState)
+        if held and reply.lease is None:
+            raise ClientError("the drive-model answered without a lease")
+        return reply.lease if reply.lease is not None else Lease("", 0.0, "")
 
     async def state(self, offset: int = 0, limit: int = STATE_PAGE) -> DriveState:
         """The state and one page of the queue: `limit` queued paths from `offset`; InvalidInput
@@ -389,9 +505,9 @@ class LejonClient:
                     handle._fail(gone)
 
     async def _control(self, request: ControlRequest) -> Done:
-        reply = await self._query(self.keys.control, request, ControlReply)
+        reply = await self._query(self.keys.control_as(self.client), request, ControlReply)
         if isinstance(reply, Rejected):
-            raise Refused(reply.field, reply.rule)
+            raise _refused(reply)
         assert isinstance(reply, Done)
         return reply
 
@@ -405,6 +521,67 @@ class LejonClient:
             ) from error
         except ErrorReply as error:
             raise ClientError(str(error)) from error
+
+
+def _refused(reply: Rejected) -> Refused:
+    if reply.field == "lease":
+        return Leased(reply.field, reply.rule)
+    return Refused(reply.field, reply.rule)
+
+
+class EStopEndpoint:
+    """An e-stop endpoint: it checks in four times per `timeout_s` on `estop/endpoint/<client>`; the
+    steerer and the RCX stop the robot when it presses, or when a check-in is missed (this process
+    hangs, its network goes). Used as an async context manager; on the way out it presses and
+    leaves (`stop_on_exit`), or just leaves. A stop ends only when released here and resumed."""
+
+    def __init__(
+        self, bus: Bus, keys: Keys, client: str, timeout_s: float = 1.0, *, stop_on_exit: bool = True
+    ) -> None:
+        self.bus = bus
+        self.keys = keys
+        self.client = client
+        self.timeout_s = timeout_s
+        self.stop_on_exit = stop_on_exit
+        self.pressed = False
+        self._task: asyncio.Task[None] | None = None
+        try:  # bad values are refused here, before anything is sent
+            msgspec.convert({"endpoint": client, "timeout_s": timeout_s}, EStopCheckIn)
+        except msgspec.ValidationError as error:
+            raise InvalidInput.from_msgspec(error) from error
+
+    def check_in(self, *, leave: bool = False) -> None:
+        message = EStopCheckIn(self.client, self.timeout_s, self.pressed, leave)
+        self.bus.publish(self.keys.estop_endpoint(self.client), message)
+
+    def press(self) -> None:
+        """Stop the robot now (the steerer and the RCX brake within one time base)."""
+        self.pressed = True
+        self.check_in()
+
+    def release(self) -> None:
+        """This endpoint no longer stops the robot; it moves again only after a resume."""
+        self.pressed = False
+        self.check_in()
+
+    async def __aenter__(self) -> EStopEndpoint:
+        self.check_in()
+
+        async def beat() -> None:
+            while True:
+                await asyncio.sleep(self.timeout_s / 4)
+                self.check_in()
+
+        self._task = self.bus.spawn(beat(), f"estop check-in of {self.client}")
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        if self._task is not None:
+            self._task.cancel()
+        if self.stop_on_exit:
+            self.pressed = True
+        with contextlib.suppress(Exception):
+            self.check_in(leave=True)
 
 
 async def _why_not(options: BusOptions, error: zenoh.ZError) -> ClientError:

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from lejon_bus.errors import InvalidInput
-from schemas import drive, rcx, steer
+from schemas import clients, drive, estop, rcx, steer
 
 PREFIX = "lejon"
 SERVICES = ("drive-model", "steerer", "rcx-sim")
@@ -75,6 +75,61 @@ KEY_SPECS: tuple[KeySpec, ...] = (
         schema="control-request",
         reply_schema="control-reply",
         doc="client → drive-model: pause, resume, cancel (id or all), clear, reset-pose",
+    ),
+    KeySpec(
+        "drive/submit/*",
+        "query",
+        drive.SubmitPath,
+        drive.SubmitReply,
+        schema="submit-path",
+        reply_schema="submit-reply",
+        doc="client → drive-model: queue a path as the client of the last chunk (the ACL: only that user)",
+    ),
+    KeySpec(
+        "drive/control/*",
+        "query",
+        drive.ControlRequest,
+        drive.ControlReply,
+        schema="control-request",
+        reply_schema="control-reply",
+        doc="client → drive-model: control as the client of the last chunk (own paths, or the lease)",
+    ),
+    KeySpec(
+        "lease/request/*",
+        "query",
+        clients.LeaseRequest,
+        drive.LeaseReply,
+        schema="lease-request",
+        reply_schema="lease-reply",
+        doc="client → drive-model: acquire, take, keep-alive, return or status of the robot's lease",
+    ),
+    KeySpec(
+        "lease/event",
+        "publish",
+        clients.LeaseEvent,
+        schema="lease-event",
+        doc="drive-model → clients: the lease was acquired, taken (the holder is told), returned, lapsed",
+    ),
+    KeySpec(
+        "estop/endpoint/*",
+        "publish",
+        estop.EStopCheckIn,
+        schema="estop-check-in",
+        doc="e-stop endpoint → steerer, rcx, drive-model: check-in within its timeout, press, release",
+    ),
+    KeySpec(
+        "estop/resume",
+        "publish",
+        estop.EStopResume,
+        schema="estop-resume",
+        doc="drive-model → steerer, rcx: a client resumed; the stop's latch clears if nobody presses",
+    ),
+    KeySpec(
+        "estop/event/*",
+        "publish",
+        estop.EStopEvent,
+        schema="estop-event",
+        doc="steerer, rcx → anyone: the e-stop took effect (stopped), was released or resumed",
     ),
     KeySpec(
         "drive/state",
@@ -183,6 +238,17 @@ def check_robot(robot: str) -> str:
     return robot
 
 
+_CLIENT = re.compile(r"^[A-Za-z0-9_.-][A-Za-z0-9_.@-]{0,63}$")
+
+
+def check_client(client: str) -> str:
+    """A client identity in a key is one key chunk that does not start with `@` (zenoh's verbatim
+    chunks), so that it cannot reach into another client's keys."""
+    if not _CLIENT.match(client):
+        raise InvalidInput("client", "must be 1-64 characters of A-Z a-z 0-9 _ . - @, not starting with @")
+    return client
+
+
 @dataclass(frozen=True)
 class Keys:
     """Every key of one robot."""
@@ -211,6 +277,38 @@ class Keys:
     @property
     def control(self) -> str:
         return self.key("drive/control")
+
+    def submit_as(self, client: str) -> str:
+        """`drive/submit/<client>`: the ACL grants each user only its own chunk."""
+        return self.key(f"drive/submit/{check_client(client)}")
+
+    def control_as(self, client: str) -> str:
+        return self.key(f"drive/control/{check_client(client)}")
+
+    def lease_as(self, client: str) -> str:
+        return self.key(f"lease/request/{check_client(client)}")
+
+    @property
+    def lease_event(self) -> str:
+        return self.key("lease/event")
+
+    def estop_endpoint(self, client: str) -> str:
+        return self.key(f"estop/endpoint/{check_client(client)}")
+
+    @property
+    def estop_endpoints(self) -> str:
+        return self.key("estop/endpoint/*")
+
+    @property
+    def estop_resume(self) -> str:
+        return self.key("estop/resume")
+
+    def estop_event(self, service: str) -> str:
+        return self.key(f"estop/event/{service}")
+
+    @property
+    def estop_events(self) -> str:
+        return self.key("estop/event/*")
 
     @property
     def state(self) -> str:

@@ -6,6 +6,7 @@ from typing import Annotated, Literal
 
 import msgspec
 
+from schemas.clients import ANONYMOUS, ClientId, Lease, LeaseState
 from schemas.common import NonNegativeFloat, NonNegativeInt, Pose
 from schemas.figures import Figure
 
@@ -24,6 +25,9 @@ class SubmitPath(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     composition of the commanded figures from the path's start), so the errors of one figure do
     not carry into the next; figure: each figure relative to where the previous one ended (the
     seed's rule, 1.3.3)."""
+    client: ClientId = ANONYMOUS
+    """Who submits it (`--as`, `LEJON_CLIENT`, user@host); on `drive/submit/<client>` it is that
+    key's chunk (or empty)."""
 
 
 class Accepted(
@@ -56,11 +60,15 @@ SubmitReply = Accepted | Rejected
 
 
 class Pause(msgspec.Struct, frozen=True, tag="pause", tag_field="type", forbid_unknown_fields=True):
-    pass
+    """Pause the running figure: the caller's own, or anyone's with the lease or as supervisor."""
+
+    client: ClientId = ANONYMOUS
 
 
 class Resume(msgspec.Struct, frozen=True, tag="resume", tag_field="type", forbid_unknown_fields=True):
-    pass
+    """Resume the paused figure (as pause); after an e-stop, once every endpoint released it."""
+
+    client: ClientId = ANONYMOUS
 
 
 class Cancel(msgspec.Struct, frozen=True, tag="cancel", tag_field="type", forbid_unknown_fields=True):
@@ -68,6 +76,8 @@ class Cancel(msgspec.Struct, frozen=True, tag="cancel", tag_field="type", forbid
 
     command_id: CommandId | None = None
     all: bool = False
+    """Every path of the caller (of everybody: with the lease, or as supervisor)."""
+    client: ClientId = ANONYMOUS
 
     def __post_init__(self) -> None:
         if (self.command_id is None) == (not self.all):
@@ -75,11 +85,16 @@ class Cancel(msgspec.Struct, frozen=True, tag="cancel", tag_field="type", forbid
 
 
 class Clear(msgspec.Struct, frozen=True, tag="clear", tag_field="type", forbid_unknown_fields=True):
-    """Drop every queued path that has not started; the running one goes on."""
+    """Drop every queued path of the caller (with the lease or as supervisor: everybody's) that
+    has not started; the running one goes on."""
+
+    client: ClientId = ANONYMOUS
 
 
 class ResetPose(msgspec.Struct, frozen=True, tag="reset-pose", tag_field="type", forbid_unknown_fields=True):
-    """Set the global pose back to (0, 0, 0)."""
+    """Set the global pose back to (0, 0, 0) (refused while another holds the lease)."""
+
+    client: ClientId = ANONYMOUS
 
 
 ControlRequest = Pause | Resume | Cancel | Clear | ResetPose
@@ -98,6 +113,8 @@ class CurrentFigure(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     command_id: str
     figure_index: NonNegativeInt
     figure: Figure
+    client: str = ANONYMOUS
+    """Who submitted the path."""
 
 
 STATE_PAGE = 10
@@ -120,6 +137,8 @@ class QueuedPath(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """The first `STATE_FIGURES` figures of the path."""
     figure_count: NonNegativeInt = 0
     """How many figures the path has."""
+    client: str = ANONYMOUS
+    """Who submitted the path."""
 
 
 class DriveState(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -147,6 +166,13 @@ class DriveState(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """Figures waiting: the queued paths' and the rest of the running path's (the queue limit)."""
     queue_limit: NonNegativeInt = 0
     """The most figures that may wait; a submit beyond is Rejected ("queue full")."""
+    lease: Lease | None = None
+    """Who holds the lease on the robot (None: nobody; anyone may queue)."""
+    estop: list[str] = []
+    """The e-stop endpoints that are pressed or silent: they stop the robot."""
+    stopped: bool = False
+    """An e-stop is in effect: motion is refused until every endpoint has released it and a
+    client resumes (it never ends by itself)."""
 
 
 class MotionReport(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -187,6 +213,8 @@ class MotionEvent(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     residual: Pose | None = None
     """`finished`: the odometric end pose against the commanded one, in the commanded end's
     frame (along, across, heading); when it is outside MoveMentor's tolerance the reason says so."""
+    client: str = ANONYMOUS
+    """Who submitted the path."""
 
 
 class StatusRequest(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -209,6 +237,12 @@ class PathStatus(msgspec.Struct, frozen=True, tag="status", tag_field="type", fo
     """The terminal events so far, in figure order."""
     queue_position: NonNegativeInt | None = None
     """`queued`: how many paths run before it."""
+    client: str = ANONYMOUS
+    """Who submitted the path."""
 
 
 StatusReply = PathStatus | Rejected
+
+
+LeaseReply = LeaseState | Rejected
+"""The answer on `lease/request/<client>`: the lease after the request, or why not."""

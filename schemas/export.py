@@ -8,7 +8,7 @@ from typing import Any
 
 import msgspec
 
-from schemas import drive, figures, profile, rcx, steer
+from schemas import clients, drive, estop, figures, profile, rcx, steer
 
 JSON_DIR = Path(__file__).parent / "json"
 
@@ -25,6 +25,12 @@ MESSAGES: dict[str, Any] = {
     "status-reply": drive.StatusReply,
     "motion-report": drive.MotionReport,
     "motion-event": drive.MotionEvent,
+    "lease-request": clients.LeaseRequest,
+    "lease-reply": drive.LeaseReply,
+    "lease-event": clients.LeaseEvent,
+    "estop-check-in": estop.EStopCheckIn,
+    "estop-resume": estop.EStopResume,
+    "estop-event": estop.EStopEvent,
     "steer-command": steer.SteerCommand,
     "steer-odometry": steer.SteerOdometry,
     "steering-finished": steer.SteeringFinished,

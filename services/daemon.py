@@ -25,7 +25,7 @@ import asyncio
 import contextlib
 import dataclasses
 import logging
-from collections.abc import AsyncIterator, Iterable, Sequence
+from collections.abc import AsyncIterator, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -35,7 +35,9 @@ from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import SERVICES, Keys
 from lejon_bus.profile import load_profile
 from lejon_bus.session import BusOptions
+from schemas.clients import Role
 from schemas.profile import ControllerName, DriveParameters
+from services.drive_model.access import Roles
 from services.drive_model.core import QUEUE_LIMIT
 from services.drive_model.journal import Journal
 from services.drive_model.service import STALL_TIMEOUT_S, DriveModelService
@@ -124,6 +126,8 @@ class RobotOptions:
     """The drive-model's journal lives there (None: it keeps nothing across a restart)."""
     noise_stream: int = 0
     """The simulated robot's slip noise (RcxSimBatch `stream`): > 0 the same robots on new runs."""
+    roles: Mapping[str, Role] = field(default_factory=dict)
+    """Clients' roles in the drive-model's rules (the rest are operators): as in the router's ACL."""
 
 
 async def start_robot(
@@ -166,6 +170,7 @@ async def start_robot(
                     options.stall_timeout_s,
                     options.queue_limit,
                     running.journal,
+                    Roles(options.roles),
                 )
             service.start()
             running.services[name] = service
@@ -195,10 +200,19 @@ async def running_services(
     stall_timeout_s: float = STALL_TIMEOUT_S,
     queue_limit: int = QUEUE_LIMIT,
     state_dir: Path | None = None,
+    roles: Mapping[str, Role] | None = None,
 ) -> AsyncIterator[Running]:
     """Open a session, start the services, yield; on the way out stop them and close the session."""
     options = RobotOptions(
-        profile, services, mode, noise, controller, lockstep_timeout_s, id_prefix, stall_timeout_s
+        profile,
+        services,
+        mode,
+        noise,
+        controller,
+        lockstep_timeout_s,
+        id_prefix,
+        stall_timeout_s,
+        roles=dict(roles or {}),
     )
     async with running_fleet([robot], options, seed, bus) as fleet:
         yield fleet.robots[0]

@@ -24,9 +24,11 @@ def test_figures_on_the_wire_are_tagged_by_type() -> None:
         b'{"figures":[{"type":"translate","distance_cm":100.0,"power":null,"correct":null},'
         b'{"type":"rotate","angle_deg":90.0,"power":3,"correct":null},'
         b'{"type":"curve","radius_cm":50.0,"angle_deg":90.0,"power":null,"correct":null}],'
-        b'"command_id":"a-1","frame":"path"}'
+        b'"command_id":"a-1","frame":"path","client":""}'
     )
     assert msgspec.json.decode(wire, type=SubmitPath) == path
+    older = wire.replace(b',"client":""', b"")  # a client from before identities: anonymous
+    assert msgspec.json.decode(older, type=SubmitPath) == path
 
 
 def test_control_requests() -> None:

@@ -3,7 +3,8 @@
 Built on `lejon_bus.client`. Exit codes: 0 done (with `--wait`: every figure finished), 1 a figure
 ended cancelled or failed (`status`: or the id is unknown; any command: the daemon answered with
 an error), 2 refused (the field and the rule on stderr), 3 no daemon reachable, 4 the router refused
-this client's session (user, password or TLS settings).
+this client's session (user, password or TLS settings), 6 refused because another client holds the
+robot's lease (who and until when on stderr).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import msgspec
 from lejon_bus.client import (
     DEFAULT_TIMEOUT_S,
     ClientError,
+    Leased,
     LejonClient,
     LoginRefused,
     NoDaemon,
@@ -38,6 +40,8 @@ from schemas.figures import Figure
 from services.cli.inspect import add_figure_arguments, figure_from_args
 
 EXIT_OK, EXIT_NOT_FINISHED, EXIT_REFUSED, EXIT_NO_DAEMON, EXIT_LOGIN_REFUSED = 0, 1, 2, 3, 4
+EXIT_LEASED = 6
+"""Another client holds the lease (ExitCode.LEASED; 5 is a journal that cannot be used)."""
 
 Command = Callable[[LejonClient, argparse.Namespace], Awaitable[int]]
 
@@ -95,9 +99,21 @@ def _command(
     p.add_argument(
         "--timeout", type=float, default=DEFAULT_TIMEOUT_S, metavar="S", help="reply timeout in seconds"
     )
+    add_identity_argument(p)
     add_bus_arguments(p, "client")
     p.set_defaults(func=lambda args: _run(run, args))
     return p
+
+
+def add_identity_argument(p: argparse.ArgumentParser) -> None:
+    """`--as NAME`: who asks (default $LEJON_CLIENT, the zenoh user of a login, or user@host)."""
+    p.add_argument(
+        "--as",
+        dest="as_client",
+        default=None,
+        metavar="NAME",
+        help="act as this client (default $LEJON_CLIENT, the router login's user, or user@host)",
+    )
 
 
 def _add_wait_arguments(p: argparse.ArgumentParser) -> None:
@@ -117,12 +133,15 @@ def _run(command: Command, args: argparse.Namespace) -> int:
         if task is not None and threading.current_thread() is threading.main_thread():
             asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, task.cancel)
         async with LejonClient(
-            args.robot, BusOptions.from_args(args, "client"), timeout=args.timeout
+            args.robot, BusOptions.from_args(args, "client"), timeout=args.timeout, client=args.as_client
         ) as client:
             return await command(client, args)
 
     try:
         return asyncio.run(main())
+    except Leased as error:
+        print(f"lejon: refused {error.field}: {error.rule}", file=sys.stderr)
+        return EXIT_LEASED
     except Refused as error:
         print(f"lejon: refused {error.field}: {error.rule}", file=sys.stderr)
         return EXIT_REFUSED
@@ -246,7 +265,10 @@ def state_text(state: DriveState) -> str:
     lines = [f"state    {state.state}  ({presence})"]
     if state.current is not None:
         current = state.current
-        lines.append(f"current  {current.command_id} #{current.figure_index} {figure_text(current.figure)}")
+        by = f"  by {current.client}" if current.client else ""
+        lines.append(
+            f"current  {current.command_id} #{current.figure_index} {figure_text(current.figure)}{by}"
+        )
     if state.queued_paths:
         last = state.queue_offset + len(state.queue)
         lines.append(
@@ -255,12 +277,24 @@ def state_text(state: DriveState) -> str:
         )
     for path in state.queue:
         more = f", ... ({path.figure_count} figures)" if path.figure_count > len(path.figures) else ""
-        lines.append(f"queued   {path.command_id}: {', '.join(figure_text(f) for f in path.figures)}{more}")
+        by = f"  by {path.client}" if path.client else ""
+        lines.append(
+            f"queued   {path.command_id}: {', '.join(figure_text(f) for f in path.figures)}{more}{by}"
+        )
     doubt = ""
     if state.pose_uncertain:
         bound = f" by up to {state.pose_uncertainty_cm:.1f} cm" if state.pose_uncertainty_cm else ""
         doubt = f"  uncertain{bound} (reset-pose once measured)"
     lines.append(f"pose     {pose_text(state.pose)}  (local {pose_text(state.local_pose)}){doubt}")
+    if state.lease is not None:
+        lease = state.lease
+        lines.append(
+            f"lease    held by {lease.holder or 'an anonymous client'} until {lease.until} "
+            f"({lease.expires_in_s:.1f} s more; on lapse: {lease.on_lapse})"
+        )
+    if state.stopped:
+        held = f"held by {', '.join(state.estop)}" if state.estop else "released: a resume lets it move"
+        lines.append(f"e-stop   STOPPED ({held})")
     return "\n".join(lines)
 
 
@@ -305,7 +339,8 @@ def event_line(message: MotionEvent | MotionReport, as_json: bool) -> str:
             f"global {pose_text(m.global_pose)}  lateral {m.lateral_error_cm:+.2f} cm"
         )
     reason = f"  ({message.reason})" if message.reason else ""
+    by = f"  by {message.client}" if message.client else ""
     return (
         f"{message.kind:9} {message.command_id} #{message.figure_index}  "
-        f"local {pose_text(message.pose)}  global {pose_text(message.global_pose)}{reason}"
+        f"local {pose_text(message.pose)}  global {pose_text(message.global_pose)}{by}{reason}"
     )

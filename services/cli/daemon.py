@@ -21,8 +21,9 @@ from typing import get_args
 import zenoh
 
 from lejon_bus.errors import InvalidInput
-from lejon_bus.keys import SERVICES
+from lejon_bus.keys import SERVICES, check_client
 from lejon_bus.session import BusOptions, add_bus_arguments
+from schemas.clients import Role
 from schemas.profile import ControllerName
 from services.daemon import STOP_REASON, RobotOptions, parse_robots, parse_services, running_fleet
 from services.drive_model.core import QUEUE_LIMIT
@@ -79,6 +80,14 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         metavar="N",
         help=f"figures that may wait before a submit is refused (default {QUEUE_LIMIT})",
     )
+    p.add_argument(
+        "--role",
+        action="append",
+        default=[],
+        metavar="CLIENT=ROLE",
+        help="a client's role: observer, operator or supervisor (repeatable; others are operators); "
+        "behind the secure router give the roles of its ACL",
+    )
     p.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
     add_bus_arguments(p, "daemon")
     p.set_defaults(func=run)
@@ -94,7 +103,20 @@ def run(args: argparse.Namespace) -> int:
     if args.noise_stream < 0:
         raise InvalidInput("noise-stream", f"must be 0 or more, got {args.noise_stream}")
     args.robots = parse_robots(args.robots) if args.robots is not None else (args.robot,)
+    args.roles = parse_roles(args.role)
     return asyncio.run(_serve(args))
+
+
+def parse_roles(entries: list[str]) -> dict[str, Role]:
+    """`alice=supervisor` → {"alice": "supervisor"}; a bad name or role is refused by name."""
+    roles: dict[str, Role] = {}
+    for entry in entries:
+        client, _, role = entry.partition("=")
+        check_client(client)
+        if role not in get_args(Role):
+            raise InvalidInput("role", f"{entry!r}: the role must be one of {', '.join(get_args(Role))}")
+        roles[client] = role  # type: ignore[assignment]
+    return roles
 
 
 async def _serve(args: argparse.Namespace) -> int:
@@ -114,6 +136,7 @@ async def _serve(args: argparse.Namespace) -> int:
             queue_limit=args.queue_limit,
             state_dir=args.state_dir or default_state_dir(),
             noise_stream=args.noise_stream,
+            roles=args.roles,
         )
         context = running_fleet(args.robots, options, args.seed, BusOptions.from_args(args, "daemon"))
         fleet = await stack.enter_async_context(context)

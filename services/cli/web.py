@@ -16,9 +16,11 @@ import sys
 import zenoh
 
 from lejon_bus.bridge import Bus
+from lejon_bus.client import default_identity
 from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import check_robot
 from lejon_bus.session import BusOptions, add_bus_arguments
+from services.cli.client import add_identity_argument
 from services.web.server import WebServer, is_loopback
 
 DEFAULT_LISTEN = "127.0.0.1:8080"
@@ -42,6 +44,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         default=os.environ.get(TOKEN_ENV),
         help=f"the controls require it (?token=... or header X-Lejon-Token); default ${TOKEN_ENV}",
     )
+    p.add_argument(
+        "--insecure",
+        action="store_true",
+        help="listen beyond loopback without --token: anyone who reaches the address may drive",
+    )
+    add_identity_argument(p)
     p.add_argument("--timeout", type=float, default=2.0, metavar="S", help="reply timeout of a query")
     p.add_argument("--log-level", default="WARNING", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
     add_bus_arguments(p, "client", listen_flag="--zenoh-listen")
@@ -73,8 +81,14 @@ def run(args: argparse.Namespace) -> int:
     if args.token is not None and not args.token:
         raise InvalidInput("token", "must not be empty")
     if not is_loopback(host) and args.token is None:
+        if not args.insecure:
+            raise InvalidInput(
+                "token",
+                f"required to listen on {host} beyond loopback (--token or ${TOKEN_ENV}), or say "
+                "--insecure to let anyone who reaches this address drive the robots",
+            )
         print(
-            f"lejon web: warning: listening on {host} beyond loopback without --token: "
+            f"lejon web: warning: listening on {host} beyond loopback without --token (--insecure): "
             "anyone who reaches this address can drive the robots",
             file=sys.stderr,
         )
@@ -98,8 +112,14 @@ async def _serve(args: argparse.Namespace, host: str, port: int, robots: list[st
         )
         return 3
     async with bus:
+        client = args.as_client or default_identity(BusOptions.from_args(args, "client"))
         server = WebServer(
-            bus, robots, token=args.token, timeout=args.timeout, loopback_only=is_loopback(host)
+            bus,
+            robots,
+            token=args.token,
+            timeout=args.timeout,
+            loopback_only=is_loopback(host),
+            client=client,
         )
         try:
             bound_host, bound_port = await server.start(host, port)

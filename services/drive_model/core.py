@@ -118,6 +118,8 @@ class DriveModelCore:
         """How far the global pose may be off beyond odometry: the steerer was lost mid-figure."""
         self._restored = False
         """The global pose came from the journal after a restart: nobody knows what moved meanwhile."""
+        self.hold = False
+        """No figure starts (an e-stop is in effect, access.py): the queue waits until released."""
 
     # -- clients -------------------------------------------------------------------------------------
 
@@ -143,7 +145,7 @@ class DriveModelCore:
         command_id = request.command_id or self._new_id()
         ahead = len(self._queue) + (self._current is not None)
         accepted = Accepted(command_id, ahead, len(request.figures))
-        path = _Path(command_id, list(request.figures), accepted, frame=request.frame)
+        path = _Path(command_id, list(request.figures), accepted, frame=request.frame, client=request.client)
         self._known.add(path)
         self._queue.append(path)
         effects: list[Effect] = [self._event("accepted", command_id, 0, Pose())]
@@ -175,12 +177,14 @@ class DriveModelCore:
         current = None
         if self._current is not None and self._state is not State.IDLE:
             figure = self._current.figures[self._index]
-            current = CurrentFigure(self._current.command_id, self._index, figure)
+            current = CurrentFigure(self._current.command_id, self._index, figure, self._current.client)
         page = itertools.islice(self._queue, request.offset, request.offset + request.limit)
         return DriveState(
             state=_MOTION_STATE[self._state],
             current=current,
-            queue=[QueuedPath(p.command_id, p.figures[:STATE_FIGURES], len(p.figures)) for p in page],
+            queue=[
+                QueuedPath(p.command_id, p.figures[:STATE_FIGURES], len(p.figures), p.client) for p in page
+            ],
             pose=compose(self._base, self._local),
             local_pose=self._local,
             steerer_alive=self._steerer,
@@ -200,11 +204,11 @@ class DriveModelCore:
             return PathStatus(request.command_id, "unknown")
         count, outcome = len(path.figures), path.outcome()
         if path.ended:
-            return PathStatus(path.command_id, "ended", count, outcome)
+            return PathStatus(path.command_id, "ended", count, outcome, client=path.client)
         if path is self._current:
-            return PathStatus(path.command_id, "running", count, outcome)
+            return PathStatus(path.command_id, "running", count, outcome, client=path.client)
         position = next(i for i, p in enumerate(self._queue) if p is path) + (self._current is not None)
-        return PathStatus(path.command_id, "queued", count, outcome, position)
+        return PathStatus(path.command_id, "queued", count, outcome, position, path.client)
 
     # -- steerer ---------------------------------------------------------------------------------------
 
@@ -298,6 +302,25 @@ class DriveModelCore:
                     effects.append(self._event("failed", path.command_id, i, Pose(), RESTARTED))
         return effects
 
+    def release(self) -> list[Effect]:
+        """The e-stop was resumed: the queue may start again (access.py)."""
+        self.hold = False
+        return self._start_next()
+
+    def end_after_figure(self, command_id: str) -> None:
+        """The running path ends with its running figure: the rest is cancelled when it finishes."""
+        if self._current is not None and self._current.command_id == command_id:
+            self._current.end_after = self._index
+
+    @property
+    def running(self) -> _Path | None:
+        """The path whose figure runs (or starts next), None when nothing runs."""
+        return self._current
+
+    def queued(self) -> list[_Path]:
+        """The paths waiting, in order."""
+        return list(self._queue)
+
     def path(self, command_id: str) -> _Path | None:
         """The record of an accepted path (active, or ended and not yet forgotten)."""
         return self._known.get(command_id)
@@ -385,16 +408,21 @@ class DriveModelCore:
 
     def _start_next(self) -> list[Effect]:
         """IDLE → SETUP → MOVING for the next figure, when there is one and both services are alive."""
-        if self._state is not State.IDLE or self._closed or not (self._steerer and self._rcx):
+        if self._state is not State.IDLE or self._closed or self.hold or not (self._steerer and self._rcx):
             return []
+        truncated: list[Effect] = []
+        path = self._current
+        if path is not None and path.end_after is not None and self._index > path.end_after:
+            reason = "lease lapsed: the figure finished, the rest is cancelled"  # its holder chose `finish`
+            truncated = self._drop_current(self._index, reason)
         if self._current is None:
             if not self._queue:
-                return []
+                return truncated
             self._current, self._index = self._queue.popleft(), 0
             path = self._current
             path.navigator = PathNavigator(self.profile, path.figures, frame=path.frame)
         path, index = self._current, self._index
-        return [*self._setup_leg(path), self._event("started", path.command_id, index, Pose())]
+        return [*truncated, *self._setup_leg(path), self._event("started", path.command_id, index, Pose())]
 
     def _setup_leg(self, path: _Path) -> list[Effect]:
         """IDLE → SETUP → MOVING for the navigator's current leg of the running figure."""
@@ -497,7 +525,9 @@ class DriveModelCore:
     ) -> MotionEvent:
         """`global_pose` None: the base ⊕ `local` (a figure whose legs are composed passes it)."""
         where = compose(self._base, local) if global_pose is None else global_pose
-        event = MotionEvent(kind, command_id, index, local, where, reason, seq, corrections, residual)
+        path = self._known.get(command_id)
+        client = path.client if path is not None else ""
+        event = MotionEvent(kind, command_id, index, local, where, reason, seq, corrections, residual, client)
         self._known.record(event)  # the outcome outlives the event (history.py)
         return event
 

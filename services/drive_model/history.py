@@ -39,6 +39,10 @@ class PathRecord:
     """The running figure's legs so far, composed: its odometric pose relative to its start."""
     figure_time_base: int = 0
     """Time bases of the running figure's legs so far: a report counts from the figure's start."""
+    client: str = ""
+    """Who submitted it (SubmitPath.client): its events, state and status name them."""
+    end_after: int | None = None
+    """Its figures after this one are cancelled (a lapsed lease whose holder chose `finish`)."""
 
     @property
     def ended(self) -> bool:

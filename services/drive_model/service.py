@@ -15,13 +15,18 @@ from __future__ import annotations
 import asyncio
 import collections
 import logging
+import time
+from collections.abc import Sequence
 
 from lejon_bus.bridge import Bus, PresenceChange, Subscription
 from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import Keys
+from schemas.clients import LeaseEvent, LeaseRequest
 from schemas.drive import (
     ControlReply,
     ControlRequest,
+    DriveState,
+    LeaseReply,
     MotionEvent,
     MotionReport,
     Rejected,
@@ -30,17 +35,21 @@ from schemas.drive import (
     SubmitPath,
     SubmitReply,
 )
+from schemas.estop import EStopCheckIn, EStopResume
 from schemas.profile import ControllerName, DriveParameters
 from schemas.rcx import MotorCommand, SensorSample
 from schemas.steer import SteeringFinished, SteerOdometry, SteerSetup
+from services.drive_model.access import Access, AccessEffect, Roles
 from services.drive_model.coast import Coast
-from services.drive_model.core import QUEUE_LIMIT, DriveModelCore, Effect
+from services.drive_model.core import QUEUE_LIMIT, DriveModelCore
 from services.drive_model.journal import Journal
 from services.drive_model.stall import StallWatch
 
 log = logging.getLogger("lejon.drive-model")
 
 NAME = "drive-model"
+CLIENTS_PERIOD_S = 0.05
+"""How often leases and e-stop endpoints are looked at (a lapse is noticed this late at most)."""
 STALL_TIMEOUT_S = 2.0
 """A moving figure without odometry for this long fails (20 of DIDI's time bases)."""
 FLUSH_BATCH = 256
@@ -64,10 +73,14 @@ class DriveModelService:
         stall_timeout_s: float = STALL_TIMEOUT_S,
         queue_limit: int = QUEUE_LIMIT,
         journal: Journal | None = None,
+        roles: Roles | None = None,
     ) -> None:
         self.bus = bus
         self.keys = keys
         self.core = DriveModelCore(profile, controller, id_prefix, queue_limit)
+        self.access = Access(self.core, roles)
+        """Identities, roles, the lease and the e-stop in front of the core (access.py)."""
+        self._clients_task: asyncio.Task[None] | None = None
         self.journal = journal
         """None: nothing outlives the process (tests, `lejon demo`)."""
         self._stall = StallWatch(profile)
@@ -79,7 +92,7 @@ class DriveModelService:
         self._heard = 0.0
         """Loop time of the last odometry (or of the last moment nothing was moving)."""
         self._watchdog_task: asyncio.Task[None] | None = None
-        self._outbox: collections.deque[Effect] = collections.deque()
+        self._outbox: collections.deque[AccessEffect] = collections.deque()
         """Effects of a control request, published after its reply (`publish_after_reply`)."""
         self._flush_scheduled = False
 
@@ -93,7 +106,11 @@ class DriveModelService:
         bus, keys = self.bus, self.keys
         bus.serve(keys.submit, SubmitPath, self._submit, _rejected)
         bus.serve(keys.control, ControlRequest, self._control, _rejected)
-        bus.serve(keys.state, StateRequest, self.core.drive_state, _rejected, empty=StateRequest)
+        bus.serve_keyed(keys.key("drive/submit/*"), SubmitPath, self._submit_as, _rejected)
+        bus.serve_keyed(keys.key("drive/control/*"), ControlRequest, self._control_as, _rejected)
+        bus.serve_keyed(keys.key("lease/request/*"), LeaseRequest, self._lease_as, _rejected)
+        bus.handle(bus.subscribe(keys.estop_endpoints, EStopCheckIn), self._check_in, "drive-model estop")
+        bus.serve(keys.state, StateRequest, self._state, _rejected, empty=StateRequest)
         bus.serve(keys.status, StatusRequest, self.core.status, _rejected)
         bus.handle(bus.subscribe(keys.steer_odometry, SteerOdometry), self._odometry, "drive-model odometry")
         bus.handle(
@@ -114,9 +131,10 @@ class DriveModelService:
         bus.declare_token(keys.alive(NAME))
         self._heard = bus.loop.time()
         self._watchdog_task = bus.loop.create_task(self._watchdog(), name="drive-model watchdog")
+        self._clients_task = bus.loop.create_task(self._clients(), name="drive-model leases and e-stop")
         log.info("drive-model up for robot %s", keys.robot)
 
-    def publish(self, effects: list[Effect]) -> None:
+    def publish(self, effects: Sequence[AccessEffect]) -> None:
         """Publish at once, after whatever a control request left in the outbox: the bus sees the
         effects in the order the core made them. Journaled first: what is published is on disk."""
         self._journal(effects)
@@ -124,7 +142,7 @@ class DriveModelService:
             self._flush(len(self._outbox))
         self._send(effects)
 
-    def publish_after_reply(self, effects: list[Effect]) -> None:
+    def publish_after_reply(self, effects: Sequence[AccessEffect]) -> None:
         """Publish from the next loop turns, `FLUSH_BATCH` at a time: the reply goes first, so that
         a `cancel --all` or a `clear` of a full queue answers at once, and the loop stays free."""
         self._journal(effects, always=True)  # a reset-pose has no effect but changes the pose
@@ -133,7 +151,7 @@ class DriveModelService:
             self._flush_scheduled = True
             self.bus.loop.call_soon(self._flush, FLUSH_BATCH)
 
-    def _journal(self, effects: list[Effect], always: bool = False) -> None:
+    def _journal(self, effects: Sequence[AccessEffect], always: bool = False) -> None:
         if self.journal is None:
             return
         events = [e for e in effects if isinstance(e, MotionEvent)]
@@ -169,8 +187,16 @@ class DriveModelService:
             samples, self._samples = self._samples, None
             self.bus.spawn(samples.close(), "drive-model samples undeclared")
 
-    def _send(self, effects: list[Effect]) -> None:
+    def _send(self, effects: Sequence[AccessEffect]) -> None:
         for effect in effects:
+            if isinstance(effect, LeaseEvent):
+                log.info("lease %s: %s %s", effect.kind, effect.holder, effect.reason)
+                self.bus.publish(self.keys.lease_event, effect)
+                continue
+            if isinstance(effect, EStopResume):
+                log.info("e-stop resumed by %s", effect.by or "a client")
+                self.bus.publish(self.keys.estop_resume, effect)
+                continue
             if isinstance(effect, SteerSetup):
                 self._coast.cancel()  # a new figure: too late to account a lost one's coasting
             if isinstance(effect, MotionEvent):
@@ -187,15 +213,42 @@ class DriveModelService:
                 self.bus.publish(self.keys.steer_command, effect)
         self._follow_samples()
 
-    def _submit(self, request: SubmitPath) -> SubmitReply:
-        reply, effects = self.core.submit(request)
+    def _submit(self, request: SubmitPath, key_client: str | None = None) -> SubmitReply:
+        reply, effects = self.access.submit(request, key_client, time.time())
         self.publish(effects)
         return reply
 
-    def _control(self, request: ControlRequest) -> ControlReply:
-        reply, effects = self.core.control(request)
+    def _control(self, request: ControlRequest, key_client: str | None = None) -> ControlReply:
+        reply, effects = self.access.control(request, key_client, time.time())
         self.publish_after_reply(effects)
         return reply
+
+    def _submit_as(self, key: str, request: SubmitPath) -> SubmitReply:
+        return self._submit(request, key.rsplit("/", 1)[-1])
+
+    def _control_as(self, key: str, request: ControlRequest) -> ControlReply:
+        return self._control(request, key.rsplit("/", 1)[-1])
+
+    def _lease_as(self, key: str, request: LeaseRequest) -> LeaseReply:
+        reply, effects = self.access.lease(request, key.rsplit("/", 1)[-1], time.time())
+        self.publish(effects)
+        return reply
+
+    def _state(self, request: StateRequest) -> DriveState:
+        return self.access.drive_state(request, time.time())
+
+    def _check_in(self, message: EStopCheckIn) -> None:
+        self.publish(self.access.on_check_in(message, self.bus.loop.time()))
+
+    async def _clients(self) -> None:
+        """Lapse leases and notice silent e-stop endpoints (the steerer and the RCX brake on their
+        own; here the queue holds and the running figure pauses)."""
+        while True:
+            await asyncio.sleep(CLIENTS_PERIOD_S)
+            try:
+                self.publish(self.access.tick(time.time(), self.bus.loop.time()))
+            except Exception:  # the loop must outlive any one failure
+                log.exception("drive-model leases and e-stop")
 
     def _odometry(self, msg: SteerOdometry) -> None:
         self._heard = self.bus.loop.time()
@@ -241,4 +294,6 @@ class DriveModelService:
         """End the running figure with `cancelled` (and every queued one), stop the steerer."""
         if self._watchdog_task is not None:
             self._watchdog_task.cancel()
+        if self._clients_task is not None:
+            self._clients_task.cancel()
         self.publish(self.core.shutdown(reason))

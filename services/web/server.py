@@ -33,9 +33,10 @@ import msgspec
 from aiohttp import WSMsgType, web
 
 from lejon_bus.bridge import Bus, BusError, ErrorReply, NoReply, PresenceChange, Raw, Subscription
+from lejon_bus.client import default_identity
 from lejon_bus.codec import decode
 from lejon_bus.errors import InvalidInput
-from lejon_bus.keys import PREFIX, Delivery, Keys, check_robot
+from lejon_bus.keys import PREFIX, Delivery, Keys, check_client, check_robot
 from schemas.drive import (
     Accepted,
     ControlReply,
@@ -105,8 +106,14 @@ class WebServer:
         token: str | None = None,
         timeout: float = 2.0,
         loopback_only: bool = True,
+        client: str = "",
     ) -> None:
+        """`client`: who the page's requests come from (their keys `drive/submit/<client>`; behind
+        the secure router the server's zenoh user); "" the default identity."""
         self.bus = bus
+        self.client = check_client(client or default_identity())
+        self.robots = list(robots) if robots is not None else None
+        """The robots that may be controlled from the page (None: any robot)."""
         self.view = FleetView(robots)
         self.token = token
         self.timeout = timeout
@@ -266,8 +273,9 @@ class WebServer:
 
     async def _submit(self, request: web.Request) -> web.StreamResponse:
         async def send(robot: str, body: bytes) -> Any:
-            path = decode(body, SubmitPath)
-            reply = await self.bus.query(Keys(robot).submit, path, SubmitReply, timeout=self.timeout)
+            path = msgspec.structs.replace(decode(body, SubmitPath), client=self.client)
+            key = Keys(robot).submit_as(self.client)
+            reply = await self.bus.query(key, path, SubmitReply, timeout=self.timeout)
             if isinstance(reply, Accepted):
                 self.view.remember(reply.command_id, path.figures)
                 self.view.state_wanted.add(robot)
@@ -277,8 +285,9 @@ class WebServer:
 
     async def _control(self, request: web.Request) -> web.StreamResponse:
         async def send(robot: str, body: bytes) -> Any:
-            control = decode(body, ControlRequest)
-            reply = await self.bus.query(Keys(robot).control, control, ControlReply, timeout=self.timeout)
+            control = msgspec.structs.replace(decode(body, ControlRequest), client=self.client)
+            key = Keys(robot).control_as(self.client)
+            reply = await self.bus.query(key, control, ControlReply, timeout=self.timeout)
             self.view.state_wanted.add(robot)
             return reply
 
@@ -295,6 +304,9 @@ class WebServer:
             return _refused(415, "content-type", "must be application/json")
         try:
             robot = check_robot(request.match_info["robot"])
+            if self.robots is not None and robot not in self.robots:
+                shown = ", ".join(self.robots)
+                return _refused(403, "robot", f"{robot} is not one of this page's robots ({shown})")
             reply = await send(robot, await request.read())
         except InvalidInput as error:
             return _refused(400, error.field, error.rule)

@@ -25,6 +25,10 @@ def test_every_config_loads(name: str) -> None:
 # in tests/client/test_security.py.
 
 
-def test_users_example_holds_the_two_roles() -> None:
+def test_users_example_holds_every_subject_of_the_acl() -> None:
     lines = (DEPLOY / "zenoh" / "users.example.txt").read_text().split()
-    assert [re.split(":", line)[0] for line in lines] == ["robot", "operator"]
+    users = [re.split(":", line)[0] for line in lines]
+    assert users == ["robot", "operator", "alice", "bob", "teacher", "guest"]
+    acl = (DEPLOY / "zenoh" / "router-acl.json5").read_text()
+    for user in users:
+        assert f'usernames: ["{user}"]' in acl, user

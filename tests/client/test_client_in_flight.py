@@ -57,7 +57,12 @@ async def test_beyond_the_bound_a_lost_event_raises(endpoint: str, monkeypatch: 
             await release.wait()
             return Accepted("cmd-1", 0, 1)
 
-        fake.serve(keys.submit, SubmitPath, submit, lambda e: Rejected(e.field, e.rule))
+        fake.serve_keyed(
+            keys.key("drive/submit/*"),
+            SubmitPath,
+            lambda _, r: submit(r),
+            lambda e: Rejected(e.field, e.rule),
+        )
         async with LejonClient("didi", BusOptions.for_client(connect=(endpoint,)), timeout=WAIT_S) as client:
             pending = asyncio.create_task(client.submit([Rotate(90.0)]))
             for _ in range(1000):  # until the client has had to drop some (bounded; ~10 ms a turn)

@@ -1,4 +1,4 @@
-"""`lejon web` on the command line: its arguments, the warning beyond loopback, no bus."""
+"""`lejon web` on the command line: its arguments, the token beyond loopback, no bus."""
 
 from __future__ import annotations
 
@@ -34,13 +34,17 @@ def test_that_robots_are_key_chunks() -> None:
         assert error.value.field == field
 
 
-def test_that_listening_beyond_loopback_without_a_token_warns(
+def test_that_listening_beyond_loopback_needs_a_token_or_insecure(
     capsys: pytest.CaptureFixture[str], endpoint: str
 ) -> None:
-    """Nothing listens on `endpoint`: after the warning the bus cannot be joined (exit 3)."""
-    assert main(["web", "--listen", "0.0.0.0:0", "--connect", endpoint]) == 3
+    """Nothing listens on `endpoint`: without a token it refuses to start (exit 2, before joining the
+    bus); with --insecure it warns and then cannot join the bus (exit 3)."""
+    assert main(["web", "--listen", "0.0.0.0:0", "--connect", endpoint]) == 2
     err = capsys.readouterr().err
-    assert "warning: listening on 0.0.0.0 beyond loopback without --token" in err
+    assert "invalid token: required to listen on 0.0.0.0 beyond loopback" in err and "--insecure" in err
+    assert main(["web", "--listen", "0.0.0.0:0", "--insecure", "--connect", endpoint]) == 3
+    err = capsys.readouterr().err
+    assert "warning: listening on 0.0.0.0 beyond loopback without --token (--insecure)" in err
     assert "cannot join the bus" in err
     assert main(["web", "--listen", "0.0.0.0:0", "--token", "t", "--connect", endpoint]) == 3
     assert "warning" not in capsys.readouterr().err

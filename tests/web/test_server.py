@@ -127,7 +127,7 @@ async def test_that_behind_the_access_control_example_it_drives_with_the_operato
     try:
         robot = site.client("robot", "change-me-robot")
         async with running_services("didi", "didi", mode="lockstep", seed=7, bus=robot):
-            server = WebServer(await Bus.open(site.client()), ["didi"])
+            server = WebServer(await Bus.open(site.client()), ["didi"], client="operator")
             host, port = await server.start("127.0.0.1", 0)
             web = f"http://{host}:{port}"
             try:

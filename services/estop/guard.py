@@ -1,0 +1,63 @@
+"""The e-stop on the bus for one service: it follows `estop/endpoint/*` and `estop/resume` and
+says on `estop/event/<service>` when the stop takes effect, is released and is resumed.
+
+The service asks `stopped()` where it acts (the steerer on every sample, the RCX on every time
+base): so a press or a silent endpoint stops the motors within one time base, and does so
+without the drive-model (it is not in the way: the stop does not queue behind paths)."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+
+from lejon_bus.bridge import Bus
+from lejon_bus.keys import Keys
+from schemas.estop import EStopCheckIn, EStopEvent, EStopKind, EStopResume
+from services.estop.core import EStopCore
+
+log = logging.getLogger("lejon.estop")
+
+
+class EStopGuard:
+    def __init__(self, bus: Bus, keys: Keys, service: str, on_stop: Callable[[], None] | None = None) -> None:
+        self.bus = bus
+        self.keys = keys
+        self.service = service
+        self.core = EStopCore()
+        self.on_stop = on_stop
+        """Called on the loop when the robot becomes stopped (e.g. to brake at once)."""
+        self.seq = 0
+        """The RCX sample the service handles now: the `seq` of its events."""
+
+    def start(self) -> None:
+        bus, keys = self.bus, self.keys
+        bus.handle(bus.subscribe(keys.estop_endpoints, EStopCheckIn), self._check_in, f"{self.service} estop")
+        bus.handle(bus.subscribe(keys.estop_resume, EStopResume), self._resume, f"{self.service} resume")
+
+    def stopped(self) -> bool:
+        """Whether motion is refused now (silent endpoints are found here)."""
+        was = self.core.stopped
+        if self.core.tick(self.bus.loop.time()) and not was:
+            self._stopped()
+        return self.core.stopped
+
+    def _check_in(self, message: EStopCheckIn) -> None:
+        released = message.endpoint in self.core.stopping and not message.pressed
+        if self.core.check_in(message, self.bus.loop.time()):
+            self._stopped()
+        elif released and self.core.stopped:
+            self._event("released", f"{message.endpoint} released the e-stop")
+
+    def _resume(self, message: EStopResume) -> None:
+        if self.core.stopped and self.core.resume():
+            self._event("resumed", f"resumed by {message.by or 'a client'}")
+
+    def _stopped(self) -> None:
+        log.warning("%s: e-stop: %s", self.service, self.core.reason)
+        if self.on_stop is not None:
+            self.on_stop()
+        self._event("stopped", self.core.reason)
+
+    def _event(self, kind: EStopKind, reason: str) -> None:
+        event = EStopEvent(kind, self.service, self.core.stopping, reason, self.seq)
+        self.bus.publish(self.keys.estop_event(self.service), event)
