@@ -12,17 +12,34 @@ from services.cli import (
     client,
     daemon,
     demo,
+    estop,
     evaluate,
     fault,
     fit,
     inspect,
+    lease,
     router,
     simulate,
     umbmark,
     web,
 )
 
-COMMAND_MODULES = (inspect, client, daemon, demo, simulate, evaluate, fault, web, bench, router, fit, umbmark)
+COMMAND_MODULES = (
+    inspect,
+    client,
+    lease,
+    estop,
+    daemon,
+    demo,
+    simulate,
+    evaluate,
+    fault,
+    web,
+    bench,
+    router,
+    fit,
+    umbmark,
+)
 """Each module has `register(subparsers)`; a sub-parser sets `func(args) -> exit code`."""
 
 

@@ -19,13 +19,22 @@ log = logging.getLogger("lejon.estop")
 
 
 class EStopGuard:
-    def __init__(self, bus: Bus, keys: Keys, service: str, on_stop: Callable[[], None] | None = None) -> None:
+    def __init__(
+        self,
+        bus: Bus,
+        keys: Keys,
+        service: str,
+        on_stop: Callable[[], None] | None = None,
+        on_resume: Callable[[], None] | None = None,
+    ) -> None:
         self.bus = bus
         self.keys = keys
         self.service = service
         self.core = EStopCore()
         self.on_stop = on_stop
         """Called on the loop when the robot becomes stopped (e.g. to brake at once)."""
+        self.on_resume = on_resume
+        """Called on the loop when the stop is resumed (e.g. to answer a held sample again)."""
         self.seq = 0
         """The RCX sample the service handles now: the `seq` of its events."""
 
@@ -51,6 +60,8 @@ class EStopGuard:
     def _resume(self, message: EStopResume) -> None:
         if self.core.stopped and self.core.resume():
             self._event("resumed", f"resumed by {message.by or 'a client'}")
+            if self.on_resume is not None:
+                self.on_resume()
 
     def _stopped(self) -> None:
         log.warning("%s: e-stop: %s", self.service, self.core.reason)

@@ -26,6 +26,7 @@ from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import Keys
 from schemas.profile import DriveParameters
 from schemas.rcx import MotorCommand, MotorOutput, RcxEvent, RcxFault, SensorSample
+from services.estop.guard import EStopGuard
 from services.rcx_sim.core import RcxSimCore
 
 log = logging.getLogger("lejon.rcx-sim")
@@ -73,12 +74,15 @@ class RcxSimService:
         """Which samples an injected `drop` drops: the same for the same seed."""
         self.task: asyncio.Task[None] | None = None
         self._motors: Subscription[MotorCommand] | None = None
+        self.estop = EStopGuard(bus, keys, "rcx")
+        """realtime: while stopped every time base brakes, whatever the steerer commands."""
 
     def start(self) -> None:
         self._motors = self.bus.subscribe(self.keys.motors, MotorCommand)
         self.bus.handle(self.bus.subscribe(self.keys.fault, RcxFault), self._on_fault, "rcx-sim faults")
         steerers = self.bus.watch_alive(self.keys.alive("steerer"))
         self.bus.handle(steerers, self._on_steerer, "rcx-sim presence")
+        self.estop.start()
         self.bus.declare_token(self.keys.alive(NAME))
         run = self._lockstep() if self.mode == "lockstep" else self._realtime()
         self.task = self.bus.loop.create_task(run, name="rcx-sim clock")
@@ -167,6 +171,9 @@ class RcxSimService:
                     log.warning("deadman: %s", reason)
                     command = MotorCommand(command.seq, _STOP, idle=True)
                     self._event("deadman", reason)
+            self.estop.seq = self.sample.seq if self.sample is not None else 0
+            if self.estop.stopped():  # the e-stop beats every command, and needs no steerer
+                command = MotorCommand(command.seq, _STOP, idle=True)
             try:
                 sample = self.core.step(command)
             except InvalidInput as error:

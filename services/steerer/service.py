@@ -19,6 +19,7 @@ from lejon_bus.odometry import OdometryMethod
 from schemas.profile import ControllerName, DriveParameters
 from schemas.rcx import MotorCommand, MotorOutput, SensorSample
 from schemas.steer import SteerCancel, SteerCommand, SteerMove, SteerPause, SteerSetup
+from services.estop.guard import EStopGuard
 from services.steerer.core import SteererCore, SteererStateError, SteerStep
 
 log = logging.getLogger("lejon.steerer")
@@ -41,6 +42,8 @@ class SteererService:
         self.held: SensorSample | None = None
         self.answer: MotorCommand | None = None
         """The last command published, the answer to `held`."""
+        self.estop = EStopGuard(bus, keys, NAME, on_stop=self._brake_now, on_resume=self._reanswer)
+        """While stopped every sample is answered with a brake, and the core is not stepped."""
 
     def start(self) -> None:
         """Declare everything (subscriptions first, then the token), and start the loops."""
@@ -48,10 +51,33 @@ class SteererService:
         samples = self.bus.subscribe(self.keys.sensors, SensorSample)
         self.bus.handle(commands, self._on_command, "steerer commands")
         self.bus.handle(samples, self._on_sample, "steerer samples")
+        self.estop.start()
         self.bus.declare_token(self.keys.alive(NAME))
         log.info("steerer up for robot %s", self.keys.robot)
 
     def _on_sample(self, sample: SensorSample) -> None:
+        self.estop.seq = sample.seq
+        if self.estop.stopped():
+            self.held, self.answer = sample, _brake(sample.seq)
+            self.bus.publish(self.keys.motors, self.answer)
+            return
+        self._on_running_sample(sample)
+
+    def _brake_now(self) -> None:
+        """The e-stop took effect: brake at once (answering the held sample again), not at the next."""
+        seq = self.held.seq if self.held is not None else 0
+        self.answer = _brake(seq)
+        self.bus.publish(self.keys.motors, self.answer)
+
+    def _reanswer(self) -> None:
+        """After a move (or the e-stop's resume) whose held sample was answered idle, answer it again:
+        in lockstep the RCX waits on it."""
+        if self.estop.core.stopped:
+            return
+        if self.held is not None and self.answer is not None and self.answer.idle:
+            self._answer(self.core.on_sample(self.held))
+
+    def _on_running_sample(self, sample: SensorSample) -> None:
         if self.held is not None and sample.epoch != self.held.epoch:
             log.info(
                 "the RCX restarted (boot epoch %d, was %d): its counts from sample %d are the new baseline",
@@ -72,6 +98,9 @@ class SteererService:
         self._answer(self.core.on_sample(sample))
 
     def _answer(self, step: SteerStep) -> None:
+        if self.estop.core.stopped:  # e.g. a resume of the figure came before the stop's resume
+            self._brake_now()
+            return
         self.answer = step.command
         self.bus.publish(self.keys.motors, step.command)  # the loop's critical path goes first
         if step.odometry is not None:
@@ -99,8 +128,7 @@ class SteererService:
             return
         if isinstance(command, SteerMove):
             self.core.move()
-            if self.held is not None and self.answer is not None and self.answer.idle:
-                self._answer(self.core.on_sample(self.held))
+            self._reanswer()
         elif isinstance(command, SteerPause):
             self.core.pause()
         elif isinstance(command, SteerCancel):
@@ -114,3 +142,9 @@ class SteererService:
         seq = self.held.seq if self.held is not None else 0
         stop = MotorOutput("stop")
         self.bus.publish(self.keys.motors, MotorCommand(seq, (stop, stop), idle=True))
+
+
+def _brake(seq: int) -> MotorCommand:
+    """Both motors braked (stop, never float), idle: in lockstep the RCX does not step on it."""
+    stop = MotorOutput("stop")
+    return MotorCommand(seq, (stop, stop), idle=True)

@@ -203,3 +203,27 @@ async def test_the_cli_acts_as_named_and_exits_6_while_another_holds_the_lease(
         assert "lease    held by alice until " in capsys.readouterr().out
         assert await asyncio.to_thread(main, ["state", "--as", "@bad", *connect]) == 2
         assert "invalid client: must be 1-64 characters" in capsys.readouterr().err
+
+
+@pytest.mark.asyncio
+async def test_lejon_lease_acquires_shows_and_returns(
+    daemon: BusOptions, capsys: pytest.CaptureFixture[str]
+) -> None:
+    connect = ["--connect", daemon.connect[0]]
+
+    async def lejon(*argv: str) -> int:
+        return await asyncio.to_thread(main, [*argv, *connect])
+
+    assert await lejon("lease", "acquire", "--as", "alice", "--ttl", "30", "--on-lapse", "finish") == 0
+    assert capsys.readouterr().out.startswith("lease    held by alice until ")
+    assert await lejon("lease", "acquire", "--as", "bob") == 6
+    assert "refused lease: robot leased by alice" in capsys.readouterr().err
+    assert await lejon("lease", "take", "--as", "bob") == 2
+    assert "only a supervisor may take the lease; bob's role is operator" in capsys.readouterr().err
+    assert await lejon("lease", "status", "--as", "bob") == 0
+    assert "on lapse: finish" in capsys.readouterr().out
+    assert await lejon("lease", "return", "--as", "bob") == 6
+    assert "bob does not hold the lease (alice does)" in capsys.readouterr().err
+    assert await lejon("lease", "return", "--as", "alice") == 0
+    assert await lejon("lease", "status") == 0
+    assert capsys.readouterr().out.splitlines()[-1] == "lease    nobody holds it (anyone may queue)"
