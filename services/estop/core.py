@@ -12,6 +12,10 @@ from dataclasses import dataclass
 
 from schemas.estop import EStopCheckIn
 
+RESUME_GRACE_S = 1.0
+"""A resume that comes before the release it follows (they travel on different keys, from
+different sessions): applied when that release comes within this long, never later."""
+
 
 @dataclass
 class _Endpoint:
@@ -25,6 +29,8 @@ class EStopCore:
     def __init__(self) -> None:
         self._endpoints: dict[str, _Endpoint] = {}
         self._latched = False
+        self._pending: float | None = None
+        """When a resume came that an endpoint still held (RESUME_GRACE_S)."""
         self.reason = ""
         """Why the robot is stopped, for the log and the events."""
 
@@ -48,15 +54,26 @@ class EStopCore:
         name = message.endpoint
         if message.leave:
             endpoint = self._endpoints.pop(name, None)
-            if message.pressed or (endpoint is not None and (endpoint.pressed or endpoint.silent)):
+            if message.pressed:
+                self._pending = None
                 self._stop(f"{name} pressed the e-stop and left")
+            elif endpoint is not None and (endpoint.pressed or endpoint.silent):
+                self._stop(f"{name} left while it held the e-stop")
+                if self._pending is not None and not self.stopping and now - self._pending <= RESUME_GRACE_S:
+                    self._latched, self.reason = False, ""
+                self._pending = None
             return not was and self._latched
         endpoint = self._endpoints.setdefault(name, _Endpoint(message.timeout_s, now))
         endpoint.timeout_s, endpoint.last_s = message.timeout_s, now
         endpoint.silent = False
         endpoint.pressed = message.pressed
         if message.pressed:
+            self._pending = None
             self._stop(f"{name} pressed the e-stop")
+        elif self._pending is not None and not self.stopping:
+            if now - self._pending <= RESUME_GRACE_S:
+                self._latched, self.reason = False, ""
+            self._pending = None
         return not was and self._latched
 
     def tick(self, now: float) -> list[str]:
@@ -71,9 +88,12 @@ class EStopCore:
             self._stop(f"e-stop endpoint {names} did not check in within its timeout")
         return lapsed
 
-    def resume(self) -> bool:
-        """A client resumes: the latch clears only when no endpoint holds the stop."""
+    def resume(self, now: float | None = None) -> bool:
+        """A client resumes: the latch clears only when no endpoint holds the stop. With `now`, a
+        resume that an endpoint still holds clears it if that endpoint's release follows within
+        RESUME_GRACE_S (the release may be overtaken by the resume that followed it)."""
         if self.stopping:
+            self._pending = now
             return False
         self._latched, self.reason = False, ""
         return True

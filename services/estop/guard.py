@@ -52,16 +52,23 @@ class EStopGuard:
 
     def _check_in(self, message: EStopCheckIn) -> None:
         released = message.endpoint in self.core.stopping and not message.pressed
+        was = self.core.stopped
         if self.core.check_in(message, self.bus.loop.time()):
             self._stopped()
         elif released and self.core.stopped:
             self._event("released", f"{message.endpoint} released the e-stop")
+        elif released and was:  # the resume came first (RESUME_GRACE_S)
+            self._event("released", f"{message.endpoint} released the e-stop")
+            self._resumed("a client")
 
     def _resume(self, message: EStopResume) -> None:
-        if self.core.stopped and self.core.resume():
-            self._event("resumed", f"resumed by {message.by or 'a client'}")
-            if self.on_resume is not None:
-                self.on_resume()
+        if self.core.stopped and self.core.resume(self.bus.loop.time()):
+            self._resumed(message.by or "a client")
+
+    def _resumed(self, by: str) -> None:
+        self._event("resumed", f"resumed by {by}")
+        if self.on_resume is not None:
+            self.on_resume()
 
     def _stopped(self) -> None:
         log.warning("%s: e-stop: %s", self.service, self.core.reason)

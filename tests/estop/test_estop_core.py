@@ -41,3 +41,15 @@ def test_leaving_pressed_keeps_the_latch_but_needs_no_release() -> None:
     core.check_in(EStopCheckIn("quiet", 1.0), 0.0)
     core.check_in(EStopCheckIn("quiet", 1.0, leave=True), 0.1)  # a clean leave: no stop
     assert not core.stopped
+
+
+def test_a_resume_overtaking_its_release_applies_when_the_release_comes_soon() -> None:
+    core = EStopCore()
+    core.check_in(EStopCheckIn("a", 1.0, pressed=True), 0.0)
+    assert not core.resume(1.0)  # the release is still on its way
+    core.check_in(EStopCheckIn("a", 1.0), 1.5)
+    assert not core.stopped
+    core.check_in(EStopCheckIn("a", 1.0, pressed=True), 2.0)
+    assert not core.resume(2.1)
+    core.check_in(EStopCheckIn("a", 1.0), 3.2)  # too late: a resume must follow the release
+    assert core.stopped and core.resume(3.3) and not core.stopped
