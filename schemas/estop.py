@@ -17,10 +17,19 @@ class EStopCheckIn(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     The first check-in registers the endpoint; `pressed` says whether it stops the robot now."""
 
     endpoint: ClientId
+    """The client; it must be the last chunk of the key it comes on (else it is dropped), which the
+    secure router grants only to that user."""
     timeout_s: Annotated[float, msgspec.Meta(ge=ESTOP_TIMEOUT_MIN_S, le=ESTOP_TIMEOUT_MAX_S)] = 1.0
     pressed: bool = False
     leave: bool = False
     """The endpoint unregisters (it need not check in any more); a press it made stays latched."""
+    station: Annotated[str, msgspec.Meta(max_length=32, pattern=r"^[A-Za-z0-9_.-]*$")] = ""
+    """One of several endpoints of this client (e.g. a tab of `lejon web`): `<endpoint>/<station>`."""
+
+    @property
+    def name(self) -> str:
+        """The endpoint's name: the client, and its station if any."""
+        return f"{self.endpoint}/{self.station}" if self.station else self.endpoint
 
 
 class EStopResume(msgspec.Struct, frozen=True, forbid_unknown_fields=True):

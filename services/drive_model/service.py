@@ -18,7 +18,7 @@ import logging
 import time
 from collections.abc import Sequence
 
-from lejon_bus.bridge import Bus, PresenceChange, Subscription
+from lejon_bus.bridge import Bus, PresenceChange, Raw, Subscription
 from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import Keys
 from schemas.clients import LeaseEvent, LeaseRequest
@@ -35,7 +35,7 @@ from schemas.drive import (
     SubmitPath,
     SubmitReply,
 )
-from schemas.estop import EStopCheckIn, EStopResume
+from schemas.estop import EStopResume
 from schemas.profile import ControllerName, DriveParameters
 from schemas.rcx import MotorCommand, SensorSample
 from schemas.steer import SteeringFinished, SteerOdometry, SteerSetup
@@ -44,6 +44,7 @@ from services.drive_model.coast import Coast
 from services.drive_model.core import QUEUE_LIMIT, DriveModelCore
 from services.drive_model.journal import Journal
 from services.drive_model.stall import StallWatch
+from services.estop.guard import checked
 
 log = logging.getLogger("lejon.drive-model")
 
@@ -109,7 +110,7 @@ class DriveModelService:
         bus.serve_keyed(keys.key("drive/submit/*"), SubmitPath, self._submit_as, _rejected)
         bus.serve_keyed(keys.key("drive/control/*"), ControlRequest, self._control_as, _rejected)
         bus.serve_keyed(keys.key("lease/request/*"), LeaseRequest, self._lease_as, _rejected)
-        bus.handle(bus.subscribe(keys.estop_endpoints, EStopCheckIn), self._check_in, "drive-model estop")
+        bus.handle(bus.subscribe_raw(keys.estop_endpoints), self._check_in, "drive-model estop")
         bus.serve(keys.state, StateRequest, self._state, _rejected, empty=StateRequest)
         bus.serve(keys.status, StatusRequest, self.core.status, _rejected)
         bus.handle(bus.subscribe(keys.steer_odometry, SteerOdometry), self._odometry, "drive-model odometry")
@@ -237,8 +238,10 @@ class DriveModelService:
     def _state(self, request: StateRequest) -> DriveState:
         return self.access.drive_state(request, time.time())
 
-    def _check_in(self, message: EStopCheckIn) -> None:
-        self.publish(self.access.on_check_in(message, self.bus.loop.time()))
+    def _check_in(self, raw: Raw) -> None:
+        message = checked(raw)  # only on the client's own key (services/estop/guard.py)
+        if message is not None:
+            self.publish(self.access.on_check_in(message, self.bus.loop.time()))
 
     async def _clients(self) -> None:
         """Lapse leases and notice silent e-stop endpoints (the steerer and the RCX brake on their

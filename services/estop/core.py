@@ -51,7 +51,7 @@ class EStopCore:
     def check_in(self, message: EStopCheckIn, now: float) -> bool:
         """A check-in, press, release or leave; True when it stops a robot that was not stopped."""
         was = self._latched
-        name = message.endpoint
+        name = message.name
         if message.leave:
             endpoint = self._endpoints.pop(name, None)
             if message.pressed:

@@ -10,12 +10,28 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable
 
-from lejon_bus.bridge import Bus
+from lejon_bus.bridge import Bus, Raw
+from lejon_bus.codec import decode
+from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import Keys
 from schemas.estop import EStopCheckIn, EStopEvent, EStopKind, EStopResume
 from services.estop.core import EStopCore
 
 log = logging.getLogger("lejon.estop")
+
+
+def checked(raw: Raw) -> EStopCheckIn | None:
+    """The check-in on `estop/endpoint/<client>`, if it names that client (None: dropped, logged):
+    a client may put only on its own key behind the secure router, so nobody releases another's."""
+    try:
+        message = decode(raw.payload, EStopCheckIn)
+    except InvalidInput as error:
+        log.warning("refused check-in on %s: %s: %s", raw.key, error.field, error.rule)
+        return None
+    if raw.key.rsplit("/", 1)[-1] != message.endpoint:
+        log.warning("check-in of %r on %s dropped: not that client's key", message.endpoint, raw.key)
+        return None
+    return message
 
 
 class EStopGuard:
@@ -40,7 +56,7 @@ class EStopGuard:
 
     def start(self) -> None:
         bus, keys = self.bus, self.keys
-        bus.handle(bus.subscribe(keys.estop_endpoints, EStopCheckIn), self._check_in, f"{self.service} estop")
+        bus.handle(bus.subscribe_raw(keys.estop_endpoints), self._raw_check_in, f"{self.service} estop")
         bus.handle(bus.subscribe(keys.estop_resume, EStopResume), self._resume, f"{self.service} resume")
 
     def stopped(self) -> bool:
@@ -50,15 +66,20 @@ class EStopGuard:
             self._stopped()
         return self.core.stopped
 
+    def _raw_check_in(self, raw: Raw) -> None:
+        message = checked(raw)
+        if message is not None:
+            self._check_in(message)
+
     def _check_in(self, message: EStopCheckIn) -> None:
-        released = message.endpoint in self.core.stopping and not message.pressed
+        released = message.name in self.core.stopping and not message.pressed
         was = self.core.stopped
         if self.core.check_in(message, self.bus.loop.time()):
             self._stopped()
         elif released and self.core.stopped:
-            self._event("released", f"{message.endpoint} released the e-stop")
+            self._event("released", f"{message.name} released the e-stop")
         elif released and was:  # the resume came first (RESUME_GRACE_S)
-            self._event("released", f"{message.endpoint} released the e-stop")
+            self._event("released", f"{message.name} released the e-stop")
             self._resumed("a client")
 
     def _resume(self, message: EStopResume) -> None:

@@ -198,3 +198,16 @@ async def _drain_released(events: Subscription[EStopEvent]) -> None:
             event = await events.get(WAIT_S)
             if event.kind == "released":
                 seen.add(event.service)
+
+
+@pytest.mark.asyncio
+async def test_a_check_in_on_another_clients_key_is_dropped(realtime: BusOptions) -> None:
+    """bob presses as alice on his own key: dropped; his own press after it stops the robot, and
+    names bob alone (the station of a page's tab goes beside his name)."""
+    async with LejonClient("didi", realtime, client="alice") as alice:
+        events = alice.estop_events()
+        alice.bus.publish(K.estop_endpoint("bob"), EStopCheckIn("alice", 1.0, pressed=True))
+        alice.bus.publish(K.estop_endpoint("bob"), EStopCheckIn("bob", 1.0, pressed=True, station="tab-1"))
+        seen = await stopped_by_both(events)
+        assert all(e.stopped_by == ["bob/tab-1"] for e in seen.values())
+        assert (await alice.state()).estop == ["bob/tab-1"]
