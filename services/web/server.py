@@ -44,11 +44,15 @@ from schemas.drive import (
     DriveState,
     MotionEvent,
     MotionReport,
+    PathStatus,
+    StatusReply,
+    StatusRequest,
     SubmitPath,
     SubmitReply,
 )
+from schemas.estop import EStopCheckIn
 from schemas.rcx import TruthPose
-from services.web.view import FleetView
+from services.web.view import FleetView, gone
 
 log = logging.getLogger("lejon.web")
 
@@ -59,6 +63,10 @@ TELEMETRY_CAPACITY = 8192
 TOKEN_HEADER = "X-Lejon-Token"
 STATIC = resources.files("services.web") / "static"
 _LOOPBACK_NAMES = {"localhost", "127.0.0.1", "::1"}
+
+
+PAGE_ESTOP_TIMEOUT_S = 3.0
+"""A pressed page checks in twice a second; a background tab's timers may run once a second."""
 
 
 def is_loopback(host: str) -> bool:
@@ -123,6 +131,7 @@ class WebServer:
         self._state_queries: set[str] = set()
         self._subscriptions: list[Subscription[Any]] = []
         self._runner: web.AppRunner | None = None
+        self._pages_opened = 0
 
     # -- lifecycle --------------------------------------------------------------------------------
 
@@ -134,6 +143,8 @@ class WebServer:
             self._follow(f"{root}/drive/report", Delivery.LATEST, self._on_report)
             self._follow(f"{root}/rcx/truth", Delivery.LATEST, self._on_truth)
             self._follow(f"{root}/drive/event/*", Delivery.RELIABLE, self._on_event)
+            self._follow(f"{root}/estop/event/*", Delivery.RELIABLE, self._on_estop)
+            self._follow(f"{root}/lease/event", Delivery.RELIABLE, self._on_lease)
             alive = self.bus.watch_alive(f"{root}/alive/*")
             self._subscriptions.append(alive)
             self.bus.handle(alive, self._on_presence, f"web presence {chunk}")
@@ -178,10 +189,51 @@ class WebServer:
     def _on_event(self, robot: str, raw: Raw) -> None:
         self.view.on_event(robot, decode(raw.payload, MotionEvent), now_ms())
 
+    def _on_estop(self, robot: str, raw: Raw) -> None:
+        """The steerer or the RCX stopped, released or resumed: the drive-model's state says the rest."""
+        if robot in self.view.robots:
+            self.view.state_wanted.add(robot)
+
+    def _on_lease(self, robot: str, raw: Raw) -> None:
+        if robot in self.view.robots:
+            self.view.state_wanted.add(robot)
+
     def _on_presence(self, change: PresenceChange) -> None:
         parts = change.key.split("/")  # lejon/<robot>/alive/<service>
         if len(parts) == 4:
-            self.view.on_presence(parts[1], parts[3], change.alive)
+            robot, service = parts[1], parts[3]
+            was_gone = self.view.robots.get(robot) is not None and "drive-model" in gone(
+                self.view.robots[robot]
+            )
+            self.view.on_presence(robot, service, change.alive)
+            if service == "drive-model" and change.alive and was_gone:
+                self.bus.spawn(self._catch_up(robot), f"web catch up {robot}")
+
+    async def _catch_up(self, robot: str) -> None:
+        """A drive-model came back: ask `status` for the paths the page showed, and show the
+        terminal events it missed (a restarted drive-model fails its unfinished figures before
+        this server's subscription reaches it)."""
+        view = self.view.robots.get(robot)
+        if view is None:
+            return
+        shown = {(e["command_id"], e["figure_index"], e["kind"]) for e in view.events}
+        ids = {e["command_id"] for e in view.events}
+        if view.drive is not None:
+            if view.drive["current"] is not None:
+                ids.add(view.drive["current"]["command_id"])
+            ids |= {p["command_id"] for p in view.drive["queue"]}
+        for command_id in sorted(ids):
+            try:
+                status = await self.bus.query(
+                    Keys(robot).status, StatusRequest(command_id), StatusReply, timeout=self.timeout
+                )
+            except (BusError, InvalidInput) as error:
+                log.info("no status of %s on %s: %s", command_id, robot, error)
+                continue
+            if isinstance(status, PathStatus):
+                for event in status.terminal:
+                    if (event.command_id, event.figure_index, event.kind) not in shown:
+                        self.view.on_event(robot, event, now_ms())
 
     async def _ask_state(self, robot: str) -> None:
         try:
@@ -256,14 +308,37 @@ class WebServer:
         await ws.prepare(request)
         page = _Page(ws)
         page.task = asyncio.create_task(page.pump())
+        self._pages_opened += 1
+        station = f"page-{self._pages_opened}"
+        authorised = self._authorised(request)
         self._joining.append(page)
         try:
-            async for message in ws:  # the page sends nothing; this waits for it to leave
+            async for message in ws:  # the page sends only its STOP's check-ins
                 if message.type == WSMsgType.ERROR:
                     break
+                if message.type == WSMsgType.TEXT:
+                    self._page_estop(station, message.data, authorised)
         finally:
             self._drop(page)
         return ws
+
+    def _page_estop(self, station: str, text: str, authorised: bool) -> None:
+        """The page's STOP is an e-stop endpoint `<client>/page-N` of every robot it may control:
+        while pressed the page checks in (a page that goes silent leaves the robots stopped); its
+        release leaves. Anybody who sees the page may stop; releasing needs the token."""
+        try:
+            data = msgspec.json.decode(text)
+        except msgspec.DecodeError:
+            return
+        if not isinstance(data, dict) or data.get("type") != "estop":
+            return
+        pressed = data.get("pressed") is True
+        if not pressed and not authorised:
+            return
+        robots = self.robots if self.robots is not None else sorted(self.view.robots)
+        message = EStopCheckIn(self.client, PAGE_ESTOP_TIMEOUT_S, pressed, not pressed, station)
+        for robot in robots:
+            self.bus.publish(Keys(robot).estop_endpoint(self.client), message)
 
     def _authorised(self, request: web.Request) -> bool:
         if self.token is None:
@@ -311,7 +386,15 @@ class WebServer:
         except InvalidInput as error:
             return _refused(400, error.field, error.rule)
         except NoReply as error:
-            return _refused(504, "robot", f"no drive-model answered within {error.timeout:g} s")
+            if self.view.robots.get(robot) is not None and "drive-model" in gone(self.view.robots[robot]):
+                rule = (
+                    f"the drive-model of {robot} is gone: nothing can be queued or controlled till it is back"
+                )
+            else:
+                rule = (
+                    f"no drive-model of {robot} answered within {error.timeout:g} s (is `lejon run` running?)"
+                )
+            return _refused(504, "robot", rule)
         except ErrorReply as error:
             return _refused(502, "robot", error.message)
         return web.Response(body=msgspec.json.encode(reply), content_type="application/json")

@@ -156,6 +156,7 @@ class FleetView:
             "figure_index": event.figure_index,
             "global_pose": _pose(event.global_pose),
             "reason": event.reason,
+            "client": event.client,
             "at_ms": at_ms,
         }
         view.events.append(line)
@@ -182,8 +183,19 @@ class FleetView:
             commanded = {**view.drive["commanded"], "done": True}  # the last path stays, drawn faded
         view.drive = {
             "current": None if state.current is None else msgspec.to_builtins(state.current),
-            "queue": [{"command_id": p.command_id, "figures": len(p.figures)} for p in state.queue],
+            "queue": [
+                {"command_id": p.command_id, "figures": p.figure_count or len(p.figures), "client": p.client}
+                for p in state.queue
+            ],
+            "queued_paths": state.queued_paths,
             "commanded": commanded,
+            "lease": None if state.lease is None else msgspec.to_builtins(state.lease),
+            "stopped": state.stopped,
+            "estop": list(state.estop),
+            "pose_uncertain": state.pose_uncertain,
+            "pose_uncertainty_cm": round(state.pose_uncertainty_cm, 1),
+            "steerer_alive": state.steerer_alive,
+            "rcx_alive": state.rcx_alive,
         }
         view.drive_changed = True
 
@@ -237,7 +249,7 @@ class FleetView:
         return {robot: self._update(view, full=True) for robot, view in sorted(self.robots.items())}
 
     def _update(self, view: RobotView, full: bool) -> dict[str, Any]:
-        update: dict[str, Any] = {"state": view.state}
+        update: dict[str, Any] = {"state": view.state, "gone": gone(view)}
         if view.pose is not None:
             update["pose"] = _pose(view.pose)
         if view.truth is not None:
@@ -268,6 +280,12 @@ class FleetView:
         if view.drive_changed:
             update["drive"], view.drive_changed = view.drive, False
         return update
+
+
+def gone(view: RobotView) -> list[str]:
+    """The services of a robot that were seen and are absent now: its state is then only what the
+    page last knew, not what the robot does (a dead drive-model says nothing)."""
+    return sorted(service for service, alive in view.presence.items() if not alive)
 
 
 K = TypeVar("K")

@@ -1,6 +1,10 @@
 """`lejon web` in a real browser: the system's headless Chromium, driven by Selenium through the
 packaged chromedriver (nothing is downloaded), against the embedded daemon in lockstep.
 
+The page tells the truth: a robot whose services are gone says so and what it last knew;
+refusals are sentences with the field; the STOP is an e-stop endpoint one tap away at phone
+width (390 x 844), where the map comes first; each path's submitter and the stop state are shown.
+
 Skipped where Chromium is absent; `make test` installs it as root where apt-get exists.
 """
 
@@ -17,7 +21,13 @@ from typing import Any
 import msgspec
 import pytest
 
+from lejon_bus.bridge import Bus
+from lejon_bus.client import LejonClient
+from lejon_bus.session import BusOptions
+from schemas.figures import Translate
+from services.daemon import running_services
 from services.harness.course import COURSE
+from services.web.server import WebServer
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 CHROMEDRIVER = shutil.which("chromedriver")
@@ -113,7 +123,7 @@ async def test_that_a_refused_figure_shows_its_field(browser: WebDriver, web: st
     await click(browser, "submit-figure")
     await until(browser, "document.getElementById('result').className === 'refused'", "the refusal")
     text = await run(browser.execute_script, "return document.getElementById('result').innerText")
-    assert text == "refused figures[0].distance_cm: must not be zero"
+    assert text == "Refused (figure 1, distance): must not be zero. Nothing changed."
 
 
 @pytest.mark.asyncio
@@ -129,3 +139,121 @@ async def test_that_pause_and_cancel_from_the_page_act_on_the_robot(browser: Web
     await until(browser, f"{card_text('didi')}.includes('cancelled cmd-1 #0')", "the cancelled event")
     result = await run(browser.execute_script, "return document.getElementById('result').innerText")
     assert result == "cancel done, state IDLE: cmd-1"
+
+
+@pytest.fixture(scope="module")
+def phone() -> Iterator[WebDriver]:
+    """A phone's viewport: 390 x 844 CSS pixels."""
+    options = webdriver.ChromeOptions()
+    options.binary_location = str(CHROMIUM)
+    for argument in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--window-size=390,844"):
+        options.add_argument(argument)
+    driver = webdriver.Chrome(service=Service(executable_path=str(CHROMEDRIVER)), options=options)
+    driver.execute_cdp_cmd(
+        "Emulation.setDeviceMetricsOverride",
+        {"width": 390, "height": 844, "deviceScaleFactor": 3, "mobile": True},
+    )
+    try:
+        yield driver
+    finally:
+        driver.quit()
+
+
+def box(element_id: str) -> str:
+    rect = f"document.getElementById('{element_id}').getBoundingClientRect()"
+    return f"(() => {{ const b = {rect}; return [b.left, b.top, b.width, b.height]; }})()"
+
+
+@pytest.mark.asyncio
+async def test_at_phone_width_the_map_comes_first_and_stop_is_one_tap(
+    phone: WebDriver, daemon: BusOptions, web: str
+) -> None:
+    await open_page(phone, web)
+    map_box: Any = await until(phone, box("map-pane"), "the map")
+    controls: Any = await until(phone, box("controls"), "the controls")
+    stop: Any = await until(phone, box("stop"), "the STOP")
+    assert map_box[2] >= 380 and map_box[3] >= 260, "the map fills the width, not a strip"
+    assert controls[1] >= map_box[1] + map_box[3] - 1, "the controls below the map"
+    assert stop[0] >= 0 and stop[1] >= 0 and stop[0] + stop[2] <= 390 and stop[1] + stop[3] <= 844
+    assert stop[2] >= 44 and stop[3] >= 44, "a tap target"
+    async with LejonClient("didi", daemon, client="alice") as alice:
+        events = alice.estop_events()
+        await alice.submit([Translate(20000.0)], "far")
+        await until(phone, f"{card_text('didi')}.includes('by alice')", "the submitter")
+        await click(phone, "stop")  # one tap
+        stopped = await events.get(WAIT_S)
+        assert stopped.kind == "stopped" and stopped.stopped_by[0].endswith("/page-1")
+        await until(phone, f"{card_text('didi')}.includes('E-STOP held by')", "the stop state")
+        await click(phone, "stop")  # release: still stopped until a resume
+        await until(phone, f"{card_text('didi')}.includes('E-STOP released')", "released")
+        assert (await alice.state()).stopped
+        await click(phone, "resume")  # the page's client may not resume alice's path
+        result = "document.getElementById('result').innerText"
+        said = await until(phone, f"{result}.startsWith('Refused (client)') && {result}", "whose it is")
+        assert said.startswith(
+            "Refused (client): the running path far is alice's: resuming it needs the lease"
+        )
+        await alice.resume()
+        moving = f"{card_text('didi')}.includes('MOVING') && !{card_text('didi')}.includes('E-STOP')"
+        await until(phone, moving, "moving again")
+        await alice.cancel("far")
+
+
+@pytest.mark.asyncio
+async def test_refusals_are_sentences_with_the_field(phone: WebDriver, web: str) -> None:
+    await open_page(phone, web)
+    result = "document.getElementById('result').innerText"
+    await fill(phone, "distance_cm", "abc")
+    await click(phone, "submit-figure")
+    assert (
+        await until(phone, result, "the refusal")
+        == 'Refused (distance): "abc" is not a number. Nothing was sent.'
+    )
+    await fill(phone, "distance_cm", "50")
+    await click(phone, "resume")
+    text = await until(phone, f"{result}.startsWith('Refused (state)') && {result}", "the state refusal")
+    assert text == "Refused (state): cannot resume now: the robot is idle (no figure runs). Nothing changed."
+    await fill(phone, "path-json", json.dumps({"figures": [{"type": "translate", "distance_cm": 1}] * 40000}))
+    await click(phone, "submit-path")
+    text = await until(phone, f"{result}.includes('too large') && {result}", "the size refusal")
+    assert (
+        text == "The web server refused it: the path is too large (at most 1 MiB of JSON). Nothing changed."
+    )
+
+
+@pytest.mark.asyncio
+async def test_a_robot_whose_services_die_says_so_and_a_restart_shows_its_failed(
+    phone: WebDriver, endpoint: str, tmp_path: Path
+) -> None:
+    options = BusOptions.for_daemon(listen=(endpoint,))
+    client = BusOptions.for_client(connect=(endpoint,))
+    server, url = None, ""
+    try:
+        async with running_services("didi", "didi", mode="lockstep", seed=7, bus=options):
+            server = WebServer(await Bus.open(client), None)
+            host, port = await server.start("127.0.0.1", 0)
+            url = f"http://{host}:{port}"
+            await open_page(phone, url)
+            await fill(
+                phone, "path-json", json.dumps({"figures": [{"type": "translate", "distance_cm": 2e4}]})
+            )
+            await click(phone, "submit-path")
+            await until(phone, f"{card_text('didi')}.includes('MOVING')", "MOVING")
+        text = await until(
+            phone,
+            f"{card_text('didi')}.includes('NO DRIVE-MODEL') && {card_text('didi')}",
+            "the services gone",
+        )
+        assert "services gone (drive-model, rcx-sim, steerer): it may be doing anything" in text
+        assert "Last known: MOVING, running cmd-1" in text
+        click_result = "document.getElementById('result').innerText"
+        await click(phone, "pause")
+        said = await until(phone, f"{click_result}.includes('drive-model') && {click_result}", "the refusal")
+        assert said == (
+            "Refused (robot): the drive-model of didi is gone: nothing can be queued or controlled "
+            "till it is back. Nothing changed."
+        )
+    finally:
+        if server is not None:
+            await server.close()
+            await server.bus.close()

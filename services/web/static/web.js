@@ -19,13 +19,22 @@ window.lejonUpdates = 0;
 
 // -- the stream --------------------------------------------------------------------------------
 
+let socket = null;                // the WebSocket: the stream in, the STOP's check-ins out
+let stopPressed = false;
+
 function connect() {
   const scheme = location.protocol === "https:" ? "wss:" : "ws:";
-  const ws = new WebSocket(`${scheme}//${location.host}/ws`);
+  const query = token ? `?token=${encodeURIComponent(token)}` : "";
+  const ws = new WebSocket(`${scheme}//${location.host}/ws${query}`);
+  socket = ws;
   const status = document.getElementById("connection");
-  ws.onopen = () => { status.textContent = "live"; status.className = "up"; };
+  ws.onopen = () => {
+    status.textContent = "web server live (each robot says its own)"; status.className = "up";
+    if (stopPressed) checkIn();
+  };
   ws.onclose = () => {
-    status.textContent = "reconnecting…"; status.className = "down";
+    status.textContent = "web server unreachable: reconnecting… (what is shown is what it last knew)";
+    status.className = "down";
     setTimeout(connect, 1000);
   };
   ws.onmessage = (message) => {
@@ -94,6 +103,7 @@ function extend(points, fresh) {
 function apply(id, u) {
   const r = robotOf(id);
   r.state = u.state;
+  r.gone = u.gone || [];
   if (u.pose) r.pose = u.pose;
   if (u.truth) r.truth = u.truth;
   if (u.report) r.report = u.report;
@@ -302,14 +312,22 @@ function makeCard(r) {
   const state = el("span", "state", r.state);
   head.append(swatch, el("span", "name", r.id), state);
   const presence = el("div", "presence"), pose = el("div", "pose"), queue = el("div", "queue");
+  const lease = el("div", "lease"), estop = el("div", "estop");
   const events = el("ol", "events");
-  root.append(head, presence, pose, queue, events);
+  root.append(head, presence, estop, lease, pose, queue, events);
   root.onclick = () => select_(r.id);
-  return {root, state, presence, pose, queue, events};
+  return {root, state, presence, pose, queue, lease, estop, events};
 }
 
 const fmt = (v) => v.toFixed(1).padStart(7);
-const poseText = (p) => `x ${fmt(p[0])}  y ${fmt(p[1])}  θ ${fmt(p[2])}°`;
+// The heading as a compass reads it, (-180°, 180°]; the unwrapped one counts turns, said beside.
+function wrapped(theta) { const w = ((theta + 180) % 360 + 360) % 360 - 180; return w === -180 ? 180 : w; }
+function headingText(theta) {
+  const turns = Math.trunc(theta / 360);
+  return `θ ${fmt(wrapped(theta))}°${turns ? ` (${turns > 0 ? "+" : ""}${turns} turn${Math.abs(turns) > 1 ? "s" : ""})` : ""}`;
+}
+const poseText = (p) => `x ${fmt(p[0])}  y ${fmt(p[1])}  ${headingText(p[2])}`;
+const by = (client) => (client ? ` by ${client}` : "");
 
 function refreshCards() {
   for (const [id, what] of cardsDue) if (robots.has(id)) cardUpdate(robots.get(id), what);
@@ -317,23 +335,36 @@ function refreshCards() {
 }
 
 function cardUpdate(r, u) {
-  const c = r.card;
-  c.state.textContent = r.state; c.state.className = `state ${r.state}`;
-  if (u.presence) {
-    c.presence.replaceChildren(...["drive-model", "steerer", "rcx-sim"].map(
-      (s) => el("span", r.presence[s] ? "up" : "down", s)));
-  }
-  c.pose.textContent = r.pose ? `odometry ${poseText(r.pose)}` : "no pose yet";
-  if (u.drive) {
-    const d = r.drive, current = d && d.current;
-    const now = current ? `running ${current.command_id} #${current.figure_index} ${current.figure.type}` : "no figure running";
-    const queued = d ? d.queue.map((p) => `${p.command_id} (${p.figures})`).join(", ") : "";
-    c.queue.textContent = queued ? `${now}; queued ${queued}` : now;
-  }
+  const c = r.card, gone = r.gone || [], d = r.drive;
+  const driveModelGone = gone.includes("drive-model");
+  const stopped = d && d.stopped;
+  let state = r.state, cls = r.state;
+  if (driveModelGone) { state = "NO DRIVE-MODEL"; cls = "GONE"; }
+  else if (stopped) { state = `E-STOP ${r.state}`; cls = "ESTOP"; }
+  c.state.textContent = state; c.state.className = `state ${cls}`;
+  c.presence.replaceChildren(...["drive-model", "steerer", "rcx-sim"].map(
+    (s) => el("span", r.presence[s] ? "up" : "down", r.presence[s] === false ? `${s} gone` : s)));
+  const doubt = d && d.pose_uncertain
+    ? `; uncertain${d.pose_uncertainty_cm ? ` by up to ${d.pose_uncertainty_cm} cm` : ""} (reset-pose once measured)` : "";
+  c.pose.textContent = r.pose ? `odometry ${poseText(r.pose)}${doubt}` : "no pose yet";
+  const current = d && d.current;
+  let now = current
+    ? `running ${current.command_id} #${current.figure_index} ${current.figure.type}${by(current.client)}` : "no figure running";
+  const queued = d ? d.queue.map((p) => `${p.command_id} (${p.figures})${by(p.client)}`).join(", ") : "";
+  now = queued ? `${now}; queued ${queued}` : now;
+  if (driveModelGone) now = `services gone (${gone.join(", ")}): it may be doing anything. Last known: ${r.state}, ${now}`;
+  else if (gone.length) now = `${gone.join(", ")} gone: no figure can run. ${now}`;
+  c.queue.textContent = now;
+  const lease = d && d.lease;
+  c.lease.textContent = lease ? `leased by ${lease.holder || "an anonymous client"} until ${lease.until.slice(11, 19)} UTC` : "";
+  c.estop.textContent = stopped
+    ? (d.estop.length ? `E-STOP held by ${d.estop.join(", ")}: release there, then resume`
+                      : "E-STOP released: Resume moves it again")
+    : "";
   if (u.events) {
     c.events.replaceChildren(...r.events.slice().reverse().map((e) => {
       const reason = e.reason ? ` (${e.reason})` : "";
-      return el("li", e.kind, `${e.kind} ${e.command_id} #${e.figure_index}${reason}`);
+      return el("li", e.kind, `${e.kind} ${e.command_id} #${e.figure_index}${by(e.client)}${reason}`);
     }));
   }
 }
@@ -351,15 +382,19 @@ async function send(route, body) {
   if (selected === null) { show(result, "refused", "refused robot: no robot to drive yet"); return; }
   const headers = {"Content-Type": "application/json"};
   if (token) headers["X-Lejon-Token"] = token;
-  let reply;
+  let reply, response;
   try {
-    const response = await fetch(`/api/robots/${encodeURIComponent(selected)}/${route}`,
-                                 {method: "POST", headers, body: JSON.stringify(body)});
-    reply = await response.json();
+    response = await fetch(`/api/robots/${encodeURIComponent(selected)}/${route}`,
+                           {method: "POST", headers, body: JSON.stringify(body)});
   } catch (error) {
-    show(result, "refused", `refused server: ${error}`); return;
+    show(result, "refused", "The web server does not answer: is `lejon web` still running? Nothing was sent to the robot.");
+    return;
   }
-  if (reply.type === "rejected") show(result, "refused", `refused ${reply.field}: ${reply.rule}`);
+  try { reply = await response.json(); } catch (error) {
+    const why = response.status === 413 ? "the path is too large (at most 1 MiB of JSON)" : `HTTP ${response.status}`;
+    show(result, "refused", `The web server refused it: ${why}. Nothing changed.`); return;
+  }
+  if (reply.type === "rejected") show(result, "refused", sentence(reply.field, reply.rule));
   else if (reply.type === "accepted") {
     show(result, "accepted", `accepted ${reply.command_id}: ${reply.figure_count} figure(s), queue position ${reply.queue_position}`);
   } else show(result, "accepted", `${body.type} done, state ${reply.state}${reply.affected.length ? ": " + reply.affected.join(", ") : ""}`);
@@ -367,9 +402,34 @@ async function send(route, body) {
 
 function show(element, kind, text) { element.className = kind; element.textContent = text; }
 
+// A refusal as a sentence that names the field as the page shows it, and the rule without the
+// code's words (msgspec's types, the state machine's internal transitions).
+const FIELDS = {distance_cm: "distance", radius_cm: "radius", angle_deg: "angle", power: "power",
+                command_id: "path id", state: "state", lease: "lease", estop: "e-stop", client: "client",
+                robot: "robot", token: "token", figures: "path"};
+function fieldText(field) {
+  const m = /^figures\[(\d+)\]\.?(.*)$/.exec(field);
+  if (m) return `figure ${Number(m[1]) + 1}${m[2] ? ", " + (FIELDS[m[2]] || m[2]) : ""}`;
+  return FIELDS[field] || field;
+}
+function ruleText(rule) {
+  let m = /^cannot (\w[\w-]*) in state (\w+)/.exec(rule);
+  if (m) return `cannot ${m[1]} now: the robot is ${m[2].toLowerCase()}${m[2] === "IDLE" ? " (no figure runs)" : ""}`;
+  m = /^Expected `(\w+)`, got `(\w+)`/.exec(rule);
+  if (m) return `must be ${m[1] === "float" || m[1] === "int" ? "a number" : "a " + m[1]}${m[2] === "null" ? ", it is empty or not a number" : ", got " + m[2]}`;
+  return rule.replace(/ - at `\$[^`]*`/, "");
+}
+function sentence(field, rule) {
+  const f = fieldText(field);
+  return `Refused (${f}): ${ruleText(rule)}. Nothing changed.`;
+}
+
 function number(id) {
   const text = document.getElementById(id).value.trim();
-  return text === "" ? null : Number(text);
+  if (text === "") return null;
+  const value = Number(text);
+  if (!Number.isFinite(value)) throw new RangeError(`${FIELDS[id] || id}: "${text}" is not a number`);
+  return value;
 }
 
 function figureOfForm() {
@@ -388,12 +448,22 @@ function setup() {
   const type = document.getElementById("figure-type");
   form.dataset.type = type.value;
   type.onchange = () => { form.dataset.type = type.value; };
-  form.onsubmit = (e) => { e.preventDefault(); send("submit", {figures: [figureOfForm()]}); };
+  form.onsubmit = (e) => {
+    e.preventDefault();
+    let figure;
+    try { figure = figureOfForm(); } catch (error) {
+      const [f, ...rest] = error.message.split(": ");
+      show(document.getElementById("result"), "refused", `Refused (${f}): ${rest.join(": ")}. Nothing was sent.`);
+      return;
+    }
+    send("submit", {figures: [figure]});
+  };
+  document.getElementById("stop").onclick = toggleStop;
   document.getElementById("robot").onchange = (e) => select_(e.target.value);
   document.getElementById("submit-path").onclick = () => {
     let parsed;
     try { parsed = JSON.parse(document.getElementById("path-json").value); } catch (error) {
-      show(document.getElementById("result"), "refused", `refused path: is not valid JSON (${error.message})`);
+      show(document.getElementById("result"), "refused", `Refused (path): it is not valid JSON (${error.message}). Nothing was sent.`);
       return;
     }
     send("submit", Array.isArray(parsed) ? {figures: parsed} : parsed);
@@ -413,5 +483,23 @@ function setup() {
   setInterval(refreshCards, CARD_PERIOD_MS);
   connect();
 }
+
+// -- STOP: this page is an e-stop endpoint of every robot it may control while it is pressed -------
+
+function checkIn() {
+  if (socket && socket.readyState === WebSocket.OPEN) socket.send(JSON.stringify({type: "estop", pressed: stopPressed}));
+}
+
+function toggleStop() {
+  stopPressed = !stopPressed;
+  const button = document.getElementById("stop");
+  button.classList.toggle("pressed", stopPressed);
+  button.textContent = stopPressed ? "STOPPED · tap to release" : "STOP";
+  checkIn();
+  show(document.getElementById("result"), stopPressed ? "refused" : "accepted", stopPressed
+    ? "E-stop pressed: the robots brake now; they move again after a release and a Resume."
+    : "E-stop released here: press Resume to move again.");
+}
+setInterval(() => { if (stopPressed) checkIn(); }, 500);
 
 setup();
