@@ -257,3 +257,24 @@ async def test_a_robot_whose_services_die_says_so_and_a_restart_shows_its_failed
         if server is not None:
             await server.close()
             await server.bus.close()
+
+
+@pytest.mark.asyncio
+async def test_a_tab_that_draws_no_frames_still_shows_every_event(phone: WebDriver, web: str) -> None:
+    """A background tab gets no animation frames: its cards must still take every update's events
+    (before, only the last update's flags before a frame counted, and events went missing)."""
+    await open_page(phone, web)
+    shown = await run(
+        phone.execute_script,
+        """
+        const realFrame = window.requestAnimationFrame;
+        window.requestAnimationFrame = () => 0;   // as a hidden tab: no frames
+        apply('didi', {state: 'MOVING', events: [{kind: 'started', command_id: 'bg-1', figure_index: 0,
+                       global_pose: [0, 0, 0], reason: '', client: 'alice', at_ms: 0}]});
+        apply('didi', {state: 'MOVING', events: []});   // a later update without events
+        refreshCards();
+        window.requestAnimationFrame = realFrame;
+        return document.getElementById('robot-didi').innerText;
+        """,
+    )
+    assert "started bg-1 #0 by alice" in shown

@@ -122,6 +122,11 @@ function apply(id, u) {
   r.drawn.truth = Math.max(0, r.drawn.truth - extend(r.truthTrack, u.truth_track || []));
   r.events = (u.full ? [] : r.events).concat(u.events || []).slice(-EVENTS_SHOWN);
   dirty.set(id, u);
+  // What the card must show is gathered here, at every update, not at the next frame: a
+  // background tab gets no frames, and the timer that refreshes the cards still runs there.
+  const card = cardsDue.get(id) || {};
+  cardsDue.set(id, {presence: card.presence || "presence" in u, drive: card.drive || "drive" in u,
+                    events: card.events || u.full || (u.events && u.events.length > 0)});
 }
 
 // -- geometry: the commanded figures as a polyline (as lejon_bus.figures.target_pose) -----------
@@ -225,9 +230,6 @@ function draw() {
   }
   const drawn = performance.timeOrigin + performance.now();
   for (const [id, u] of dirty) {
-    const card = cardsDue.get(id) || {};
-    cardsDue.set(id, {presence: card.presence || "presence" in u, drive: card.drive || "drive" in u,
-                      events: card.events || u.full || (u.events && u.events.length > 0)});
     const r = u.report;
     if (r && !u.full) window.lejonDrawn.push([id, r.command_id, r.figure_index, r.time_base, u.rx_ms, drawn]);
   }
