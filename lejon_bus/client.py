@@ -271,7 +271,7 @@ class LejonClient:
             try:
                 self._bus = await Bus.open(self.options)
             except zenoh.ZError as error:
-                raise await _why_not(self.options, error) from error
+                raise await why_not_joined(self.options, error) from error
         events = self._track(self.bus.subscribe(self.keys.events, MotionEvent))
         self.bus.spawn(self._dispatch(events), f"client events of {self.keys.robot}")
         presence = self._track(self.bus.watch_alive(self.keys.alive("drive-model")))
@@ -584,7 +584,7 @@ class EStopEndpoint:
             self.check_in(leave=True)
 
 
-async def _why_not(options: BusOptions, error: zenoh.ZError) -> ClientError:
+async def why_not_joined(options: BusOptions, error: zenoh.ZError) -> ClientError:
     """Zenoh fails the same way for an absent router and a refused login: tell them apart by
     whether anything accepts a TCP connection at the endpoints."""
     try:

@@ -1,13 +1,15 @@
 """`lejon web`: watch and drive robots from a browser (services.web), beside `lejon run`.
 
 Exit codes as the other clients: 0 stopped by Ctrl-C or SIGTERM, 2 bad input (the field and the
-rule on stderr), 3 the bus cannot be joined or the HTTP address cannot be bound.
+rule on stderr), 3 the bus refuses the login or the HTTP address cannot be bound. Started before
+any daemon, it waits for one (start order does not matter).
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import logging
 import os
 import signal
@@ -16,7 +18,7 @@ import sys
 import zenoh
 
 from lejon_bus.bridge import Bus
-from lejon_bus.client import default_identity
+from lejon_bus.client import NoDaemon, default_identity, why_not_joined
 from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import check_robot
 from lejon_bus.session import BusOptions, add_bus_arguments
@@ -25,6 +27,8 @@ from services.web.server import WebServer, is_loopback
 
 DEFAULT_LISTEN = "127.0.0.1:8080"
 TOKEN_ENV = "LEJON_WEB_TOKEN"
+JOIN_RETRY_S = 1.0
+"""How often `lejon web` tries to join the bus while no daemon is up."""
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -103,14 +107,9 @@ async def _serve(args: argparse.Namespace, host: str, port: int, robots: list[st
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, stop.set)
-    try:
-        bus = await Bus.open(BusOptions.from_args(args, "client"))
-    except zenoh.ZError as error:
-        detail = str(error).split(" at /")[0].strip()  # zenoh appends its source location
-        print(
-            f"lejon: cannot join the bus: {detail} (is `lejon run` running? see --connect)", file=sys.stderr
-        )
-        return 3
+    bus = await _join(BusOptions.from_args(args, "client"), stop)
+    if bus is None:
+        return 3 if not stop.is_set() else 0
     async with bus:
         client = args.as_client or default_identity(BusOptions.from_args(args, "client"))
         server = WebServer(
@@ -136,3 +135,23 @@ async def _serve(args: argparse.Namespace, host: str, port: int, robots: list[st
         finally:
             await server.close()
     return 0
+
+
+async def _join(options: BusOptions, stop: asyncio.Event) -> Bus | None:
+    """The bus, once a daemon (or router) is there to join: started first, `lejon web` waits for
+    it, saying so once. None on a refused login (said on stderr) or when stopped while waiting."""
+    said = False
+    while not stop.is_set():
+        try:
+            return await Bus.open(options)
+        except zenoh.ZError as error:
+            why = await why_not_joined(options, error)
+            if not isinstance(why, NoDaemon):
+                print(f"lejon: cannot join the bus: {why}", file=sys.stderr)
+                return None
+            if not said:
+                print(f"lejon web: waiting: {why} (start `lejon run`)", file=sys.stderr, flush=True)
+                said = True
+        with contextlib.suppress(TimeoutError):
+            await asyncio.wait_for(stop.wait(), JOIN_RETRY_S)
+    return None
