@@ -12,6 +12,8 @@ import aiohttp
 import pytest
 
 from lejon_bus.bridge import Bus
+from lejon_bus.client import LejonClient
+from lejon_bus.session import BusOptions
 from services.daemon import running_services
 from services.web.server import WebServer
 
@@ -147,3 +149,27 @@ async def test_that_behind_the_access_control_example_it_drives_with_the_operato
                 await server.bus.close()
     finally:
         await router.close()
+
+
+@pytest.mark.asyncio
+async def test_that_a_page_of_listed_robots_controls_no_other(daemon: BusOptions) -> None:
+    """`lejon web --robots r2,r3` beside DIDI: its submits and controls to didi are refused by
+    name, and nothing reaches didi."""
+    server = WebServer(await Bus.open(daemon), ["r2", "r3"])
+    host, port = await server.start("127.0.0.1", 0)
+    try:
+        async with aiohttp.ClientSession() as http:
+            for route, body in (("submit", SUBMIT), ("control", {"type": "cancel", "all": True})):
+                async with http.post(f"http://{host}:{port}/api/robots/didi/{route}", json=body) as r:
+                    assert r.status == 403
+                    assert await r.json() == {
+                        "type": "rejected",
+                        "field": "robot",
+                        "rule": "didi is not one of this page's robots (r2, r3)",
+                    }
+        async with LejonClient("didi", daemon) as client:
+            state = await client.state()
+            assert state.state == "IDLE" and state.current is None and state.queued_paths == 0
+    finally:
+        await server.close()
+        await server.bus.close()
