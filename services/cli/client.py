@@ -315,8 +315,21 @@ async def _watch(client: LejonClient, args: argparse.Namespace) -> int:
 # -- formatting ------------------------------------------------------------------------------------
 
 
+def wrapped_deg(theta_deg: float) -> float:
+    """A heading as a compass reads it, in (-180°, 180°]."""
+    wrapped = (theta_deg + 180.0) % 360.0 - 180.0
+    return 180.0 if wrapped == -180.0 else wrapped
+
+
+def heading_text(theta_deg: float) -> str:
+    """The wrapped heading; the whole turns of the unwrapped one beside it (as the page says)."""
+    turns = int(theta_deg / 360.0)
+    counted = f" ({turns:+d} turn{'s' if abs(turns) > 1 else ''})" if turns else ""
+    return f"θ {wrapped_deg(theta_deg):8.2f}°{counted}"
+
+
 def pose_text(pose: Pose) -> str:
-    return f"x {pose.x_cm:8.2f} cm  y {pose.y_cm:8.2f} cm  θ {pose.theta_deg:8.2f}°"
+    return f"x {pose.x_cm:8.2f} cm  y {pose.y_cm:8.2f} cm  {heading_text(pose.theta_deg)}"
 
 
 def figure_text(figure: Figure) -> str:

@@ -10,7 +10,7 @@ import pytest
 from lejon_bus.client import LejonClient
 from lejon_bus.profile import load_profile
 from lejon_bus.session import BusOptions
-from schemas.figures import Translate
+from schemas.figures import Rotate, Translate
 from services.cli.main import main
 from services.harness.lockstep import simulate
 
@@ -155,3 +155,19 @@ async def test_watch_with_reports(daemon: BusOptions, capsys: pytest.CaptureFixt
     lines = capsys.readouterr().out.splitlines()
     assert len(lines) == 8
     assert any(line.startswith("report    cmd-") and " MOVING " in line for line in lines)
+
+
+@pytest.mark.asyncio
+async def test_a_heading_past_a_turn_prints_wrapped_with_its_turns(
+    daemon: BusOptions, seed: int, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """rotate 400: the finished line's heading as a compass reads it (about 40°) and `+1 turn`;
+    `--json` keeps the unwrapped heading."""
+    assert await lejon("send", "rotate", "400", "--id", "r400", "--wait", *connect(daemon)) == 0
+    finished = capsys.readouterr().out.splitlines()[-1]
+    theta = simulate(DIDI, [Rotate(400.0)], seed=seed).odometry.theta_deg
+    assert 390.0 < theta < 410.0
+    assert finished.startswith("finished  r400 #0")
+    assert finished.count(f"θ {theta - 360.0:8.2f}° (+1 turn)") == 2, finished  # local and global
+    assert await lejon("state", "--json", *connect(daemon)) == 0
+    assert json.loads(capsys.readouterr().out)["pose"]["theta_deg"] == theta

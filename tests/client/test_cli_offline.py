@@ -12,7 +12,7 @@ from lejon_bus.session import BusOptions, make_config
 from schemas.common import Pose
 from schemas.drive import CurrentFigure, DriveState, MotionEvent, MotionReport, QueuedPath
 from schemas.figures import Curve, Rotate, Translate
-from services.cli.client import event_line, load_path, state_text
+from services.cli.client import event_line, heading_text, load_path, state_text
 from services.cli.main import main
 
 
@@ -118,3 +118,10 @@ def test_state_and_event_lines() -> None:
     event = MotionEvent("failed", "a", 1, Pose(1.0), Pose(2.0), "steerer not alive")
     assert event_line(event, as_json=False).endswith("(steerer not alive)")
     assert event_line(event, as_json=False).startswith("failed    a #1  local x     1.00 cm")
+
+
+def test_headings_print_wrapped_and_the_turns_beside() -> None:
+    assert heading_text(92.0) == "θ    92.00°"
+    assert heading_text(1296.0) == "θ  -144.00° (+3 turns)"
+    assert heading_text(-450.0) == "θ   -90.00° (-1 turn)"
+    assert heading_text(-180.0) == "θ   180.00°"
