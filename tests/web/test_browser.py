@@ -24,7 +24,7 @@ import pytest
 from lejon_bus.bridge import Bus
 from lejon_bus.client import LejonClient
 from lejon_bus.session import BusOptions
-from schemas.figures import Translate
+from schemas.figures import Rotate, Translate
 from services.daemon import running_services
 from services.harness.course import COURSE
 from services.web.server import WebServer
@@ -278,3 +278,58 @@ async def test_a_tab_that_draws_no_frames_still_shows_every_event(phone: WebDriv
         """,
     )
     assert "started bg-1 #0 by alice" in shown
+
+
+EVENTS = "document.querySelector('#robot-didi .events').innerText"
+POSE = "document.querySelector('#robot-didi .pose').innerText"
+
+
+@pytest.mark.asyncio
+async def test_two_tabs_show_the_same_and_a_heading_wrapped(
+    browser: WebDriver, phone: WebDriver, daemon: BusOptions, web: str
+) -> None:
+    """Two pages on one robot: the same events and pose, the heading past a turn as a compass
+    reads it with the turn beside it; the legend in the robot's colour; no axis label on another."""
+    await open_page(browser, web)
+    await open_page(phone, web)
+    async with LejonClient("didi", daemon, client="alice") as alice:
+        handle = await alice.submit([Translate(20.0), Rotate(400.0)], "h400")
+        assert [e.kind for e in await handle.finished(WAIT_S)] == ["finished", "finished"]
+        theta = (await alice.state()).pose.theta_deg
+    assert 390.0 < theta < 410.0
+    done = f"{EVENTS}.includes('finished h400 #1 by alice')"
+    shown = [await until(tab, f"{done} && [{EVENTS}, {POSE}]", "the last event") for tab in (browser, phone)]
+    assert shown[0] == shown[1], "two tabs, the same"
+    assert f"θ {theta - 360.0:.1f}° (+1 turn)" in shown[0][1], "wrapped, the turn beside"
+    legend = await run(
+        browser.execute_script,
+        "return [getComputedStyle(document.querySelector('#legend .truth')).borderTopColor,"
+        " getComputedStyle(document.querySelector('#robot-didi .swatch')).backgroundColor]",
+    )
+    assert legend[0] == legend[1] and legend[0] != "rgb(255, 255, 255)"
+    for tab in (browser, phone):
+        axis = "window.lejonAxis && window.lejonAxis.length > 3 && window.lejonAxis"
+        boxes = await until(tab, axis, "the axis labels")
+        assert boxes[0][0] > 300, "the unit at the bottom right"
+        for i, a in enumerate(boxes):
+            for b in boxes[:i]:
+                assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]), (a, b)
+
+
+@pytest.mark.asyncio
+async def test_a_web_server_gone_is_said_in_words(phone: WebDriver, daemon: BusOptions) -> None:
+    server = WebServer(await Bus.open(daemon), None)
+    host, port = await server.start("127.0.0.1", 0)
+    try:
+        await open_page(phone, f"http://{host}:{port}")
+    finally:
+        await server.close()
+        await server.bus.close()
+    await click(phone, "pause")
+    result = "document.getElementById('result').innerText"
+    said = await until(phone, f"{result}.includes('does not answer') && {result}", "the sentence")
+    assert said == (
+        "The web server does not answer: is `lejon web` still running? Nothing was sent to the robot."
+    )
+    connection = await until(phone, "document.getElementById('connection').innerText", "the header")
+    assert connection.startswith("web server unreachable")

@@ -283,9 +283,19 @@ function grid(g, v) {
   for (const y of ys) { g.moveTo(0, Y(y)); g.lineTo(w, Y(y)); }
   g.stroke();
   g.font = "10px sans-serif"; g.fillStyle = "#999";
-  for (const x of xs) g.fillText(`${x}`, X(x) + 2, h - 4);
-  for (const y of ys) g.fillText(`${y}`, 2, Y(y) - 2);
-  g.fillText("cm", w - 18, h - 4);
+  // Each label where it overlaps none drawn before: the unit first, at the bottom right, then
+  // the x labels along the bottom, then the y labels along the left (window.lejonAxis: the boxes).
+  const boxes = [];
+  const label = (text, x, y) => {
+    const box = [x, y - 10, x + g.measureText(text).width, y];
+    if (boxes.some((b) => box[0] < b[2] + 2 && b[0] < box[2] + 2 && box[1] < b[3] && b[1] < box[3])) return;
+    if (box[0] < 0 || box[2] > w || box[1] < 0 || box[3] > h) return;
+    boxes.push(box); g.fillText(text, x, y);
+  };
+  label("cm", w - 18, h - 4);
+  for (const x of xs) label(`${x}`, X(x) + 2, h - 4);
+  for (const y of ys) label(`${y}`, 2, Y(y) - 2);
+  window.lejonAxis = boxes;
 }
 
 function marker(g, pose, v, color, filled) {
@@ -375,6 +385,8 @@ function select_(id) {
   selected = id;
   document.getElementById("robot").value = id;
   for (const r of robots.values()) r.card.root.classList.toggle("selected", r.id === id);
+  const r = robots.get(id);
+  if (r) document.getElementById("legend").style.setProperty("--robot", r.color);
 }
 
 // -- controls: the documented queries, through the server ---------------------------------------
