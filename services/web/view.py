@@ -8,7 +8,10 @@ connects. No I/O, no clock: the adapter passes the receive time in (`rx_ms`).
 
 Tracks are thinned (a point only after `TRACK_STEP_CM` of travel) and bounded (`TRACK_POINTS`), so
 neither the server nor the page grows without bound on a long run. A jump larger than
-`TRACK_JUMP_CM` between two reports (e.g. after reset-pose) breaks the line (a `None` point).
+`TRACK_JUMP_CM` between two reports breaks the line (a `None` point). After reset-pose (a state at
+the origin while no figure runs) the odometric track starts again at the origin with a break,
+however near: odometry is what the robot believes, and the reset changes the belief, not where the
+robot is, so the true track goes on.
 """
 
 from __future__ import annotations
@@ -58,6 +61,13 @@ class Track:
                 self._append(None)
         self._append((x, y))
         self._last = (x, y)
+
+    def restart(self, pose: Pose) -> None:
+        """Start again at `pose` with a break, however near: the pose was set, not driven."""
+        if self._last is not None:
+            self._append(None)
+        self._last = None
+        self.add(pose)
 
     def _append(self, point: Point) -> None:
         self.points.append(point)
@@ -177,6 +187,8 @@ class FleetView:
             return
         for path in state.queue:
             self.remember(path.command_id, path.figures)
+        if _reset(view.pose, state):
+            view.track.restart(state.pose)  # the odometric track; the true one goes on
         view.state, view.pose = state.state, state.pose
         commanded = self.commanded(state)
         if commanded is None and view.drive is not None and view.drive["commanded"] is not None:
@@ -280,6 +292,13 @@ class FleetView:
         if view.drive_changed:
             update["drive"], view.drive_changed = view.drive, False
         return update
+
+
+def _reset(shown: Pose | None, state: DriveState) -> bool:
+    """Whether the state says the pose was set back to the origin (reset-pose) while no figure ran:
+    it differs from the pose shown, and no report or event moved it there."""
+    origin = (state.pose.x_cm, state.pose.y_cm, state.pose.theta_deg) == (0.0, 0.0, 0.0)
+    return origin and state.current is None and shown is not None and shown != state.pose
 
 
 def gone(view: RobotView) -> list[str]:

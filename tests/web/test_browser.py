@@ -333,3 +333,29 @@ async def test_a_web_server_gone_is_said_in_words(phone: WebDriver, daemon: BusO
     )
     connection = await until(phone, "document.getElementById('connection').innerText", "the header")
     assert connection.startswith("web server unreachable")
+
+
+@pytest.mark.asyncio
+async def test_after_reset_pose_the_odometric_track_starts_again_at_the_origin(
+    browser: WebDriver, daemon: BusOptions, web: str
+) -> None:
+    """15 cm, then Reset pose (the odometric track breaks, however near), then 10 cm: the odometric
+    track goes on from the origin, the true one from where the robot is."""
+    await open_page(browser, web)
+    async with LejonClient("didi", daemon, client="alice") as alice:
+        await (await alice.submit([Translate(15.0)], "before")).finished(WAIT_S)
+        await until(browser, f"{card_text('didi')}.includes('finished before #0')", "the first path")
+        await click(browser, "reset-pose")
+        await until(browser, "robots.get('didi').track.includes(null)", "the break")
+        await (await alice.submit([Translate(10.0)], "after")).finished(WAIT_S)
+    await until(browser, f"{card_text('didi')}.includes('finished after #0')", "the second path")
+    track, truth = await until(
+        browser,
+        "(() => { const r = robots.get('didi'), t = r.track;"
+        " return t[t.length - 1][0] > 9 && [t, r.truthTrack]; })()",
+        "the second track",
+    )
+    cut = track.index(None)
+    assert track[cut - 1][0] > 14.0 and track[cut + 1] == [0.0, 0.0], "a break, then the origin"
+    assert all(p is not None and p[0] < 14.0 for p in track[cut + 1 :])
+    assert None not in truth and truth[-1][0] > 24.0, "the true track goes on past 15 + 10 cm"

@@ -70,6 +70,23 @@ def test_that_a_jump_breaks_the_track_and_the_track_is_bounded() -> None:
     assert len(view.take_updates()["didi"]["track"]) == TRACK_POINTS
 
 
+def test_that_after_reset_pose_the_odometric_track_starts_again_at_the_origin_with_a_break() -> None:
+    view = FleetView(["didi"])
+    view.on_report("didi", report(5.0), 0.0)
+    view.on_truth("didi", Pose(5.5, 0.0, 0.0))
+    idle = DriveState("IDLE", None, [], Pose(5.0), Pose(5.0))
+    view.on_state("didi", idle)  # after a figure: no break
+    view.on_state("didi", DriveState("IDLE", None, [], Pose(), Pose()))  # reset-pose, 5 cm away
+    view.on_state("didi", DriveState("IDLE", None, [], Pose(), Pose()))  # asked again: nothing new
+    view.on_report("didi", report(3.0), 0.0)
+    update = view.take_updates()["didi"]
+    assert update["track"] == [(5.0, 0.0), None, (0.0, 0.0), (3.0, 0.0)]
+    assert update["truth_track"] == [(5.5, 0.0)], "the robot did not move: the true track goes on"
+    running = DriveState("MOVING", CurrentFigure("a", 0, Translate(9.0)), [], Pose(), Pose())
+    view.on_state("didi", running)  # a figure that runs from the origin is not a reset
+    assert view.take_updates()["didi"].get("track", []) == []
+
+
 def test_that_a_snapshot_after_the_updates_holds_everything_and_the_next_updates_only_news() -> None:
     view = FleetView(["didi"])
     view.on_report("didi", report(0.0), 0.0)
