@@ -14,6 +14,9 @@ import asyncio
 import json
 import os
 import shutil
+import signal
+import subprocess
+import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -44,6 +47,7 @@ from selenium.webdriver.remote.webdriver import WebDriver  # noqa: E402
 from selenium.webdriver.support.ui import WebDriverWait  # noqa: E402
 
 WAIT_S = 20.0
+ROOT = Path(__file__).resolve().parents[2]
 SCREENSHOT_ENV = "LEJON_WEB_SCREENSHOT"
 """Also write the course's screenshot there (docs/img/web.png is made so)."""
 
@@ -222,7 +226,7 @@ async def test_refusals_are_sentences_with_the_field(phone: WebDriver, web: str)
 
 
 @pytest.mark.asyncio
-async def test_a_robot_whose_services_die_says_so_and_a_restart_shows_its_failed(
+async def test_a_robot_whose_services_die_says_so_and_what_it_last_knew(
     phone: WebDriver, endpoint: str, tmp_path: Path
 ) -> None:
     options = BusOptions.for_daemon(listen=(endpoint,))
@@ -359,3 +363,52 @@ async def test_after_reset_pose_the_odometric_track_starts_again_at_the_origin(
     assert track[cut - 1][0] > 14.0 and track[cut + 1] == [0.0, 0.0], "a break, then the origin"
     assert all(p is not None and p[0] < 14.0 for p in track[cut + 1 :])
     assert None not in truth and truth[-1][0] > 24.0, "the true track goes on past 15 + 10 cm"
+
+
+def drive_model_process(endpoint: str, state_dir: Path) -> subprocess.Popen[bytes]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "services.cli.main", "run", "--services", "drive-model", "--mode", "realtime",
+         "--connect", endpoint, "--state-dir", str(state_dir)],
+        env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+
+
+@pytest.mark.asyncio
+async def test_a_drive_model_killed_and_restarted_shows_its_failed_and_an_uncertain_pose(
+    phone: WebDriver, endpoint: str, tmp_path: Path
+) -> None:
+    """The drive-model in a process of its own, SIGKILLed mid-figure and restarted on its journal:
+    the page says it is gone, then shows the `failed (drive-model restarted)` it missed and that
+    the pose is uncertain."""
+    options = BusOptions.for_daemon(listen=(endpoint,))
+    robot_side = running_services("didi", "didi", services="steerer,rcx-sim", mode="realtime", bus=options)
+    server, first, second = None, drive_model_process(endpoint, tmp_path), None
+    try:
+        async with robot_side:
+            server = WebServer(await Bus.open(BusOptions.for_client(connect=(endpoint,))), None)
+            host, port = await server.start("127.0.0.1", 0)
+            await open_page(phone, f"http://{host}:{port}")
+            far = json.dumps({"figures": [{"type": "translate", "distance_cm": 2e4}], "command_id": "far"})
+            await fill(phone, "path-json", far)
+            await click(phone, "submit-path")
+            await until(phone, f"{card_text('didi')}.includes('started far #0')", "moving")
+            first.send_signal(signal.SIGKILL)
+            first.wait(WAIT_S)
+            await until(phone, f"{card_text('didi')}.includes('NO DRIVE-MODEL')", "the drive-model gone")
+            second = drive_model_process(endpoint, tmp_path)
+            text = await until(
+                phone,
+                f"{card_text('didi')}.includes('failed far #0') && {card_text('didi')}",
+                "the failed event it missed",
+            )
+            assert "failed far #0 (drive-model restarted)" in text
+            assert "uncertain" in text and "(reset-pose once measured)" in text
+            assert "NO DRIVE-MODEL" not in text
+    finally:
+        for process in (first, second):
+            if process is not None and process.poll() is None:
+                process.kill()
+                process.wait(WAIT_S)
+        if server is not None:
+            await server.close()
+            await server.bus.close()
