@@ -382,6 +382,7 @@ class WebServer:
             if self.robots is not None and robot not in self.robots:
                 shown = ", ".join(self.robots)
                 return _refused(403, "robot", f"{robot} is not one of this page's robots ({shown})")
+            asked = time.monotonic()
             reply = await send(robot, await request.read())
         except InvalidInput as error:
             return _refused(400, error.field, error.rule)
@@ -390,10 +391,10 @@ class WebServer:
                 rule = (
                     f"the drive-model of {robot} is gone: nothing can be queued or controlled till it is back"
                 )
+            elif time.monotonic() - asked < error.timeout / 2:  # zenoh knew at once: nobody serves it
+                rule = f"no drive-model of {robot} is on the bus (is `lejon run --robot {robot}` running?)"
             else:
-                rule = (
-                    f"no drive-model of {robot} answered within {error.timeout:g} s (is `lejon run` running?)"
-                )
+                rule = f"the drive-model of {robot} did not answer within {error.timeout:g} s: it may be busy"
             return _refused(504, "robot", rule)
         except ErrorReply as error:
             return _refused(502, "robot", error.message)

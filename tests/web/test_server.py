@@ -173,3 +173,23 @@ async def test_that_a_page_of_listed_robots_controls_no_other(daemon: BusOptions
     finally:
         await server.close()
         await server.bus.close()
+
+
+@pytest.mark.asyncio
+async def test_that_a_robot_nobody_serves_is_said_so_not_a_timeout(daemon: BusOptions) -> None:
+    """No drive-model of `ghost` on the bus: zenoh knows at once, and the refusal says so rather
+    than `no answer within 2 s` after a few ms."""
+    server = WebServer(await Bus.open(daemon), ["didi", "ghost"], timeout=2.0)
+    host, port = await server.start("127.0.0.1", 0)
+    try:
+        async with (
+            aiohttp.ClientSession() as http,
+            http.post(f"http://{host}:{port}/api/robots/ghost/control", json={"type": "pause"}) as r,
+        ):
+            assert r.status == 504
+            assert (await r.json())["rule"] == (
+                "no drive-model of ghost is on the bus (is `lejon run --robot ghost` running?)"
+            )
+    finally:
+        await server.close()
+        await server.bus.close()
