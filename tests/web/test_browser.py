@@ -412,3 +412,23 @@ async def test_a_drive_model_killed_and_restarted_shows_its_failed_and_an_uncert
         if server is not None:
             await server.close()
             await server.bus.close()
+
+
+@pytest.mark.asyncio
+async def test_the_card_shows_who_holds_the_lease_and_the_page_is_refused_by_name(
+    browser: WebDriver, daemon: BusOptions, web: str
+) -> None:
+    await open_page(browser, web)
+    async with LejonClient("didi", daemon, client="alice") as alice, alice.lease(ttl_s=30.0) as lease:
+        until_utc = lease.until[11:19]
+        shown = await until(
+            browser, f"{card_text('didi')}.includes('leased by alice') && {card_text('didi')}", "the holder"
+        )
+        assert f"leased by alice until {until_utc} UTC" in shown
+        await fill(browser, "distance_cm", "10")
+        await click(browser, "submit-figure")
+        result = "document.getElementById('result').innerText"
+        said = await until(browser, f"{result}.startsWith('Refused (lease)') && {result}", "the refusal")
+        assert said.startswith(f"Refused (lease): robot leased by alice until {lease.until} (")
+        assert said.endswith(". Nothing changed.")
+    await until(browser, f"!{card_text('didi')}.includes('leased by')", "the lease returned")
