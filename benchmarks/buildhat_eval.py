@@ -4,7 +4,7 @@ Through the HAT: the drive-model, the steerer and the bridge (the Build HAT devi
 real `buildhat` library, the fake HAT on a pty in this process, its serial link's delays) on the
 wall clock, one SPIKE robot per seed, driving every size of TRANSLATE and ROTATE in turn as its
 own path; the error is the true end pose (at standstill) against the commanded one, in the
-frame of the pose it started from. In process: `services.evaluation.evaluate` of the same robots
+frame of the pose it started from. In process: `services.evaluation.run.evaluate` of the same robots
 (the same seeds: the same motors, wheels and axle) on the simulated RCX. The bridge run also
 records the samples' intervals and ages, seq gaps and the position lines received.
 
@@ -22,8 +22,6 @@ import statistics
 import time
 from pathlib import Path
 
-from services.runner import RobotOptions, running_fleet
-
 from lejon_bus.bridge import Bus
 from lejon_bus.keys import Keys
 from lejon_bus.profile import load_profile
@@ -32,7 +30,8 @@ from schemas.drive import MotionEvent, SubmitPath
 from schemas.figures import Figure, Rotate, Translate
 from schemas.profile import DriveParameters
 from schemas.rcx import SensorSample, TruthPose
-from services.evaluation import SIZES, evaluate
+from services.daemon import RobotOptions, running_fleet
+from services.evaluation.run import SIZES, evaluate
 from services.hardware.buildhat.fake_device import FakeBuildHatDevice
 from services.hardware.contract import WheelDevice
 

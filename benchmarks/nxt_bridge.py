@@ -35,7 +35,7 @@ from schemas.figures import Figure, Rotate, Translate
 from schemas.profile import DriveParameters
 from schemas.rcx import MotorCommand, MotorOutput, SensorSample
 from services.drive_model.service import DriveModelService
-from services.evaluation import evaluate
+from services.evaluation.run import evaluate
 from services.hardware.nxt.bridge import FakeNxt, with_time_base
 from services.hardware.nxt.device import NxtDevice, Transport
 from services.hardware.nxt.fake_brick import LATENCIES, FakeBrick

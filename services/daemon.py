@@ -26,7 +26,7 @@ import asyncio
 import contextlib
 import dataclasses
 import logging
-from collections.abc import AsyncIterator, Callable, Iterable, Sequence
+from collections.abc import AsyncIterator, Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -36,7 +36,9 @@ from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import SERVICES, Keys
 from lejon_bus.profile import load_profile
 from lejon_bus.session import BusOptions
+from schemas.clients import Role
 from schemas.profile import ControllerName, DriveParameters
+from services.drive_model.access import Roles
 from services.drive_model.core import QUEUE_LIMIT
 from services.drive_model.journal import Journal
 from services.drive_model.service import STALL_TIMEOUT_S, DriveModelService
@@ -131,6 +133,8 @@ class RobotOptions:
     device: Callable[[DriveParameters, int], WheelDevice] | None = None
     """A real robot: the RCX's place goes to a bridge (`services/hardware`) to the device this
     makes of (profile, seed); None: the simulated RCX."""
+    roles: Mapping[str, Role] = field(default_factory=dict)
+    """Clients' roles in the drive-model's rules (the rest are operators): as in the router's ACL."""
 
 
 async def start_robot(
@@ -177,6 +181,7 @@ async def start_robot(
                     options.stall_timeout_s,
                     options.queue_limit,
                     running.journal,
+                    Roles(options.roles),
                 )
             service.start()
             running.services[name] = service
@@ -206,6 +211,7 @@ async def running_services(
     stall_timeout_s: float = STALL_TIMEOUT_S,
     queue_limit: int = QUEUE_LIMIT,
     state_dir: Path | None = None,
+    roles: Mapping[str, Role] | None = None,
 ) -> AsyncIterator[Running]:
     """Open a session, start the services, yield; on the way out stop them and close the session."""
     options = RobotOptions(
@@ -219,6 +225,7 @@ async def running_services(
         stall_timeout_s,
         queue_limit=queue_limit,
         state_dir=state_dir,
+        roles=dict(roles or {}),
     )
     async with running_fleet([robot], options, seed, bus) as fleet:
         yield fleet.robots[0]

@@ -15,7 +15,15 @@ from typing import Any, TypeAlias
 
 import msgspec
 
-from lejon_bus.client import DEFAULT_TIMEOUT_S, ClientError, LejonClient, LoginRefused, NoDaemon, Refused
+from lejon_bus.client import (
+    DEFAULT_TIMEOUT_S,
+    ClientError,
+    Leased,
+    LejonClient,
+    LoginRefused,
+    NoDaemon,
+    Refused,
+)
 from lejon_bus.errors import InvalidInput
 from lejon_bus.session import DEFAULT_ENDPOINT, MODES, BusOptions, BusRole
 from schemas.figures import Curve, Figure, Goto, Rotate, Translate
@@ -39,11 +47,13 @@ class ExitCode(enum.IntEnum):
     JOURNAL = 5
     """The drive-model's journal cannot be used (damaged, unreadable, unwritable): a restart would
     fail the same way (`lejon journal check|repair`; `RestartPreventExitStatus=5` in deploy/systemd)."""
+    LEASED = 6
+    """Refused because another client holds the robot's lease (who and until when on stderr)."""
+    INTERRUPTED = 130
+    """Ctrl-C, as a shell reports SIGINT."""
     PIPE_CLOSED = 141
     """The reader of stdout went away (`lejon send ... --json | head -1`): 128 + SIGPIPE, as a
     shell reports a tool that the signal ended."""
-    INTERRUPTED = 130
-    """Ctrl-C, as a shell reports SIGINT."""
     TERMINATED = 143
     """SIGTERM, as a shell reports it."""
 
@@ -127,9 +137,21 @@ def client_command(sub: Subparsers, name: str, help: str, run: Command) -> argpa
     p.add_argument(
         "--timeout", type=float, default=DEFAULT_TIMEOUT_S, metavar="S", help="reply timeout in seconds"
     )
+    add_identity_argument(p)
     add_bus_arguments(p, "client")
     p.set_defaults(func=lambda args: run_client(run, args))
     return p
+
+
+def add_identity_argument(p: argparse.ArgumentParser) -> None:
+    """`--as NAME`: who asks (default $LEJON_CLIENT, the zenoh user of a login, or user@host)."""
+    p.add_argument(
+        "--as",
+        dest="as_client",
+        default=None,
+        metavar="NAME",
+        help="act as this client (default $LEJON_CLIENT, the router login's user, or user@host)",
+    )
 
 
 def run_client(command: Command, args: argparse.Namespace) -> int:
@@ -142,7 +164,9 @@ def run_client(command: Command, args: argparse.Namespace) -> int:
         task = asyncio.current_task()
         if task is not None and threading.current_thread() is threading.main_thread():
             asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, task.cancel)
-        async with LejonClient(args.robot, bus_options(args, "client"), timeout=args.timeout) as client:
+        async with LejonClient(
+            args.robot, bus_options(args, "client"), timeout=args.timeout, client=args.as_client
+        ) as client:
             return await command(client, args)
 
     try:
@@ -157,6 +181,9 @@ def run_client(command: Command, args: argparse.Namespace) -> int:
 
 def client_exit(error: ClientError) -> ExitCode:
     """Say on stderr what went wrong with the daemon (LejonClient's error), and the exit code for it."""
+    if isinstance(error, Leased):
+        print(f"lejon: refused {error.field}: {error.rule}", file=sys.stderr)
+        return ExitCode.LEASED
     if isinstance(error, Refused):
         print(f"lejon: refused {error.field}: {error.rule}", file=sys.stderr)
         return ExitCode.REFUSED

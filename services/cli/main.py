@@ -30,6 +30,8 @@ COMMANDS: dict[str, str] = {
     "state": "state",
     "status": "status",
     "watch": "watch",
+    "lease": "lease",
+    "estop": "estop",
     "run": "run",
     "demo": "demo",
     "simulate": "simulate",

@@ -22,7 +22,8 @@ from typing import get_args
 import zenoh
 
 from lejon_bus.errors import InvalidInput
-from lejon_bus.keys import SERVICES
+from lejon_bus.keys import SERVICES, check_client
+from schemas.clients import Role
 from schemas.profile import ControllerName
 from services.cli.common import ExitCode, Subparsers, add_bus_arguments, bus_options
 from services.cli.hardware import add_run_arguments, device_factory, robot_profile
@@ -81,6 +82,14 @@ def register(sub: Subparsers) -> None:
         metavar="N",
         help=f"figures that may wait before a submit is refused (default {QUEUE_LIMIT})",
     )
+    p.add_argument(
+        "--role",
+        action="append",
+        default=[],
+        metavar="CLIENT=ROLE",
+        help="a client's role: observer, operator or supervisor (repeatable; others are operators); "
+        "behind the secure router give the roles of its ACL",
+    )
     p.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
     add_run_arguments(p)
     add_bus_arguments(p, "daemon")
@@ -105,7 +114,20 @@ def run(args: argparse.Namespace) -> int:
         args.profile = robot_profile(args, args.profile)
     elif args.profile is None:
         args.profile = "didi"
+    args.roles = parse_roles(args.role)
     return asyncio.run(_serve(args))
+
+
+def parse_roles(entries: list[str]) -> dict[str, Role]:
+    """`alice=supervisor` → {"alice": "supervisor"}; a bad name or role is refused by name."""
+    roles: dict[str, Role] = {}
+    for entry in entries:
+        client, _, role = entry.partition("=")
+        check_client(client)
+        if role not in get_args(Role):
+            raise InvalidInput("role", f"{entry!r}: the role must be one of {', '.join(get_args(Role))}")
+        roles[client] = role  # type: ignore[assignment]
+    return roles
 
 
 async def _serve(args: argparse.Namespace) -> int:
@@ -126,6 +148,7 @@ async def _serve(args: argparse.Namespace) -> int:
             state_dir=args.state_dir or default_state_dir(),
             noise_stream=args.noise_stream,
             device=args.device,
+            roles=args.roles,
         )
         context = running_fleet(args.robots, options, args.seed, bus_options(args, "daemon"))
         fleet = await stack.enter_async_context(context)

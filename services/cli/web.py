@@ -1,13 +1,15 @@
 """`lejon web`: watch and drive robots from a browser (services.web), beside `lejon run`.
 
 Exit codes as the other clients: 0 stopped by Ctrl-C or SIGTERM, 2 bad input (the field and the
-rule on stderr), 3 the bus cannot be joined or the HTTP address cannot be bound.
+rule on stderr), 3 the bus refuses the login or the HTTP address cannot be bound. Started before
+any daemon, it waits for one (start order does not matter).
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import logging
 import os
 import signal
@@ -16,13 +18,17 @@ import sys
 import zenoh
 
 from lejon_bus.bridge import Bus
+from lejon_bus.client import NoDaemon, default_identity, why_not_joined
 from lejon_bus.errors import InvalidInput
 from lejon_bus.keys import check_robot
-from services.cli.common import ExitCode, Subparsers, add_bus_arguments, bus_options
+from lejon_bus.session import BusOptions
+from services.cli.common import ExitCode, Subparsers, add_bus_arguments, add_identity_argument, bus_options
 from services.web.server import WebServer, is_loopback
 
 DEFAULT_LISTEN = "127.0.0.1:8080"
 TOKEN_ENV = "LEJON_WEB_TOKEN"
+JOIN_RETRY_S = 1.0
+"""How often `lejon web` tries to join the bus while no daemon is up."""
 
 
 def register(sub: Subparsers) -> None:
@@ -42,6 +48,12 @@ def register(sub: Subparsers) -> None:
         default=os.environ.get(TOKEN_ENV),
         help=f"the controls require it (?token=... or header X-Lejon-Token); default ${TOKEN_ENV}",
     )
+    p.add_argument(
+        "--insecure",
+        action="store_true",
+        help="listen beyond loopback without --token: anyone who reaches the address may drive",
+    )
+    add_identity_argument(p)
     p.add_argument("--timeout", type=float, default=2.0, metavar="S", help="reply timeout of a query")
     p.add_argument("--log-level", default="WARNING", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
     add_bus_arguments(p, "client", listen_flag="--zenoh-listen")
@@ -73,8 +85,14 @@ def run(args: argparse.Namespace) -> int:
     if args.token is not None and not args.token:
         raise InvalidInput("token", "must not be empty")
     if not is_loopback(host) and args.token is None:
+        if not args.insecure:
+            raise InvalidInput(
+                "token",
+                f"required to listen on {host} beyond loopback (--token or ${TOKEN_ENV}), or say "
+                "--insecure to let anyone who reaches this address drive the robots",
+            )
         print(
-            f"lejon web: warning: listening on {host} beyond loopback without --token: "
+            f"lejon web: warning: listening on {host} beyond loopback without --token (--insecure): "
             "anyone who reaches this address can drive the robots",
             file=sys.stderr,
         )
@@ -89,17 +107,18 @@ async def _serve(args: argparse.Namespace, host: str, port: int, robots: list[st
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, stop.set)
-    try:
-        bus = await Bus.open(bus_options(args, "client"))
-    except zenoh.ZError as error:
-        detail = str(error).split(" at /")[0].strip()  # zenoh appends its source location
-        print(
-            f"lejon: cannot join the bus: {detail} (is `lejon run` running? see --connect)", file=sys.stderr
-        )
-        return ExitCode.NO_DAEMON
+    bus = await _join(bus_options(args, "client"), stop)
+    if bus is None:
+        return ExitCode.NO_DAEMON if not stop.is_set() else ExitCode.DONE
     async with bus:
+        client = args.as_client or default_identity(bus_options(args, "client"))
         server = WebServer(
-            bus, robots, token=args.token, timeout=args.timeout, loopback_only=is_loopback(host)
+            bus,
+            robots,
+            token=args.token,
+            timeout=args.timeout,
+            loopback_only=is_loopback(host),
+            client=client,
         )
         try:
             bound_host, bound_port = await server.start(host, port)
@@ -116,3 +135,23 @@ async def _serve(args: argparse.Namespace, host: str, port: int, robots: list[st
         finally:
             await server.close()
     return ExitCode.DONE
+
+
+async def _join(options: BusOptions, stop: asyncio.Event) -> Bus | None:
+    """The bus, once a daemon (or router) is there to join: started first, `lejon web` waits for
+    it, saying so once. None on a refused login (said on stderr) or when stopped while waiting."""
+    said = False
+    while not stop.is_set():
+        try:
+            return await Bus.open(options)
+        except zenoh.ZError as error:
+            why = await why_not_joined(options, error)
+            if not isinstance(why, NoDaemon):
+                print(f"lejon: cannot join the bus: {why}", file=sys.stderr)
+                return None
+            if not said:
+                print(f"lejon web: waiting: {why} (start `lejon run`)", file=sys.stderr, flush=True)
+                said = True
+        with contextlib.suppress(TimeoutError):
+            await asyncio.wait_for(stop.wait(), JOIN_RETRY_S)
+    return None

@@ -26,6 +26,7 @@ from lejon_bus.odometry import OdometryMethod
 from schemas.profile import ControllerName, DriveParameters
 from schemas.rcx import MotorCommand, MotorOutput, SensorSample
 from schemas.steer import SteerCancel, SteerCommand, SteerMove, SteerPause, SteerSetup
+from services.estop.guard import EStopGuard
 from services.steerer.core import SteererCore, SteererStateError, SteerStep
 from services.steerer.sample_gate import SampleGate, Verdict
 
@@ -54,6 +55,8 @@ class SteererService:
         """The last command published, the answer to `held`."""
         self.gate = SampleGate(profile.time_base_ms / 1000.0)
         """Refuses a sample that runs further ahead than the clock allows (`sample_gate.py`)."""
+        self.estop = EStopGuard(bus, keys, NAME, on_stop=self._brake, on_resume=self._reanswer)
+        """While stopped every sample is answered with a brake, and the core is not stepped."""
 
     def start(self) -> None:
         """Declare everything (subscriptions first, then the token), and start the loops."""
@@ -63,10 +66,27 @@ class SteererService:
         self.bus.handle(samples, self._on_sample, "steerer samples")
         supervisor = self.bus.watch_alive(self.keys.alive(SUPERVISOR))
         self.bus.handle(supervisor, self._on_supervisor, "steerer supervisor")
+        self.estop.start()
         self.bus.declare_token(self.keys.alive(NAME))
         log.info("steerer up for robot %s", self.keys.robot)
 
     def _on_sample(self, sample: SensorSample) -> None:
+        self.estop.seq = sample.seq
+        if self.estop.stopped():
+            self.held = sample
+            self._brake()
+            return
+        self._on_running_sample(sample)
+
+    def _reanswer(self) -> None:
+        """After a move (or the e-stop's resume) whose held sample was answered idle, answer it again:
+        in lockstep the RCX waits on it."""
+        if self.estop.core.stopped:
+            return
+        if self.held is not None and self.answer is not None and self.answer.idle:
+            self._answer(self.core.on_sample(self.held))
+
+    def _on_running_sample(self, sample: SensorSample) -> None:
         if self.held is not None and sample.epoch != self.held.epoch:
             log.info(
                 "the RCX restarted (boot epoch %d, was %d): its counts from sample %d are the new baseline",
@@ -109,6 +129,9 @@ class SteererService:
         self._answer(self.core.on_sample(sample))
 
     def _answer(self, step: SteerStep) -> None:
+        if self.estop.core.stopped:  # e.g. a resume of the figure came before the stop's resume
+            self._brake()
+            return
         self.answer = step.command
         self.bus.publish(self.keys.motors, step.command)  # the loop's critical path goes first
         if step.odometry is not None:
@@ -154,8 +177,7 @@ class SteererService:
             return
         if isinstance(command, SteerMove):
             self.core.move()
-            if self.held is not None and self.answer is not None and self.answer.idle:
-                self._answer(self.core.on_sample(self.held))
+            self._reanswer()
         elif isinstance(command, SteerPause):
             self.core.pause()
         elif isinstance(command, SteerCancel):

@@ -8,7 +8,10 @@ connects. No I/O, no clock: the adapter passes the receive time in (`rx_ms`).
 
 Tracks are thinned (a point only after `TRACK_STEP_CM` of travel) and bounded (`TRACK_POINTS`), so
 neither the server nor the page grows without bound on a long run. A jump larger than
-`TRACK_JUMP_CM` between two reports (e.g. after reset-pose) breaks the line (a `None` point).
+`TRACK_JUMP_CM` between two reports breaks the line (a `None` point). After reset-pose (a state at
+the origin while no figure runs) the odometric track starts again at the origin with a break,
+however near: odometry is what the robot believes, and the reset changes the belief, not where the
+robot is, so the true track goes on.
 """
 
 from __future__ import annotations
@@ -58,6 +61,13 @@ class Track:
                 self._append(None)
         self._append((x, y))
         self._last = (x, y)
+
+    def restart(self, pose: Pose) -> None:
+        """Start again at `pose` with a break, however near: the pose was set, not driven."""
+        if self._last is not None:
+            self._append(None)
+        self._last = None
+        self.add(pose)
 
     def _append(self, point: Point) -> None:
         self.points.append(point)
@@ -156,6 +166,7 @@ class FleetView:
             "figure_index": event.figure_index,
             "global_pose": _pose(event.global_pose),
             "reason": event.reason,
+            "client": event.client,
             "at_ms": at_ms,
         }
         view.events.append(line)
@@ -176,14 +187,27 @@ class FleetView:
             return
         for path in state.queue:
             self.remember(path.command_id, path.figures)
+        if _reset(view.pose, state):
+            view.track.restart(state.pose)  # the odometric track; the true one goes on
         view.state, view.pose = state.state, state.pose
         commanded = self.commanded(state)
         if commanded is None and view.drive is not None and view.drive["commanded"] is not None:
             commanded = {**view.drive["commanded"], "done": True}  # the last path stays, drawn faded
         view.drive = {
             "current": None if state.current is None else msgspec.to_builtins(state.current),
-            "queue": [{"command_id": p.command_id, "figures": len(p.figures)} for p in state.queue],
+            "queue": [
+                {"command_id": p.command_id, "figures": p.figure_count or len(p.figures), "client": p.client}
+                for p in state.queue
+            ],
+            "queued_paths": state.queued_paths,
             "commanded": commanded,
+            "lease": None if state.lease is None else msgspec.to_builtins(state.lease),
+            "stopped": state.stopped,
+            "estop": list(state.estop),
+            "pose_uncertain": state.pose_uncertain,
+            "pose_uncertainty_cm": round(state.pose_uncertainty_cm, 1),
+            "steerer_alive": state.steerer_alive,
+            "rcx_alive": state.rcx_alive,
         }
         view.drive_changed = True
 
@@ -237,7 +261,7 @@ class FleetView:
         return {robot: self._update(view, full=True) for robot, view in sorted(self.robots.items())}
 
     def _update(self, view: RobotView, full: bool) -> dict[str, Any]:
-        update: dict[str, Any] = {"state": view.state}
+        update: dict[str, Any] = {"state": view.state, "gone": gone(view)}
         if view.pose is not None:
             update["pose"] = _pose(view.pose)
         if view.truth is not None:
@@ -268,6 +292,19 @@ class FleetView:
         if view.drive_changed:
             update["drive"], view.drive_changed = view.drive, False
         return update
+
+
+def _reset(shown: Pose | None, state: DriveState) -> bool:
+    """Whether the state says the pose was set back to the origin (reset-pose) while no figure ran:
+    it differs from the pose shown, and no report or event moved it there."""
+    origin = (state.pose.x_cm, state.pose.y_cm, state.pose.theta_deg) == (0.0, 0.0, 0.0)
+    return origin and state.current is None and shown is not None and shown != state.pose
+
+
+def gone(view: RobotView) -> list[str]:
+    """The services of a robot that were seen and are absent now: its state is then only what the
+    page last knew, not what the robot does (a dead drive-model says nothing)."""
+    return sorted(service for service, alive in view.presence.items() if not alive)
 
 
 K = TypeVar("K")

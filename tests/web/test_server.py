@@ -12,6 +12,8 @@ import aiohttp
 import pytest
 
 from lejon_bus.bridge import Bus
+from lejon_bus.client import LejonClient
+from lejon_bus.session import BusOptions
 from services.daemon import running_services
 from services.web.server import WebServer
 
@@ -127,7 +129,7 @@ async def test_that_behind_the_access_control_example_it_drives_with_the_operato
     try:
         robot = site.client("robot", "change-me-robot")
         async with running_services("didi", "didi", mode="lockstep", seed=7, bus=robot):
-            server = WebServer(await Bus.open(site.client()), ["didi"])
+            server = WebServer(await Bus.open(site.client()), ["didi"], client="operator")
             host, port = await server.start("127.0.0.1", 0)
             web = f"http://{host}:{port}"
             try:
@@ -147,3 +149,47 @@ async def test_that_behind_the_access_control_example_it_drives_with_the_operato
                 await server.bus.close()
     finally:
         await router.close()
+
+
+@pytest.mark.asyncio
+async def test_that_a_page_of_listed_robots_controls_no_other(daemon: BusOptions) -> None:
+    """`lejon web --robots r2,r3` beside DIDI: its submits and controls to didi are refused by
+    name, and nothing reaches didi."""
+    server = WebServer(await Bus.open(daemon), ["r2", "r3"])
+    host, port = await server.start("127.0.0.1", 0)
+    try:
+        async with aiohttp.ClientSession() as http:
+            for route, body in (("submit", SUBMIT), ("control", {"type": "cancel", "all": True})):
+                async with http.post(f"http://{host}:{port}/api/robots/didi/{route}", json=body) as r:
+                    assert r.status == 403
+                    assert await r.json() == {
+                        "type": "rejected",
+                        "field": "robot",
+                        "rule": "didi is not one of this page's robots (r2, r3)",
+                    }
+        async with LejonClient("didi", daemon) as client:
+            state = await client.state()
+            assert state.state == "IDLE" and state.current is None and state.queued_paths == 0
+    finally:
+        await server.close()
+        await server.bus.close()
+
+
+@pytest.mark.asyncio
+async def test_that_a_robot_nobody_serves_is_said_so_not_a_timeout(daemon: BusOptions) -> None:
+    """No drive-model of `ghost` on the bus: zenoh knows at once, and the refusal says so rather
+    than `no answer within 2 s` after a few ms."""
+    server = WebServer(await Bus.open(daemon), ["didi", "ghost"], timeout=2.0)
+    host, port = await server.start("127.0.0.1", 0)
+    try:
+        async with (
+            aiohttp.ClientSession() as http,
+            http.post(f"http://{host}:{port}/api/robots/ghost/control", json={"type": "pause"}) as r,
+        ):
+            assert r.status == 504
+            assert (await r.json())["rule"] == (
+                "no drive-model of ghost is on the bus (is `lejon run --robot ghost` running?)"
+            )
+    finally:
+        await server.close()
+        await server.bus.close()
