@@ -225,6 +225,17 @@ def kind(request: pytest.FixtureRequest) -> BridgeKind:
     return kind
 
 
+ONE_LINK_PER_DEVICE = [k for k in BRIDGES if k.id in ("nxt-socket", "buildhat")]
+"""A real device's bridge each, the NXT on one of its links (for what takes long in real time)."""
+
+
+@pytest.fixture(params=ONE_LINK_PER_DEVICE, ids=[k.id for k in ONE_LINK_PER_DEVICE])
+def device_kind(request: pytest.FixtureRequest) -> BridgeKind:
+    """Each real device's bridge in turn, one link each."""
+    kind: BridgeKind = request.param
+    return kind
+
+
 @pytest.fixture
 def bridge() -> Any:
     """`open_bridge(kind, profile=None, robot=None, *, ready=True, **options)`."""

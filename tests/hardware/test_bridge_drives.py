@@ -1,5 +1,9 @@
 """Each bridge under the whole navigator (steerer and drive-model above it, over zenoh): the demo
-course, and a robot whose motors are mounted the other way round."""
+course, and a robot whose motors are mounted the other way round.
+
+The demo course takes about 20 s of real time a run, so it is driven once per device, the NXT on
+one of its links: the links themselves are the conformance suite's and the fake brick's tests,
+and the simulated RCX drives it in tests/client/test_demo.py."""
 
 from __future__ import annotations
 
@@ -23,8 +27,8 @@ async def last_truth(rig: Any) -> Any:
 
 
 @pytest.mark.asyncio
-async def test_the_bridge_drives_the_demo_course(kind: Any, bridge: Any) -> None:
-    async with bridge(kind, full=True) as rig, LejonClient(rig.keys.robot, bus=rig.client) as client:
+async def test_the_bridge_drives_the_demo_course(device_kind: Any, bridge: Any) -> None:
+    async with bridge(device_kind, full=True) as rig, LejonClient(rig.keys.robot, bus=rig.client) as client:
         handle = await client.submit(list(COURSE), "course")
         ends = await handle.finished(timeout=90.0)
         assert [e.kind for e in ends] == ["finished"] * len(COURSE)

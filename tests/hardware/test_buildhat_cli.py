@@ -27,9 +27,10 @@ def free_endpoint() -> str:
         return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
-@pytest.fixture
+@pytest.fixture(scope="module")
 def fake_hat() -> Iterator[str]:
-    """`lejon fake-device buildhat`: the pty path it prints."""
+    """`lejon fake-device buildhat`: the pty path it prints (one for the module: a host may close
+    the path and open it again, as after a restart)."""
     proc = subprocess.Popen(
         [*LEJON, "fake-device", "buildhat", "--no-noise"], stdout=subprocess.PIPE, text=True
     )

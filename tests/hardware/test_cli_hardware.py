@@ -8,6 +8,7 @@ import signal
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -67,6 +68,14 @@ def test_run_with_a_fake_device_process_drives_a_figure(tmp_path: Path) -> None:
         with open(tmp_path / "daemon.log", "w") as log:
             daemon = subprocess.Popen([*LEJON, "run", "--hardware", "nxt", "--transport", transport,
                                        "--listen", zenoh], env=env, stderr=log)  # fmt: skip
+        state = [*LEJON, "state", "--connect", zenoh, "--timeout", "5"]
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:  # until the daemon listens and its bridge has the brick
+            up = subprocess.run(state, capture_output=True, text=True, env=env, timeout=30)
+            if up.returncode == 0 and "rcx alive" in up.stdout:
+                break
+        else:
+            raise AssertionError(f"the daemon never came up: {(tmp_path / 'daemon.log').read_text()[-2000:]}")
         send = [*LEJON, "send", "translate", "20", "--wait", "--connect", zenoh, "--timeout", "20"]
         sent = subprocess.run(send, capture_output=True, text=True, env=env, timeout=45)
         assert sent.returncode == 0, (sent.stderr, (tmp_path / "daemon.log").read_text()[-2000:])

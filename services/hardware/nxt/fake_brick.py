@@ -222,12 +222,12 @@ class FakeBrick:
         self._spawn(self._answer, "fake-nxt answers", inbox,
                     lambda reply: os.write(master, struct.pack("<H", len(reply)) + reply))  # fmt: skip
         while not self._stop.is_set() and not self._cut.is_set():
-            ready, _, _ = select.select([master], [], [], 0.2)
-            if not ready:
-                continue
-            try:
+            try:  # close() may have closed the pty under this thread's select
+                ready, _, _ = select.select([master], [], [], 0.2)
+                if not ready:
+                    continue
                 data = os.read(master, 1024)
-            except OSError:
+            except (OSError, ValueError):
                 break
             arrived = time.monotonic()
             buffer += data
