@@ -8,11 +8,14 @@ the robot is at full speed:
 - `bridge-killed`: SIGKILL of the child (the bridge process dies: nobody renews anything);
 - `link-gone`: the link goes silent (nothing crosses either way; the child's brake never arrives);
 - `bridge-killed-no-pulse`: as the first, with plain `set <duty>` instead of the HAT-side pulse:
-  what the HAT does without the bridge's stop (it drives on; measured for 3 s).
+  what the HAT does without the bridge's stop (it drives on; measured for 3 s);
+- `steerer-killed`: `lejon run --hardware buildhat` (the bridge) and `lejon run --services
+  drive-model,steerer` as processes, a TRANSLATE of 400 cm at full power, then SIGKILL of the
+  second: the bridge's deadman brakes (and the pulse ends anyway).
 
 The distance is the true pose's travel from the moment of the event to standstill.
 
-    .venv/bin/python benchmarks/buildhat_stops.py [--runs 3]
+    .venv/bin/python benchmarks/buildhat_stops.py [--runs 3] [--scenarios steerer-killed,...]
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import argparse
 import math
 import os
 import signal
+import socket
 import statistics
 import subprocess
 import sys
@@ -101,9 +105,77 @@ def one_run(scenario: str, seed: int) -> tuple[float, float]:
             proc.wait()
 
 
+LEJON = [sys.executable, "-m", "services.cli.main"]
+
+
+def steerer_killed(seed: int, state: Path) -> tuple[float, float]:
+    """(speed at the kill cm/s, distance after it cm): the navigator's processes on the fake HAT."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        zenoh = f"tcp/127.0.0.1:{s.getsockname()[1]}"
+    common = ["--robot", "stop", "--state-dir", str(state), "--log-level", "ERROR"]
+    with FakeHat(PROFILE, seed=seed) as fake:
+        hat = ["--hardware", "buildhat", "--device", fake.path]
+        bridge = subprocess.Popen([*LEJON, "run", "--services", "rcx-sim", *hat, "--listen", zenoh, *common],
+                                  cwd=ROOT)  # fmt: skip
+        above = subprocess.Popen([*LEJON, "run", "--services", "drive-model,steerer", "--profile", "spike",
+                                  "--connect", zenoh, *common], cwd=ROOT)  # fmt: skip
+        try:
+            for _ in range(60):  # until the drive-model answers and the bridge holds its token
+                done = subprocess.run([*LEJON, "state", "--robot", "stop", "--connect", zenoh],
+                                      capture_output=True, text=True, cwd=ROOT)  # fmt: skip
+                if done.returncode == 0 and "rcx alive" in done.stdout:
+                    break
+                time.sleep(0.5)
+            warm = [*LEJON, "send", "rotate", "10", "--wait", "--robot", "stop", "--connect", zenoh]
+            for _ in range(2):  # the steerer's first figure compiles its controller's step
+                subprocess.run(warm, stdout=subprocess.DEVNULL, timeout=60, cwd=ROOT)
+            send = [
+                *LEJON,
+                "send",
+                "translate",
+                "400",
+                "--power",
+                "100",
+                "--robot",
+                "stop",
+                "--connect",
+                zenoh,
+            ]
+            sender = subprocess.Popen(send, stdout=subprocess.DEVNULL, cwd=ROOT)
+            a = fake.truth()
+            deadline = time.monotonic() + 15
+            while time.monotonic() < deadline:  # until at full speed: 35 cm/s or more
+                time.sleep(0.2)
+                b = fake.truth()
+                if math.hypot(b.pose.x_cm - a.pose.x_cm, b.pose.y_cm - a.pose.y_cm) > 7.0:
+                    break
+                a = b
+            speed = math.hypot(b.pose.x_cm - a.pose.x_cm, b.pose.y_cm - a.pose.y_cm) / 0.2
+            above.send_signal(signal.SIGKILL)
+            start = fake.truth().pose
+            last = -1.0
+            for _ in range(15):
+                time.sleep(0.2)
+                moved = travel(fake, start.x_cm, start.y_cm)
+                if moved - last < 0.01:
+                    break
+                last = moved
+            sender.kill()
+            return speed, travel(fake, start.x_cm, start.y_cm)
+        finally:
+            for proc in (bridge, above):
+                if proc.poll() is None:
+                    proc.send_signal(signal.SIGKILL)
+                proc.wait(timeout=5)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument(
+        "--scenarios", default="bridge-killed,link-gone,steerer-killed,bridge-killed-no-pulse"
+    )
     parser.add_argument("--child", default=None, help=argparse.SUPPRESS)
     parser.add_argument("--pulse", default="", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -111,8 +183,14 @@ def main() -> None:
         child(args.child, float(args.pulse) if args.pulse else None)
         return
     print(f"load {Path('/proc/loadavg').read_text().split()[:3]}")
-    for scenario in ("bridge-killed", "link-gone", "bridge-killed-no-pulse"):
-        runs = [one_run(scenario, seed) for seed in range(args.runs if "no-pulse" not in scenario else 1)]
+    parser_scenarios = args.scenarios.split(",")
+    for scenario in parser_scenarios:
+        count = args.runs if "no-pulse" not in scenario else 1
+        if scenario == "steerer-killed":
+            state = Path(f"/tmp/buildhat-stops-{os.getpid()}")
+            runs = [steerer_killed(seed, state) for seed in range(count)]
+        else:
+            runs = [one_run(scenario, seed) for seed in range(count)]
         speeds = [s for s, _ in runs]
         distances = [d for _, d in runs]
         print(

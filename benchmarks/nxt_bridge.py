@@ -200,6 +200,11 @@ def stop(latency: str) -> None:
                 if state.returncode == 0 and "rcx alive" in state.stdout:
                     break
                 time.sleep(0.5)
+            # a first figure warms the steerer (its first driven sample compiles the controller's
+            # step, longer than the bridge's deadman in another process: that figure stalls)
+            warm = [*LEJON, "send", "translate", "5", "--wait", "--robot", "stop", "--connect", zenoh]
+            subprocess.run(warm, stdout=subprocess.DEVNULL, timeout=60)
+            subprocess.run(warm, stdout=subprocess.DEVNULL, timeout=60)
             send = [*LEJON, "send", "translate", "400", "--power", "100", "--robot", "stop"]
             send += ["--connect", zenoh]
             sender = subprocess.Popen(send, stdout=subprocess.DEVNULL)
