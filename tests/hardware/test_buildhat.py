@@ -35,13 +35,26 @@ def wait_for(condition: object, timeout_s: float = 3.0) -> None:
         time.sleep(0.005)
 
 
+def newest(device: BuildHatDevice, timeout_s: float = 1.0) -> Reading:
+    """`latest()`, waiting out a stream that a busy host's threads left silent for a moment (the
+    bridge skips such a sample; these tests are about what the HAT does with the commands)."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            return device.latest()
+        except DeviceError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.005)
+
+
 def drive(device: BuildHatDevice, left: MotorOutput, right: MotorOutput, seconds: float) -> Reading:
     """Renew the command every time base, as the bridge's clock does."""
     end = time.monotonic() + seconds
     while time.monotonic() < end:
-        device.apply(left, right, FAR, device.latest())
+        device.apply(left, right, FAR, newest(device))
         time.sleep(SPIKE.time_base_ms / 1000.0)
-    return device.latest()
+    return newest(device)
 
 
 @pytest.fixture
@@ -75,11 +88,11 @@ def test_full_power_drives_the_robot_forward_with_both_counts_rising(device: Fak
 
 def test_a_wheel_is_braked_on_the_line_that_shows_its_limit(device: FakeBuildHatDevice) -> None:
     drive(device, FULL, FULL, 0.5)
-    since = device.latest()
+    since = newest(device)
     for _ in range(30):  # the command renewed every time base, counting from the same sample
         device.apply(FULL, FULL, WheelPair(90, 180), since)
         time.sleep(SPIKE.time_base_ms / 1000.0)
-    end = device.latest()
+    end = newest(device)
     assert 90 <= end.left - since.left <= 90 + 25  # a report (≤ 9 ticks), the link, then the braked coast
     assert 180 <= end.right - since.right <= 180 + 25
     assert [state for state, _ in device.fake.motor_state()[:2]] == ["pwm", "pwm"]
