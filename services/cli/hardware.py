@@ -14,6 +14,7 @@ import argparse
 import logging
 import sys
 import time
+from typing import TYPE_CHECKING
 
 from lejon_bus.errors import InvalidInput
 from lejon_bus.profile import load_profile
@@ -21,6 +22,9 @@ from schemas.common import WheelPair
 from schemas.profile import DriveParameters
 from schemas.rcx import MotorOutput
 from services.hardware.contract import DeviceError, WheelDevice
+
+if TYPE_CHECKING:
+    from services.hardware.buildhat.device import BuildHatDevice
 from services.hardware.nxt.bridge import FAKE, nxt_device, time_base_for, with_time_base
 
 HARDWARE = ("nxt", "buildhat")
@@ -72,7 +76,7 @@ def robot_profile(args: argparse.Namespace, given: str | None) -> DriveParameter
 def device_factory(args: argparse.Namespace) -> tuple[object, str]:
     """(a RobotOptions.device factory, the transport) for `lejon run --hardware`."""
     if args.hardware == "buildhat":
-        from services.hardware.buildhat.device import DEFAULT_DEVICE, make_device
+        from services.hardware.buildhat.device import DEFAULT_DEVICE
 
         path = args.hat_device or DEFAULT_DEVICE
 
@@ -176,7 +180,6 @@ def _check_buildhat(args: argparse.Namespace, profile: DriveParameters) -> int:
     """The HAT's own check (services/hardware/buildhat/check.py): its pulse is renewed while a
     wheel spins, and it says which way each wheel counted against the profile."""
     from services.hardware.buildhat.check import check
-    from services.hardware.buildhat.device import make_device
 
     try:
         ok = check(make_device(profile, args.hat_device), profile, args.spin)
@@ -187,3 +190,15 @@ def _check_buildhat(args: argparse.Namespace, profile: DriveParameters) -> int:
         print(f"lejon: the profile does not fit the device: {error.field}: {error.rule}", file=sys.stderr)
         return NO_DEVICE
     return 0 if ok else 1
+
+
+def make_device(profile: DriveParameters, device: str | None = None, *, seed: int = 0) -> BuildHatDevice:
+    """The HAT on `device` (default /dev/serial0), or `fake`: a fake HAT served in this process on
+    a pty (the whole hardware path without a HAT: `lejon run --hardware buildhat --device fake`)."""
+    if device == "fake":
+        from services.hardware.buildhat.fake_device import FakeBuildHatDevice
+
+        return FakeBuildHatDevice(profile, seed=seed)
+    from services.hardware.buildhat.device import DEFAULT_DEVICE, BuildHatDevice
+
+    return BuildHatDevice(profile, device or DEFAULT_DEVICE)
