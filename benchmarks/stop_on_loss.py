@@ -3,10 +3,11 @@
 Realtime, DIDI, the services as processes: `lejon run --services drive-model,rcx-sim` and
 `lejon run --services steerer`. Each run drives a warm-up figure (the steerer's first loads its
 controller), then a long TRANSLATE at power 7, kills the steerer with SIGKILL once the robot has
-driven a full time base (4.9 cm; a run that never does is retried and counted), and measures on `rcx/truth` the distance from the
-last true pose before the kill to where the robot stands still. The drive-model sees the
-steerer's liveliness token go and tells the RCX to brake (services/drive_model/loss.py); the
-RCX's deadman would brake only a time base later (`DEADMAN_TIME_BASES`).
+driven a full time base (4.9 cm; a run that never does is retried and counted), and measures
+on `rcx/truth` the distance from the last true pose before the kill to where the robot stands
+still. The drive-model sees the steerer's liveliness token go and tells the RCX to brake
+(services/drive_model/loss.py); the RCX's deadman would brake only a time base later
+(`DEADMAN_TIME_BASES`).
 
     .venv/bin/python benchmarks/stop_on_loss.py [--runs 5]
 """

@@ -11,7 +11,7 @@ import math
 import pytest
 
 from schemas.rcx import MotorCommand, MotorOutput, RcxEvent, SensorSample, TruthPose
-from services.runner import running_services
+from services.daemon import running_services
 
 STAND_CM = 15.0
 """Asserted: two time bases at DIDI's top speed (the one whose command came, the one the deadman

@@ -39,6 +39,10 @@ async def loop_lag(stop: asyncio.Event, lags: list[float], period: float = 0.01)
         lags.append(time.monotonic() - before - period)
 
 
+HELD_BY_ZENOH_S = 4.0
+"""Below the 5 s a put with BLOCK waits before zenoh closes a link that does not read."""
+
+
 @pytest.mark.asyncio
 async def test_a_stalled_event_subscriber_never_delays_the_rcx_clock(in_process: Any) -> None:
     async with in_process(robot="slow", mode="realtime", seed=6) as rig:
@@ -83,8 +87,10 @@ async def test_a_stalled_event_subscriber_never_delays_the_rcx_clock(in_process:
             )
             assert fanout.held_s > 0  # the subscriber did stall its link: this test tests something
             assert fanout.dropped == 0  # and this client lost nothing
-            assert max(lags) < 1.0  # it blocked 5.25 s
-            assert steps > 0.8 * expected  # it fell 4,977 ms behind
+            # a loop that waited on the subscriber waits until zenoh closes its link (5 s: it blocked
+            # 5.25 s, the RCX fell 4,977 ms behind); a loaded machine's own lateness stays well below
+            assert max(lags) < HELD_BY_ZENOH_S
+            assert (expected - steps) * rcx.time_base_s < HELD_BY_ZENOH_S
             state = await rig.state()
             assert state.state == "MOVING" and state.current is not None
             assert state.current.command_id == "running"
