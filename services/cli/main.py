@@ -40,6 +40,7 @@ COMMANDS: dict[str, str] = {
     "router": "router",
     "fit": "fit",
     "umbmark": "umbmark",
+    "record": "record",
 }
 """Each command → its module under services.cli, which has `register(subparsers)`; a sub-parser
 sets `func(args) -> exit code`. `control` serves the four requests without an argument."""

@@ -1,0 +1,106 @@
+"""A simulated run over a real zenoh loopback session, what a plain subscriber saw of it, and the
+same run recorded by a Recorder on a session of its own."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+from collections.abc import AsyncIterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import jsonschema
+
+from lejon_bus.bridge import Bus, Raw
+from lejon_bus.keys import Delivery, Keys
+from lejon_bus.net import free_endpoint
+from lejon_bus.session import BusOptions
+from schemas.drive import TERMINAL_EVENTS, MotionEvent, SubmitPath, SubmitReply
+from schemas.export import JSON_DIR
+from schemas.figures import Figure
+from services.daemon import RobotOptions, running_fleet
+from services.recording.recorder import Recorder
+from services.recording.writer import RecordingWriter
+
+_VALIDATORS: dict[str, jsonschema.Draft202012Validator] = {}
+
+
+def validator(stem: str) -> jsonschema.Draft202012Validator:
+    if stem not in _VALIDATORS:
+        schema = json.loads((JSON_DIR / f"{stem}.schema.json").read_text())
+        _VALIDATORS[stem] = jsonschema.Draft202012Validator(schema)
+    return _VALIDATORS[stem]
+
+
+@dataclass
+class Run:
+    seen: list[tuple[str, bytes]] = field(default_factory=list)
+    """(key, payload) as a plain subscriber received them."""
+    dropped: int = 0
+    ends: dict[str, list[MotionEvent]] = field(default_factory=dict)
+    """Each robot's terminal events."""
+
+
+async def _ready(bus: Bus, keys: Keys, timeout: float = 15.0) -> None:
+    wanted = {keys.alive(s) for s in ("drive-model", "steerer", "rcx-sim")}
+    async with asyncio.timeout(timeout):
+        while await bus.alive(keys.alive_all) != wanted:
+            await asyncio.sleep(0.02)
+
+
+@contextlib.asynccontextmanager
+async def daemon(robots: Sequence[str], mode: str = "lockstep", seed: int = 0) -> AsyncIterator[str]:
+    """The three services of each robot in this process, on a free loopback endpoint."""
+    endpoint = free_endpoint()
+    options = RobotOptions(mode=mode)  # type: ignore[arg-type]
+    async with running_fleet(robots, options, seed, BusOptions.for_daemon(listen=(endpoint,))):
+        yield endpoint
+
+
+async def drive(
+    endpoint: str, robots: Sequence[str], path: Sequence[Figure], run: Run, timeout: float = 60.0
+) -> None:
+    """Each robot drives `path` (submitted by a client session); `run.seen` is every message a raw
+    subscriber on `lejon/<robot>/**` received, until each robot's last figure ended."""
+    async with Bus(BusOptions.for_client(connect=(endpoint,))) as client:
+        subs = [client.subscribe_raw(Keys(r).all, Delivery.RELIABLE, 1 << 20) for r in robots]
+        events = [client.subscribe(Keys(r).events, MotionEvent) for r in robots]
+        for robot in robots:
+            await _ready(client, Keys(robot))
+        for robot in robots:
+            await client.query(Keys(robot).submit, SubmitPath(list(path)), SubmitReply, timeout=5.0)
+        async with asyncio.timeout(timeout):
+            for robot, stream in zip(robots, events, strict=True):
+                ends = run.ends.setdefault(robot, [])
+                while len(ends) < len(path):
+                    event = await stream.get(timeout)
+                    if event.kind in TERMINAL_EVENTS:
+                        ends.append(event)
+        await asyncio.sleep(0.1)  # the last reports after the finished event
+        for sub in subs:
+            while (raw := sub.get_nowait()) is not None:
+                run.seen.append((raw.key, raw.payload))
+            run.dropped += sub.dropped
+
+
+@contextlib.asynccontextmanager
+async def recording(endpoint: str, robots: Sequence[str], out: Path) -> AsyncIterator[Recorder]:
+    """A Recorder on a session of its own, recording while the body runs; on leaving it has taken
+    every message of `Run.seen` (waited for) and the file is finished."""
+    async with (
+        Bus(BusOptions.for_client(connect=(endpoint,))) as bus,
+        Recorder(bus, robots, RecordingWriter(out)) as recorder,
+    ):
+        for robot in robots:  # a query answered: the subscriptions declared before it are known
+            await _ready(bus, Keys(robot))
+        task = asyncio.ensure_future(recorder.run())
+        try:
+            yield recorder
+        finally:
+            task.cancel()
+            await asyncio.gather(task, return_exceptions=True)
+
+
+def raw_pairs(raws: Sequence[Raw]) -> list[tuple[str, bytes]]:
+    return [(r.key, r.payload) for r in raws]
