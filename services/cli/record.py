@@ -35,6 +35,11 @@ def register(sub: Subparsers) -> None:
         metavar="NAME|PATH",
         help="the robots' profile, attached to the file (the daemon does not publish it; default didi)",
     )
+    p.add_argument(
+        "--no-foxglove",
+        action="store_true",
+        help="only the bus messages: no Foxglove poses, frames and tracks beside them",
+    )
     add_bus_arguments(p, "client")
     p.set_defaults(func=_record)
 
@@ -49,7 +54,9 @@ def _record(args: argparse.Namespace) -> int:
     profile = load_profile(args.profile)
     if args.out.parent and not args.out.parent.exists():
         raise InvalidInput("out", f"the directory {args.out.parent} does not exist")
-    writer = RecordingWriter(args.out, args.max_bytes)  # refuses a too small --max-bytes before joining
+    writer = RecordingWriter(
+        args.out, args.max_bytes, foxglove=not args.no_foxglove
+    )  # refuses a too small --max-bytes before joining
 
     async def main() -> str:
         stop = asyncio.Event()

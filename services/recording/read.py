@@ -38,11 +38,15 @@ class Recording:
     """The file ends with its footer (finished cleanly); False: cut short, read as far as it goes."""
     error: str = ""
 
+    def bus(self) -> list[Recorded]:
+        """The bus messages (lejON's keys), without the Foxglove topics written beside them."""
+        return [m for m in self.messages if m.key.startswith("lejon/")]
+
     def keys(self) -> list[str]:
-        return list(dict.fromkeys(m.key for m in self.messages))
+        return list(dict.fromkeys(m.key for m in self.bus()))
 
     def robots(self) -> list[str]:
-        return list(dict.fromkeys(m.key.split("/")[1] for m in self.messages if m.key.count("/") >= 2))
+        return list(dict.fromkeys(m.key.split("/")[1] for m in self.bus() if m.key.count("/") >= 2))
 
 
 def _records(path: Path) -> Iterator[object]:

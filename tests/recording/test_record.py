@@ -43,14 +43,14 @@ async def test_that_a_lockstep_run_read_back_equals_what_a_subscriber_saw(tmp_pa
     got = read_recording(out)
     assert got.complete and got.error == ""
     assert len(run.seen) > 100
-    assert [(m.key, m.payload) for m in got.messages] == run.seen
-    for m in got.messages:
+    assert [(m.key, m.payload) for m in got.bus()] == run.seen
+    for m in got.bus():
         errors = list(validator(m.schema).iter_errors(json.loads(m.payload)))
         assert errors == [], (m.key, errors[0].message)
         assert got.schemas[m.schema] == schema_of(m.schema)
     assert got.metadata["lejon"]["robots"] == "didi"
     assert [m.log_time_ns for m in got.messages] == sorted(m.log_time_ns for m in got.messages)
-    sensors = [m for m in got.messages if m.key.endswith("rcx/sensors")]
+    sensors = [m for m in got.bus() if m.key.endswith("rcx/sensors")]
     assert [m.publish_time_ns for m in sensors] == [
         round(json.loads(m.payload)["time_ms"] * 1e6) for m in sensors
     ]
@@ -64,14 +64,15 @@ async def test_that_a_realtime_fleet_is_recorded_whole_per_robot(tmp_path: Path)
     for robot in robots:  # the robots' clocks run before and after: the subscriber saw a stretch
         mine = [(k, p) for k, p in run.seen if k.split("/")[1] == robot]
         assert len(mine) > 100
-        assert contiguous(mine, [(m.key, m.payload) for m in got.messages if m.key.split("/")[1] == robot])
-    assert len(got.messages) >= len(run.seen)
+        assert contiguous(mine, [(m.key, m.payload) for m in got.bus() if m.key.split("/")[1] == robot])
+    assert len(got.bus()) >= len(run.seen)
     with out.open("rb") as f:  # the official reader with the summary: one channel per key
         reader = make_reader(f)
         summary = reader.get_summary()
         assert summary is not None and summary.statistics is not None
         assert summary.statistics.message_count == len(got.messages)
         assert {c.topic for c in summary.channels.values()} == {m.key for m in got.messages}
+        assert {m.key for m in got.bus()} < {m.key for m in got.messages}  # the Foxglove topics beside
         assert reader.get_header().profile == "lejon"
 
 
@@ -93,7 +94,7 @@ def test_that_the_size_limit_holds(tmp_path: Path) -> None:
     writer.finish()
     assert written > 100
     assert out.stat().st_size <= 64 * 1024
-    assert len(read_recording(out).messages) == written
+    assert len(read_recording(out).bus()) == written
 
 
 def _lejon(*args: str) -> subprocess.Popen[bytes]:
@@ -133,7 +134,7 @@ async def test_that_lejon_record_leaves_a_readable_file_when_stopped(
             await asyncio.gather(drive_task, return_exceptions=True)
     got = read_recording(out)
     assert len(got.messages) > 10
-    assert all(m.key.startswith("lejon/didi/") for m in got.messages)
+    assert got.bus() and all(m.key.startswith("lejon/didi/") for m in got.bus())
     if how == signal.SIGKILL:
         assert proc.returncode == -signal.SIGKILL
     else:
