@@ -41,6 +41,7 @@ COMMANDS: dict[str, str] = {
     "fit": "fit",
     "umbmark": "umbmark",
     "record": "record",
+    "replay": "replay",
 }
 """Each command → its module under services.cli, which has `register(subparsers)`; a sub-parser
 sets `func(args) -> exit code`. `control` serves the four requests without an argument."""
