@@ -56,6 +56,21 @@ def register(sub: Subparsers) -> None:
         help="the README's table: lejon beside lejon2006, the ratio, the floor",
     )
     p.add_argument("--plot", type=Path, default=None, metavar="DIR", help="write the PNGs into DIR")
+    p.add_argument(
+        "--recording",
+        type=Path,
+        default=None,
+        metavar="FILE.mcap",
+        help="the errors of each figure a recording (`lejon record`) holds, instead of a simulation",
+    )
+    p.add_argument(
+        "--measured",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="with --recording: the measured end pose of each figure, a line `x y [θ]` each (cm, degrees "
+        "from the start mark), as `lejon umbmark --measure ask` takes them; stands for the truth",
+    )
     p.set_defaults(func=_eval)
 
 
@@ -139,6 +154,10 @@ def command_of(args: argparse.Namespace) -> str:
 
 
 def _eval(args: argparse.Namespace) -> int:
+    if args.recording is not None:
+        return _eval_recording(args)
+    if args.measured is not None:
+        raise InvalidInput("measured", "goes with --recording")
     if args.runs < 1:
         raise InvalidInput("runs", f"must be at least 1, got {args.runs}")
     if args.seed < 0:
@@ -185,4 +204,22 @@ def _eval(args: argparse.Namespace) -> int:
     if args.plot is not None:
         for path in write_plots(result, args.plot):
             print(f"plot: {path}", file=sys.stderr if args.json else sys.stdout)
+    return ExitCode.DONE
+
+
+def _eval_recording(args: argparse.Namespace) -> int:
+    from services.recording.evaluate import figure_ends, read_measured, text
+    from services.recording.read import read_recording
+
+    measured = read_measured(args.measured) if args.measured is not None else None
+    recording = read_recording(args.recording)
+    ends = figure_ends(recording, measured)
+    if args.json:
+        print(json.dumps({"recording": str(args.recording), "complete": recording.complete,
+                          "figures": [e.as_dict() for e in ends]}, indent=2))  # fmt: skip
+    else:
+        print(text(ends, measured is not None), end="")
+    if not ends:
+        print(f"lejon eval: no figure ended in {args.recording}", file=sys.stderr)
+        return ExitCode.FAILED
     return ExitCode.DONE

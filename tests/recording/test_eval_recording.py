@@ -1,0 +1,103 @@
+"""`lejon eval --recording`: the three errors per figure from a recorded lockstep run equal `lejon
+eval`'s of the same robot (seed) driving the same path in a fresh simulation; a measured end pose
+file stands for the truth."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from msgspec.structs import astuple
+
+from lejon_bus.errors import InvalidInput
+from lejon_bus.profile import load_profile
+from schemas.common import Pose
+from services.cli.main import main
+from services.evaluation.run import Errors, evaluate, figure_path
+from services.harness.course import COURSE
+from services.recording.evaluate import FigureEnd, figure_ends, read_measured
+from services.recording.read import read_recording
+from tests.recording.conftest import Run, daemon, drive, recording
+
+SEED = 3
+POWER = 5
+
+
+async def _record(tmp_path: Path, figure: str, size: float) -> Path:
+    out = tmp_path / f"{figure}.mcap"
+    run = Run()
+    async with daemon(["didi"], seed=SEED) as endpoint, recording(endpoint, ["didi"], out) as recorder:
+        await drive(endpoint, ["didi"], figure_path(figure, size, POWER, COURSE), run)
+        last = dict(run.seen)
+        await recorder.until(lambda w: all(w.counts.last.get(k) == p for k, p in last.items()), timeout=10.0)
+    return out
+
+
+def approx(e: Errors | None) -> object:
+    assert e is not None
+    return pytest.approx(list(e.as_dict().values()), abs=1e-9)
+
+
+@pytest.mark.asyncio
+@pytest.mark.parametrize(("figure", "size"), [("translate", 100.0), ("curve", 90.0), ("course", 0.0)])
+async def test_that_eval_of_a_recording_equals_the_live_eval_of_the_same_run(
+    tmp_path: Path, figure: str, size: float
+) -> None:
+    out = await _record(tmp_path, figure, size)
+    ends = figure_ends(read_recording(out))
+    live = evaluate(
+        load_profile("didi"),
+        controllers=["lejon"],
+        figures=[figure],
+        sizes={figure: [size]},
+        powers=[POWER],
+        runs=1,
+        seed=SEED,
+        course=COURSE,
+    ).rows[0]
+    assert len(ends) == len(figure_path(figure, size, POWER, COURSE))
+    assert all(e.kind == "finished" for e in ends)
+    last = ends[-1]  # the path's end: what a row of `lejon eval` measures
+    assert last.truth is not None
+    for got, want in [(last.target, live.target), (last.odometry, live.odometry), (last.truth, live.truth)]:
+        assert astuple(got) == pytest.approx(astuple(want), abs=1e-9)
+    assert list(last.truth_error.as_dict().values()) == approx(live.truth_error)  # type: ignore[union-attr]
+    assert list(last.odometry_error.as_dict().values()) == approx(live.odometry_error)  # type: ignore[union-attr]
+    assert list(last.control_error.as_dict().values()) == approx(live.control_error)
+    assert sum(e.time_s or 0.0 for e in ends) == pytest.approx(live.time_s)
+    assert live.truth_error.position_cm > 0.1  # a real error, not two zeros compared
+
+    measured = tmp_path / "measured.txt"  # the true end poses, typed in as a person would
+    lines = [f"{e.truth.x_cm!r}, {e.truth.y_cm!r} {e.truth.theta_deg!r}" for e in ends if e.truth]
+    measured.write_text("# x y θ\n" + "\n".join(lines) + "\n")
+    again = figure_ends(read_recording(out), read_measured(measured))
+    assert [e.truth_error for e in again] == [e.truth_error for e in ends]
+
+
+def test_that_a_measured_file_is_read_and_bad_lines_are_refused(tmp_path: Path) -> None:
+    path = tmp_path / "m.txt"
+    path.write_text("3.5 -1.2\n\n# a comment\n100, 2, 1.5  # cm cm deg\n")
+    assert read_measured(path) == [Pose(3.5, -1.2, 0.0), Pose(100.0, 2.0, 1.5)]
+    path.write_text("1 2 3 4\n")
+    with pytest.raises(InvalidInput, match="line 1"):
+        read_measured(path)
+    path.write_text("one two\n")
+    with pytest.raises(InvalidInput, match="numbers"):
+        read_measured(path)
+
+
+@pytest.mark.asyncio
+async def test_that_lejon_eval_recording_prints_each_figure(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = await _record(tmp_path, "rotate", 90.0)
+    assert main(["eval", "--recording", str(out), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert [f["kind"] for f in doc["figures"]] == ["finished"] and doc["complete"] is True
+    ends: list[FigureEnd] = figure_ends(read_recording(out))
+    assert doc["figures"][0] == json.loads(json.dumps(ends[0].as_dict()))
+    assert main(["eval", "--recording", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "1 figures; truth from rcx/truth" in text and "finished" in text
+    assert main(["eval", "--measured", str(out)]) == 2
