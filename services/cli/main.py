@@ -42,6 +42,7 @@ COMMANDS: dict[str, str] = {
     "umbmark": "umbmark",
     "record": "record",
     "replay": "replay",
+    "foxglove": "foxglove",
 }
 """Each command → its module under services.cli, which has `register(subparsers)`; a sub-parser
 sets `func(args) -> exit code`. `control` serves the four requests without an argument."""
