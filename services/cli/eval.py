@@ -219,6 +219,12 @@ def _eval_recording(args: argparse.Namespace) -> int:
                           "figures": [e.as_dict() for e in ends]}, indent=2))  # fmt: skip
     else:
         print(text(ends, measured is not None), end="")
+    if args.plot is not None:
+        from services.recording.plot import write_recording_plot
+
+        title = f"{args.recording.name}: true (solid), odometric (dashed), targets (x)"
+        path = write_recording_plot(recording, ends, args.plot, title)
+        print(f"plot: {path}", file=sys.stderr if args.json else sys.stdout)
     if not ends:
         print(f"lejon eval: no figure ended in {args.recording}", file=sys.stderr)
         return ExitCode.FAILED

@@ -101,3 +101,5 @@ async def test_that_lejon_eval_recording_prints_each_figure(
     text = capsys.readouterr().out
     assert "1 figures; truth from rcx/truth" in text and "finished" in text
     assert main(["eval", "--measured", str(out)]) == 2
+    assert main(["eval", "--recording", str(out), "--plot", str(tmp_path / "plots")]) == 0
+    assert (tmp_path / "plots" / "recording.png").stat().st_size > 10_000
