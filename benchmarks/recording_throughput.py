@@ -3,7 +3,8 @@
 `lejon record` on a fleet: a `lejon run --robots r0,...` daemon (lockstep: as fast as the loop
 goes; or realtime at the profile's 100 ms) in one process, `lejon record --robots ... --duration S`
 in another, and this process driving every robot on a long TRANSLATE. Figures per fleet size:
-bus messages written per second (from the first to the last log time in the file), the Foxglove
+bus messages written per second (from the first to the last log time in the file), the time
+bases each robot ran per second (its `rcx/sensors` samples: 10 at 100 ms in real time), the Foxglove
 messages written beside them, the file's size, and what was lost, counted twice: the
 recorder's queue drops, and the gaps in each robot's `rcx/sensors` and `rcx/motors` sequence
 numbers in the file (every time base has one of each; a gap is a lost one).
@@ -65,7 +66,7 @@ async def ready(bus: Bus, robots: list[str], timeout: float = 60.0) -> None:
 
 def recorded(recorder: subprocess.Popen[bytes], seconds: float) -> bytes:
     """The recorder's stderr once it exited."""
-    _, err = recorder.communicate(timeout=seconds + 60)
+    _, err = recorder.communicate(timeout=3 * seconds + 60)
     return err
 
 
@@ -102,6 +103,7 @@ async def trial(
             key = f"lejon/{robot}/{suffix}"
             lost += gaps([json.loads(m.payload)["seq"] for m in got.messages if m.key == key])
     span_s = (got.messages[-1].log_time_ns - got.messages[0].log_time_ns) / 1e9 if got.messages else 0.0
+    samples = sum(1 for m in got.bus() if m.key.endswith("/rcx/sensors"))
     return {
         "robots": size,
         "mode": mode,
@@ -109,6 +111,7 @@ async def trial(
         "keys": int(match.group(2)),
         "seconds": float(match.group(3)),
         "per_s_while_driving": round(len(got.bus()) / span_s) if span_s else 0,
+        "time_bases_per_robot_s": round(samples / size / span_s, 1) if span_s else 0.0,
         "dropped": int(match.group(5)),
         "seq_gaps": lost,
         "foxglove_messages": len(got.messages) - len(got.bus()),
@@ -127,7 +130,7 @@ async def flood(size: int, seconds: float, out: Path, extra: tuple[str, ...] = (
     endpoint = free_endpoint()
     async with Bus(BusOptions.for_daemon(listen=(endpoint,))) as bus:
         recorder = lejon("record", "--robots", ",".join(robots), "--out", str(out), "--connect", endpoint,
-                         "--duration", str(seconds + 2.0), *extra)  # fmt: skip
+                         "--duration", str(3 * seconds + 2.0), *extra)  # fmt: skip
         assert recorder.stderr is not None
         await asyncio.to_thread(recorder.stderr.readline)  # "recording ... into": subscribed
         await asyncio.sleep(1.0)

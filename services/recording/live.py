@@ -23,7 +23,7 @@ from typing import get_args
 
 import foxglove
 from foxglove import Channel, Context, Schema
-from foxglove.websocket import WebSocketServer
+from foxglove.websocket import ChannelView, Client, ServerListener, WebSocketServer
 
 from lejon_bus.bridge import Bus, Raw, Subscription
 from lejon_bus.keys import KEY_SPECS, Delivery, Keys
@@ -49,6 +49,19 @@ def known_keys(robot: str) -> list[str]:
     return out
 
 
+class _Listener(ServerListener):
+    """The server's callbacks (on its own thread), handed to the loop: who subscribed to what."""
+
+    def __init__(self, loop: asyncio.AbstractEventLoop, live: Live) -> None:
+        self._loop, self._live = loop, live
+
+    def on_subscribe(self, client: Client, channel: ChannelView) -> None:
+        self._loop.call_soon_threadsafe(self._live._subscribed, channel.topic, True)
+
+    def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:
+        self._loop.call_soon_threadsafe(self._live._subscribed, channel.topic, False)
+
+
 class Live:
     def __init__(
         self,
@@ -67,6 +80,9 @@ class Live:
         self._subscriptions: list[Subscription[Raw]] = []
         self.server: WebSocketServer | None = None
         self.forwarded = 0
+        self.subscribed: dict[str, int] = {}
+        """Topic → the clients subscribed to it now."""
+        self._changed = asyncio.Event()
 
     @property
     def port(self) -> int:
@@ -82,7 +98,11 @@ class Live:
                 self._derived_channel(f"/{robot}/{topic}", schema)
         self._derived_channel("/tf", "foxglove.FrameTransform")
         self.server = foxglove.start_server(
-            name="lejon", host=self._host, port=self._port, context=self.context
+            name="lejon",
+            host=self._host,
+            port=self._port,
+            context=self.context,
+            server_listener=_Listener(asyncio.get_running_loop(), self),
         )
         for robot in self.robots:
             self._subscriptions.append(self._bus.subscribe_raw(Keys(robot).all, Delivery.LATEST, QUEUE))
@@ -97,6 +117,17 @@ class Live:
             self.server.stop()
         for channel in self._channels.values():
             channel.close()
+
+    def _subscribed(self, topic: str, on: bool) -> None:
+        self.subscribed[topic] = max(0, self.subscribed.get(topic, 0) + (1 if on else -1))
+        self._changed.set()
+
+    async def until_subscribed(self, topics: Sequence[str], timeout: float) -> None:
+        """Until a client subscribed to each of `topics` (TimeoutError after `timeout` s)."""
+        async with asyncio.timeout(timeout):
+            while not all(self.subscribed.get(t, 0) > 0 for t in topics):
+                self._changed.clear()
+                await self._changed.wait()
 
     def _bus_channel(self, key: str) -> Channel:
         channel = self._channels.get(key)

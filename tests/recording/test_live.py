@@ -71,7 +71,7 @@ async def test_that_a_protocol_client_is_advertised_the_channels_and_gets_the_me
                 "subscriptions": [{"id": i, "channelId": topic_id[t]} for i, t in subscriptions.items()],
             }
         )
-        await asyncio.sleep(0.2)  # the server takes the subscriptions (no acknowledgement in the protocol)
+        await live.until_subscribed(list(subscriptions.values()), 10.0)  # the server's listener says so
         run = Run()
         await drive(endpoint, ["didi"], [Translate(30.0)], run)
         got: dict[str, list[bytes]] = {}
