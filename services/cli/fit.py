@@ -30,12 +30,14 @@ from services.cli.common import ExitCode, Subparsers
 
 
 def register(sub: Subparsers) -> None:
-    p = sub.add_parser("fit", help="fit the simulator's [sim] parameters to a measurement table")
+    p = sub.add_parser(
+        "fit", help="fit the simulator's [sim] parameters to a measurement table or recordings"
+    )
     p.add_argument("--profile", default="didi", metavar="NAME|PATH")
     p.add_argument(
         "--measurements",
         nargs="+",
-        required=True,
+        default=[],
         metavar="FILE",
         help=f"CSV tables (docs/reference/measurements.md), or shipped ones: {', '.join(SHIPPED)}, "
         "seed (= 4.1-4.4)",
@@ -43,9 +45,26 @@ def register(sub: Subparsers) -> None:
     p.add_argument(
         "--parameters",
         nargs="+",
-        default=list(BOUNDS),
+        default=None,
         metavar="NAME[=LO:HI]",
-        help="the [sim] parameters to fit (default: all of the physical ones with default bounds)",
+        help="the [sim] parameters to fit (default: all of the physical ones with default bounds; with "
+        "--recording: battery and motor_lag_ms)",
+    )
+    p.add_argument(
+        "--recording",
+        nargs="+",
+        default=[],
+        type=Path,
+        metavar="FILE.mcap",
+        help="fit to the wheel ticks over time of these recordings (`lejon record`) instead of a table",
+    )
+    p.add_argument(
+        "--validate",
+        nargs="+",
+        default=[],
+        type=Path,
+        metavar="FILE.mcap",
+        help="with --recording: recordings the fit does not see, to say how well it predicts",
     )
     p.add_argument(
         "--means-only",
@@ -115,6 +134,13 @@ def residual_table(rows: Sequence[Measurement], before: list[Residual], after: l
 
 
 def _fit(args: argparse.Namespace) -> int:
+    if args.recording:
+        return _fit_recording(args)
+    if args.validate:
+        raise InvalidInput("validate", "goes with --recording")
+    if not args.measurements:
+        raise InvalidInput("measurements", "give measurement tables (--measurements) or --recording")
+    args.parameters = args.parameters or list(BOUNDS)
     if args.runs < 1:
         raise InvalidInput("runs", f"must be at least 1, got {args.runs}")
     if args.max_runs < args.runs:
@@ -184,6 +210,52 @@ def _fit(args: argparse.Namespace) -> int:
     )
     print()
     print("\n".join(residual_table(rows, before, after)))
+    if args.out is not None:
+        patched = patch_profile(text, "sim", result.best, str(args.out))
+        try:
+            args.out.write_text(patched, encoding="utf-8")
+        except OSError as error:
+            raise InvalidInput("out", f"cannot be written ({error.strerror})") from error
+        print(f"\nwrote {args.out}", file=sys.stderr)
+    return ExitCode.DONE
+
+
+def _fit_recording(args: argparse.Namespace) -> int:
+    from services.calibration.trace_fit import DEFAULT_PARAMS, fit, prediction, traces, with_sim
+    from services.recording.read import read_recording
+
+    if args.measurements:
+        raise InvalidInput("measurements", "give either --measurements or --recording")
+    text, source = profile_text(args.profile)
+    profile = parse_profile(text, source)
+    search = parse_parameters(args.parameters or list(DEFAULT_PARAMS))
+    fitted_on = {path: traces(read_recording(path)) for path in args.recording}
+    checked = {path: traces(read_recording(path)) for path in args.validate}
+    t0 = time.monotonic()
+    result = fit(profile, [t for ts in fitted_on.values() for t in ts], search, seed=args.seed)
+    fitted = with_sim(profile, result.best)
+    print(
+        f"`lejon fit --profile {args.profile} --recording {' '.join(p.name for p in args.recording)}`: "
+        f"{sum(len(t.commands) for ts in fitted_on.values() for t in ts)} time bases, "
+        f"{result.evaluations} evaluations in {time.monotonic() - t0:.0f} s; "
+        f"loss (mean square of the count errors) {result.start_loss:.3g} → {result.best_loss:.3g}"
+    )
+    print()
+    print("| parameter | bounds | before | after |")
+    print("| --- | --- | --- | --- |")
+    for name, (lo, hi) in search.items():
+        print(f"| {name} | {lo:g}..{hi:g} | {result.start[name]:.5g} | {result.best[name]:.5g} |")
+    print()
+    print("| recording | robot | fitted on | time bases | ticks per time base, RMS | end counts off (L/R) |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for group, seen in ((fitted_on, "yes"), (checked, "no")):
+        for path, ts in group.items():
+            for t in ts:
+                a, b = prediction(profile, t), prediction(fitted, t)
+                (al, ar), (bl, br) = a.end_ticks, b.end_ticks
+                ends = f"{al:+.0f}/{ar:+.0f} → {bl:+.0f}/{br:+.0f}"
+                rms = f"{a.rms_ticks:.2f} → {b.rms_ticks:.2f}"
+                print(f"| {path.name} | {t.robot} | {seen} | {a.time_bases} | {rms} | {ends} |")
     if args.out is not None:
         patched = patch_profile(text, "sim", result.best, str(args.out))
         try:
