@@ -46,6 +46,9 @@ COMMANDS: dict[str, str] = {
     "journal": "journal",
     "hardware": "hardware",
     "fake-device": "fake_device",
+    "record": "record",
+    "replay": "replay",
+    "foxglove": "foxglove",
 }
 """Each command → its module under services.cli, which has `register(subparsers)`; a sub-parser
 sets `func(args) -> exit code`. `control` serves the four requests without an argument."""
