@@ -2,7 +2,9 @@
 
 A figure that passes `check_figure` plans to whole tick targets the sensors can count: every
 wheel at most `profile.counter_max` ticks (the RCX counts in a signed 16-bit word), and at least
-one tick on the wheel that drives furthest, so nothing "finishes" without moving. Angles are
+one tick on the wheel that drives furthest, so nothing "finishes" without moving. Each wheel's
+ticks are those `lejon_bus.figures.plan` targets (`wheel_ticks`: per-wheel TPC after a UMBmark
+correction, the effective axle), so a figure is accepted exactly when it plans within the counter. Angles are
 limited to `MAX_TURNS` turns. The comparisons are made on floats before any tick is rounded, so
 no finite value (1e308 included) can overflow. `lejon_bus.figures.check` calls this, so the
 drive-model, `lejon plan`, `lejon simulate` and the client's CLI all refuse the same way.
@@ -50,10 +52,11 @@ class Ranges:
         k = Constants.of(profile)
         top = float(profile.counter_max)
         turns = 360.0 * MAX_TURNS
+        widest = max(1.0 / k.left_scale, 1.0 / k.right_scale)  # the wheel with the most ticks per cm
         return cls(
             counter_max=profile.counter_max,
-            distance_cm=(MIN_TICKS / k.tpc, top / k.tpc),
-            rotate_deg=(MIN_TICKS / k.tpd, min(turns, top / k.tpd)),
+            distance_cm=(MIN_TICKS / (k.tpc * widest), top / (k.tpc * widest)),
+            rotate_deg=(MIN_TICKS / (k.tpd * widest), min(turns, top / (k.tpd * widest))),
             radius_cm=(profile.axle_cm / 2.0, top / k.tpc),
             curve_deg=turns,
         )
@@ -73,6 +76,26 @@ class Ranges:
 _ranges_of = per_profile(Ranges._of)
 
 
+def wheel_ticks(figure: Figure, profile: DriveParameters) -> tuple[float, float]:
+    """(left, right): each wheel's travel in ticks, magnitudes before rounding, as `plan` targets
+    them (tables 1.3–1.5; each wheel's TPC = TPC / its scale, UMBmark)."""
+    k = Constants.of(profile)
+    sl, sr = 1.0 / k.left_scale, 1.0 / k.right_scale
+    if isinstance(figure, Translate):
+        g = abs(figure.distance_cm * k.tpc)
+        return g * sl, g * sr
+    if isinstance(figure, Rotate):
+        g = abs(figure.angle_deg * k.tpd)
+        return g * sl, g * sr
+    if isinstance(figure, Curve):
+        r, l = figure.radius_cm, k.axle_cm
+        arc = math.pi * abs(figure.angle_deg) / 180.0 * k.tpc
+        if figure.angle_deg > 0:  # left curve: the left wheel is inner
+            return abs((r - l / 2.0) * arc * sl), abs((r + l / 2.0) * arc * sr)
+        return abs((r + l / 2.0) * arc * sl), abs((r - l / 2.0) * arc * sr)
+    raise TypeError(f"figure: a goto is planned from its legs, got {figure!r}")
+
+
 def check_figure(figure: Figure, profile: DriveParameters, field: str = "figure") -> None:
     """Refuse a figure outside its profile's ranges: InvalidInput names the field and the range."""
     ranges = Ranges.of(profile)
@@ -83,13 +106,14 @@ def check_figure(figure: Figure, profile: DriveParameters, field: str = "figure"
     elif isinstance(figure, Curve):
         _within(f"{field}.radius_cm", figure.radius_cm, ranges.radius_cm, "cm", ranges)
         _within(f"{field}.angle_deg", abs(figure.angle_deg), (0.0, ranges.curve_deg), "degrees", ranges)
-        k = Constants.of(profile)
-        outer = (figure.radius_cm + profile.axle_cm / 2.0) * math.radians(abs(figure.angle_deg)) * k.tpc
-        if not MIN_TICKS <= outer <= ranges.counter_max:
+        left, right = wheel_ticks(figure, profile)
+        outer, inner = (right, left) if figure.angle_deg > 0 else (left, right)
+        if not MIN_TICKS <= max(outer, inner) <= ranges.counter_max:
             raise InvalidInput(
                 f"{field}.angle_deg",
-                f"the outer wheel must drive 1 to {ranges.counter_max} ticks, got {outer:.4g} "
-                f"(radius {figure.radius_cm:g} cm, angle {figure.angle_deg:g} degrees)",
+                f"the outer wheel must drive 1 to {ranges.counter_max} ticks and the inner at most as "
+                f"many, got {outer:.4g} and {inner:.4g} (radius {figure.radius_cm:g} cm, angle "
+                f"{figure.angle_deg:g} degrees)",
             )
 
 

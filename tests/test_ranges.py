@@ -13,8 +13,9 @@ from lejon_bus.errors import InvalidInput
 from lejon_bus.figures import plan
 from lejon_bus.kinematics import Constants
 from lejon_bus.profile import load_profile
-from lejon_bus.ranges import MAX_TURNS, Ranges
-from schemas.figures import Curve, Figure, Rotate, Translate
+from lejon_bus.ranges import MAX_TURNS, MIN_TICKS, Ranges, wheel_ticks
+from schemas.figures import Curve, Figure, Goto, Rotate, Translate
+from schemas.profile import DriveParameters
 from services.cli.main import main
 
 DIDI = load_profile("didi")
@@ -93,12 +94,26 @@ any_figure = st.one_of(
 )
 
 
+def within_every_range(figure: Figure, profile: DriveParameters) -> bool:
+    """The power level, the turns, the radius and each wheel's ticks within their ranges."""
+    if figure.power is not None and not profile.power_min <= figure.power <= profile.power_max:
+        return False
+    if isinstance(figure, Goto):
+        return True
+    ranges = Ranges.of(profile)
+    if isinstance(figure, Rotate | Curve) and abs(figure.angle_deg) > 360.0 * MAX_TURNS:
+        return False
+    if isinstance(figure, Curve) and not ranges.radius_cm[0] <= figure.radius_cm <= ranges.radius_cm[1]:
+        return False
+    return MIN_TICKS <= max(wheel_ticks(figure, profile)) <= profile.counter_max
+
+
 @settings(max_examples=600, deadline=None)
 @given(any_figure, st.sampled_from(PROFILES))
 def test_plan_of_any_floats_refuses_or_plans_ticks_the_counter_holds(
     raw: dict[str, object], profile: object
 ) -> None:
-    assert isinstance(profile, type(DIDI))
+    assert isinstance(profile, DriveParameters)
     try:
         figure: Figure = msgspec.convert(raw, Figure)  # type: ignore[arg-type]
     except msgspec.ValidationError:
@@ -107,7 +122,9 @@ def test_plan_of_any_floats_refuses_or_plans_ticks_the_counter_holds(
         params = plan(figure, profile)
     except InvalidInput as error:
         assert error.field.startswith("figure.") and error.rule
+        assert not within_every_range(figure, profile), (figure, error)  # refused for a reason
         return
+    assert within_every_range(figure, profile)
     ticks = (params.target_ticks.left, params.target_ticks.right)
     assert all(0 <= t <= profile.counter_max for t in ticks)
     assert max(ticks) >= 1
