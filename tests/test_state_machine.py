@@ -22,7 +22,8 @@ EXPECTED = {
 }
 
 
-@given(st.sampled_from(list(State)), st.sampled_from(list(Action)))
+@pytest.mark.parametrize("action", list(Action))
+@pytest.mark.parametrize("state", list(State))
 def test_every_state_action_pair(state: State, action: Action) -> None:
     if action is Action.REPORT:  # get a motion report: any state, no change
         assert next_state(state, action) is state
@@ -35,15 +36,22 @@ def test_every_state_action_pair(state: State, action: Action) -> None:
         assert f"cannot {action.value} in state {state.value}" in str(caught.value)
 
 
+def expected_after(state: State, action: Action) -> State | None:
+    """The hand-written table's answer: the next state, or None where the seed refuses."""
+    return state if action is Action.REPORT else EXPECTED.get((state, action))
+
+
 @given(st.lists(st.sampled_from(list(Action)), max_size=40))
-def test_any_sequence_stays_in_the_four_states(actions: list[Action]) -> None:
+def test_any_sequence_ends_where_the_seeds_use_cases_lead(actions: list[Action]) -> None:
     state = State.IDLE
     for action in actions:
-        try:
-            state = next_state(state, action)
-        except TransitionError:
+        expected = expected_after(state, action)
+        if expected is None:
+            with pytest.raises(TransitionError):
+                next_state(state, action)
             continue  # refused: the state is unchanged
-    assert state in set(State)
+        state = next_state(state, action)
+        assert state is expected
 
 
 def test_the_error_lists_what_is_allowed() -> None:
