@@ -1,17 +1,30 @@
 """Shared by every test: the daemons keep their journal in the test's own directory (never in
 ~/.local/state), and a throw-away CA with the secure router of deploy/zenoh/ (`site`) for the
-tests that need TLS and access control (they skip where the openssl binary is missing)."""
+tests that need TLS and access control (they skip where the openssl binary is missing).
+
+Hypothesis runs `repeatable` unless HYPOTHESIS_PROFILE names another: derandomised (each test's
+examples follow from its name, so a red run is replayed by running it again), no example
+database to carry between runs, and no deadline (a shared or loaded machine is slow, not wrong:
+speed is measured by the benchmarks). `HYPOTHESIS_PROFILE=explore` draws new examples each run
+and keeps the failing ones in .hypothesis/ (replayed first the next time).
+"""
 
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 from lejon_bus.session import BusOptions
+
+settings.register_profile("repeatable", derandomize=True, database=None, deadline=None, print_blob=True)
+settings.register_profile("explore", deadline=None, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
 
 DEPLOY = Path(__file__).resolve().parents[1] / "deploy" / "zenoh"
 

@@ -7,13 +7,14 @@ import math
 
 import msgspec
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from lejon_bus.errors import InvalidInput
 from lejon_bus.figures import ORIGIN, compose, relative
 from lejon_bus.kinematics import Constants
 from lejon_bus.navigation import (
+    ANGLE_EPSILON_DEG,
     PathNavigator,
     commanded_legs,
     correction,
@@ -71,12 +72,16 @@ def test_goto_refuses_nothing_to_drive_and_non_finite_targets() -> None:
     st.floats(-300, 300),
     st.floats(-300, 300),
 )
+@example(0.0, 0.0, 45.0 + 0.9e-6, 300.0, 300.0)  # a turn below ANGLE_EPSILON_DEG is skipped: 6.7e-6 cm off
 def test_goto_legs_always_end_on_the_target(x0: float, y0: float, t0: float, x: float, y: float) -> None:
     start = Pose(x0, y0, t0)
-    if math.hypot(x - x0, y - y0) < 1e-6:
+    distance = math.hypot(x - x0, y - y0)
+    if distance < 1e-6:
         return
     end = legs_of(Goto(x, y), start)[-1].end
-    assert (end.x_cm, end.y_cm) == pytest.approx((x, y), abs=1e-6)
+    # a turn of at most ANGLE_EPSILON_DEG is no turn: the drive ends that far around the target
+    miss = distance * math.radians(ANGLE_EPSILON_DEG) + 1e-9 * max(1.0, distance)
+    assert math.hypot(end.x_cm - x, end.y_cm - y) <= miss
     for one in legs_of(Goto(x, y, 45.0), start)[:-1]:
         assert abs(getattr(one.figure, "angle_deg", 0.0)) <= 180.0  # every turn the short way
 

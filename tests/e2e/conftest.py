@@ -68,12 +68,15 @@ class Capture:
     """(key, schema stem, payload)."""
     injected: set[bytes] = field(default_factory=set)
     """Payloads a test sent on purpose to be refused; not validated."""
+    published: int = 0
+    """Messages taken from the subscription (`add_published`)."""
 
     def add(self, key: str, stem: str, payload: bytes) -> None:
         if payload not in self.injected:
             self.messages.append((key, stem, payload))
 
     def add_published(self, raw: Raw) -> None:
+        self.published += 1
         spec = spec_of(raw.key)
         assert spec is not None, f"message on a key outside the key space: {raw.key}"
         assert raw.encoding == "application/json", (raw.key, raw.encoding)
@@ -171,6 +174,18 @@ class Rig:
         return await self.state()
 
 
+async def settled(rig: Rig, everything: Subscription[Raw], timeout: float = 5.0) -> None:
+    """Until the capture has taken what the daemon published before now: a liveliness round trip
+    (its answer comes after what the daemon sent before it, on the same link), then as many
+    messages handled as were queued then. A closed daemon answers nothing: the round trip ends on
+    its own timeout."""
+    async with asyncio.timeout(timeout):
+        await rig.client.alive(rig.keys.alive_all, timeout=0.5)
+        target = rig.capture.published + everything.pending()
+        while rig.capture.published < target:
+            await asyncio.sleep(0)  # the capture's task takes and handles the next one
+
+
 @contextlib.asynccontextmanager
 async def client_rig(
     robot: str, endpoint: str, before_validate: Callable[[], Awaitable[Any]] | None = None
@@ -193,10 +208,10 @@ async def client_rig(
         )
         client.handle(everything, capture.add_published, "capture")
         yield rig
-        await asyncio.sleep(0.05)  # let the last published messages reach the capture
+        await settled(rig, everything)
         if before_validate is not None:
             await before_validate()
-        await asyncio.sleep(0.05)
+            await settled(rig, everything)
         assert capture.validate() > 0
     finally:
         await client.close()

@@ -111,11 +111,14 @@ async def test_a_retried_submit_is_not_queued_twice(in_process: Any) -> None:
     async with in_process(mode="lockstep", seed=4) as rig:
         first = await rig.submit([Translate(30.0), Rotate(45.0)], command_id="retry-1")
         again = await rig.submit([Translate(30.0), Rotate(45.0)], command_id="retry-1")
-        assert again == first
         other = await rig.submit([Translate(31.0)], command_id="retry-1")
         assert isinstance(other, Rejected) and other.field == "command_id"
         ends = await rig.terminals(2)
         assert [e.kind for e in ends] == ["finished", "finished"]
+        # the retry is the first answer with the terminal events the path had when it was asked:
+        # none, one or (in lockstep the path may end before the retry arrives) both
+        assert isinstance(again, Accepted) and again.terminal == ends[: len(again.terminal)]
+        assert msgspec.structs.replace(again, terminal=[]) == first
         late = await rig.submit([Translate(30.0), Rotate(45.0)], command_id="retry-1")
         assert isinstance(late, Accepted)  # still the first answer after it ran, with its outcome,
         assert late == msgspec.structs.replace(first, terminal=ends)  # and it does not run again

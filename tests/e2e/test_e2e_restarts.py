@@ -100,7 +100,10 @@ async def test_killing_the_steerer_at_full_speed_brakes_within_the_loss_bound(
         travelled = math.hypot(poses[-1].pose.x_cm - last.pose.x_cm, poses[-1].pose.y_cm - last.pose.y_cm)
         bound = loss_bound_cm(DIDI)
         print(f"travelled {travelled:.1f} cm after kill -9 of the steerer (bound {bound:.1f} cm)")
-        assert travelled < 2 * bound  # 5.3 cm measured here; 48 cm when the deadman floated the motors
+        # the README promises at most 10 cm; the drive-model's own bound is 9.9 cm (5.3 measured here;
+        # 48 cm when the deadman floated the motors)
+        assert bound <= 10.0
+        assert travelled <= bound
         for _ in range(50):  # the drive-model counts the coasting from the RCX once it stands
             state = await rig.state()
             if not state.pose_uncertain:
