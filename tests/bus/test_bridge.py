@@ -193,7 +193,9 @@ async def test_latest_drops_the_oldest_when_the_reader_is_slow(daemon_bus: Bus, 
         daemon_bus.publish(K.truth, SensorSample(seq=seq, time_ms=0.0, ticks_left=0, ticks_right=0))
     daemon_bus.publish(K.rcx_event, SensorSample(seq=100, time_ms=0.0, ticks_left=0, ticks_right=0))
     await reliable.get(timeout=5)
-    await asyncio.sleep(0.2)  # the truth subscriber's thread may still be pushing its last ones
+    async with asyncio.timeout(5):  # the truth subscriber's thread may still be pushing its last ones
+        while sub.pending() + sub.dropped < 100:
+            await asyncio.sleep(0)
     got = []
     while (msg := sub.get_nowait()) is not None:
         got.append(msg.seq)
@@ -234,21 +236,24 @@ async def test_reliable_never_drops_under_backpressure(daemon_bus: Bus, client_b
 async def test_close_ends_iterators_and_finalises_queued_queries(endpoint: str) -> None:
     server = await Bus.open(BusOptions.for_daemon(listen=(endpoint,)))
     client = await Bus.open(BusOptions.for_client(connect=(endpoint,)))
-    gate = asyncio.Event()
+    gate, held = asyncio.Event(), asyncio.Event()
 
     async def blocked(request: SubmitPath) -> SubmitReply:
+        if request.command_id == "probe":  # answered at once: the route is there
+            return _submit(request)
+        held.set()  # the first is held; the server answers in order, so the others queue behind it
         await gate.wait()
         return _submit(request)
 
     server.serve(K.submit, SubmitPath, blocked, lambda e: Rejected(e.field, e.rule))
     sub = server.subscribe(K.sensors, SensorSample)
     ended = asyncio.create_task(_drain(sub))
-    await asyncio.sleep(0.2)
+    await _retry_query(client, K.submit, SubmitPath([Translate(1.0)], "probe"), SubmitReply)
     queries = [
         asyncio.create_task(client.query(K.submit, SubmitPath([Translate(1.0)]), SubmitReply, timeout=10))
         for _ in range(3)
     ]
-    await asyncio.sleep(0.3)
+    await asyncio.wait_for(held.wait(), 5)
     started = time.monotonic()
     await server.close()
     results = await asyncio.gather(*queries, return_exceptions=True)
@@ -270,6 +275,9 @@ def test_no_callback_reaches_a_closed_loop(endpoint: str, caplog: pytest.LogCapt
     caplog.set_level(logging.DEBUG)
     publisher_ready = threading.Event()
     stop = threading.Event()
+    published_after_close = threading.Event()
+    sent = [0]
+    closed_at: list[int] = []  # how many were sent when the loop was closed
 
     def publish_forever() -> None:
         async def run() -> None:
@@ -279,6 +287,9 @@ def test_no_callback_reaches_a_closed_loop(endpoint: str, caplog: pytest.LogCapt
             while not stop.is_set() and seq < 20_000:  # bounded: stops by itself if the test fails
                 bus.publish(K.motors, SensorSample(seq=seq, time_ms=0.0, ticks_left=0, ticks_right=0))
                 seq += 1
+                sent[0] = seq
+                if closed_at and seq >= closed_at[0] + 200:  # 200 more sent to the closed loop's session
+                    published_after_close.set()
                 await asyncio.sleep(0.001)
             await bus.close()
 
@@ -293,7 +304,8 @@ def test_no_callback_reaches_a_closed_loop(endpoint: str, caplog: pytest.LogCapt
     got = loop.run_until_complete(sub.get(timeout=5))
     assert got.seq >= 0
     loop.close()  # closed with the subscription still declared
-    time.sleep(0.3)
+    closed_at.append(sent[0])
+    assert published_after_close.wait(10)
     stop.set()
     thread.join(10)
     bus.session.close()  # type: ignore[no-untyped-call]
