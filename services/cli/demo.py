@@ -9,8 +9,9 @@ import sys
 from pathlib import Path
 from typing import get_args
 
+from lejon_bus.profile import load_profile
 from schemas.profile import ControllerName
-from services import demo
+from services import demo, headline
 from services.cli.client import event_line
 
 
@@ -25,10 +26,25 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--controller", choices=get_args(ControllerName), default=None, help="default: the profile's"
     )
     p.add_argument("--json", action="store_true", help="events as JSON lines")
+    p.add_argument(
+        "--readme",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="write the course's closure under lejon and lejon2006 (as --lockstep drives it) into FILE's "
+        "block <!-- headline: demo -->, and drive nothing",
+    )
     p.set_defaults(func=_demo)
 
 
 def _demo(args: argparse.Namespace) -> int:
+    if args.readme is not None:
+        profile = load_profile(args.profile)
+        ends = headline.demo_ends(profile, demo.COURSE, args.seed)
+        table = headline.demo(ends, Path(args.profile).stem, args.seed)
+        changed = headline.write(args.readme, "demo", table)
+        print(f"lejon demo: {args.readme}: the demo's closure {'written' if changed else 'unchanged'}")
+        return 0
     logging.basicConfig(level=logging.WARNING, format="%(name)s: %(message)s", stream=sys.stderr)
     mode = "lockstep" if args.lockstep else "realtime"
     print(f"lejon demo: robot {args.robot} ({args.profile}, {mode}, seed {args.seed}), "

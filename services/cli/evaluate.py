@@ -14,7 +14,7 @@ from typing import cast
 from lejon_bus.errors import InvalidInput
 from lejon_bus.profile import load_profile
 from schemas.profile import ControllerName, DriveParameters
-from services import eval_report
+from services import eval_report, headline
 from services.demo import COURSE
 from services.eval_plot import write_plots
 from services.evaluation import CONTROLLERS, FIGURES, SIZES, evaluate
@@ -55,6 +55,14 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="the README's table: lejon beside lejon2006, the ratio, the floor",
     )
     p.add_argument("--plot", type=Path, default=None, metavar="DIR", help="write the PNGs into DIR")
+    p.add_argument(
+        "--readme",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="write the accuracy headline into FILE's block <!-- headline: accuracy --> (README.md: "
+        "--powers 2-7 --controllers lejon,lejon2006)",
+    )
     p.set_defaults(func=_eval)
 
 
@@ -181,6 +189,11 @@ def _eval(args: argparse.Namespace) -> int:
         print(eval_report.text(result.rows, seconds), end="")
     if args.json or args.markdown:  # stdout stays one document
         print(f"lejon eval: {len(result.rows)} rows in {seconds:.2f} s", file=sys.stderr)
+    if args.readme is not None:
+        table = headline.accuracy(result.rows, Path(args.profile).stem, args.runs)
+        changed = headline.write(args.readme, "accuracy", table)
+        print(f"lejon eval: {args.readme}: the accuracy headline {'written' if changed else 'unchanged'}",
+              file=sys.stderr)  # fmt: skip
     if args.plot is not None:
         for path in write_plots(result, args.plot):
             print(f"plot: {path}", file=sys.stderr if args.json else sys.stdout)

@@ -16,6 +16,7 @@ from lejon_bus.profile import load_profile
 from schemas.common import WheelPair
 from schemas.figures import Figure, FigurePath
 from schemas.profile import ControllerName, StopRule
+from services import headline
 from services.calibration import calibrate, markdown
 from services.cli.inspect import add_figure_arguments, figure_from_args, pose_dict
 from services.harness import FigureResult, SimulationResult, SimulationStuck, simulate
@@ -50,6 +51,14 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         default=0,
         metavar="K",
         help="the first robot's seed (default 0; another K: robots held out from a fit's)",
+    )
+    p.add_argument(
+        "--readme",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="write table 4.5's M under the profiles didi and didi2006 into FILE's block "
+        "<!-- headline: curves --> (instead of the tables of --profile)",
     )
     p.set_defaults(func=_calibrate)
 
@@ -172,5 +181,13 @@ def _calibrate(args: argparse.Namespace) -> int:
         command += f" --seeds {args.seeds}"
     if args.first_seed:
         command += f" --first-seed {args.first_seed}"
+    if args.readme is not None:
+        if args.profile != "didi":
+            raise InvalidInput("profile", "--readme compares didi and didi2006: give no --profile")
+        seeds, first = args.seeds, args.first_seed
+        runs = [(name, calibrate(load_profile(name), seeds, first)) for name in headline.CURVE_PROFILES]
+        changed = headline.write(args.readme, "curves", headline.curves(runs))
+        print(f"lejon calibrate: {args.readme}: table 4.5 {'written' if changed else 'unchanged'}")
+        return 0
     print(markdown(calibrate(profile, args.seeds, args.first_seed), command), end="")
     return 0
