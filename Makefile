@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo test lint browser
+.PHONY: demo test lint browser mutants
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -32,3 +32,19 @@ browser:
 
 test: lint browser
 	$(BIN)/pytest -q
+
+# Mutation testing of the pure modules (docs/tools/mutants.md): not part of `make test`. One module
+# at a time, niced, each stopped after MUTANTS_MINUTES; the score per module at the end.
+MUTANT_MODULES ?= lejon_bus.kinematics lejon_bus.odometry lejon_bus.figures lejon_bus.ranges \
+	lejon_bus.navigation services.steerer.core services.steerer.engine services.steerer.controllers \
+	services.steerer.lejon services.steerer.actuation services.drive_model.core \
+	services.drive_model.state_machine
+MUTANTS_MINUTES ?= 15
+
+mutants: $(BIN)/.installed
+	@for m in $(MUTANT_MODULES); do \
+	  echo "make: mutants: $$m"; \
+	  timeout $$(( $(MUTANTS_MINUTES) * 60 )) nice -n 19 $(BIN)/mutmut run "$$m.*" --max-children 1 \
+	    >/dev/null 2>&1 || echo "make: mutants: $$m stopped (its time bound, or no mutant)"; \
+	done
+	$(BIN)/python benchmarks/mutation_scores.py $(MUTANT_MODULES)
