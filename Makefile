@@ -40,6 +40,7 @@ MUTANT_MODULES ?= lejon_bus.kinematics lejon_bus.odometry lejon_bus.figures lejo
 	services.steerer.lejon services.steerer.actuation services.drive_model.core \
 	services.drive_model.state_machine
 MUTANTS_MINUTES ?= 15
+MUTANTS_CHILDREN ?= 1
 
 mutants: $(BIN)/.installed
 	@for m in $(MUTANT_MODULES); do \

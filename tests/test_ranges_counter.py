@@ -166,3 +166,16 @@ def test_the_ranges_edges_are_the_counters(name: str) -> None:
         assert max(ticks.left, ticks.right) == furthest, figure
     with pytest.raises(InvalidInput, match="1 to"):
         plan(Translate(r.distance_cm[1] * (1.0 + 1e-6) + 2.0 / Constants.of(profile).tpc), profile)
+
+
+def test_every_range_is_told_by_its_field() -> None:
+    """What `lejon profile` shows (DIDI: 16-bit counter, 1.2126 ticks per cm)."""
+    assert Ranges.of(PROFILES["didi"]).rules() == {
+        "translate.distance_cm": "0.4123 to 27021.9 cm either way",
+        "rotate.angle_deg": "4.5 to 3600 degrees either way",
+        "curve.radius_cm": "5.25 to 27021.9 cm",
+        "curve.angle_deg": "up to 3600 degrees either way, the outer wheel 1 to 32767 ticks",
+    }
+    umbmarked = Ranges.of(PROFILES["didi-umbmarked"])  # the left wheel, 0.7 % smaller, counts more
+    assert umbmarked.distance_cm[1] == pytest.approx(27021.9 * 0.993, abs=0.1)
+    assert umbmarked.distance_cm[0] == pytest.approx(0.5 / (Constants.of(PROFILES["didi"]).tpc / 0.993))
