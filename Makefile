@@ -45,7 +45,7 @@ MUTANTS_CHILDREN ?= 1
 mutants: $(BIN)/.installed
 	@for m in $(MUTANT_MODULES); do \
 	  echo "make: mutants: $$m"; \
-	  timeout $$(( $(MUTANTS_MINUTES) * 60 )) nice -n 19 $(BIN)/mutmut run "$$m.*" --max-children 1 \
+	  timeout $$(( $(MUTANTS_MINUTES) * 60 )) nice -n 19 $(BIN)/mutmut run "$$m.*" --max-children $(MUTANTS_CHILDREN) \
 	    >/dev/null 2>&1 || echo "make: mutants: $$m stopped (its time bound, or no mutant)"; \
 	done
 	$(BIN)/python benchmarks/mutation_scores.py $(MUTANT_MODULES)
