@@ -42,6 +42,12 @@ def umbmarked(profile: DriveParameters) -> DriveParameters:
 
 PROFILES = {name: load_profile(name) for name in ("didi", "didi2006", "hilde", "nxt")}
 PROFILES["didi-umbmarked"] = umbmarked(PROFILES["didi"])
+PROFILES["didi-umbmarked-right"] = msgspec.structs.replace(  # the right wheel the smaller one
+    PROFILES["didi"], wheel_diameter_left_cm=PROFILES["didi"].wheel_diameter_cm * 1.004,
+    wheel_diameter_right_cm=PROFILES["didi"].wheel_diameter_cm * 0.99,
+)  # fmt: skip
+PROFILES["didi-200"] = msgspec.structs.replace(PROFILES["didi"], counter_max=200)
+"""A counter that binds before the turns do: ROTATE's range is its own (200 ticks: 1800°)."""
 
 
 def hand_ticks(figure: Primitive, profile: DriveParameters) -> tuple[float, float]:
@@ -71,7 +77,7 @@ def near(value: float, edge: float) -> bool:
 @st.composite
 def figures_by_ticks(draw: st.DrawFn) -> tuple[str, Primitive]:
     """A profile and a figure whose furthest wheel drives about `ticks` ticks: 0 to twice the
-    counter, the edges (0.5, 1, counter_max) and their neighbours drawn often."""
+    counter, the edges (0.5, 1, counter_max) and their neighbours (±3 %) drawn often."""
     name = draw(st.sampled_from(sorted(PROFILES)))
     profile = PROFILES[name]
     k = Constants.of(profile)
@@ -80,7 +86,7 @@ def figures_by_ticks(draw: st.DrawFn) -> tuple[str, Primitive]:
     ticks = draw(
         st.one_of(
             st.floats(0.0, 2.0 * top, allow_nan=False, exclude_min=True),
-            st.floats(edge * 0.999, edge * 1.001, allow_nan=False, exclude_min=True),
+            st.floats(edge * 0.97, edge * 1.03, allow_nan=False, exclude_min=True),
             st.just(edge),
         )
     )
