@@ -97,11 +97,13 @@ def figures_by_ticks(draw: st.DrawFn) -> tuple[str, Primitive]:
         return name, Translate(sign * max(ticks / (k.tpc * widest), 1e-300))
     if kind == "rotate":
         return name, Rotate(sign * min(max(ticks / (k.tpd * widest), 1e-300), 3.0 * 360.0 * MAX_TURNS))
+    largest = Ranges.of(profile).radius_cm[1]
+    middle = min(400.0, largest / 2.0)
     radius = draw(
         st.one_of(
             st.just(profile.axle_cm / 2.0),
-            st.floats(profile.axle_cm / 2.0, 400.0),
-            st.floats(400.0, 2.0 * Ranges.of(profile).radius_cm[1]),
+            st.floats(profile.axle_cm / 2.0, middle),
+            st.floats(middle, 2.0 * largest),
         )
     )
     angle = max(math.degrees(ticks / ((radius + k.axle_cm / 2.0) * k.tpc * widest)), 1e-300)
