@@ -16,7 +16,7 @@ from pathlib import Path
 
 KILLED = {1, 3, 36, 24, -24, 152, 255, 37}
 """mutmut's exit codes of a killed mutant: a failing test, pytest's internal error, a timeout,
-a type check."""
+a type check. Any other (a worker stopped by a signal: the run was interrupted) is not judged."""
 SURVIVED = {0, 5, 33}
 """Every test passed, or no test covers the function."""
 
@@ -29,7 +29,7 @@ def scores(root: Path, modules: list[str]) -> list[tuple[str, int, int, int, lis
             root.glob(module.replace(".", "/") + "/**/*.meta")
         ):
             exits.update(json.loads(meta.read_text())["exit_code_by_key"])
-        judged = {k: v for k, v in exits.items() if v is not None}
+        judged = {k: v for k, v in exits.items() if v in KILLED | SURVIVED}
         killed = sum(1 for v in judged.values() if v in KILLED)
         survivors = sorted(k for k, v in judged.items() if v in SURVIVED)
         out.append((module, len(exits), len(judged), killed, survivors))
