@@ -34,7 +34,8 @@ test: lint browser
 	$(BIN)/pytest -q
 
 # Mutation testing of the pure modules (docs/tools/mutants.md): not part of `make test`. One module
-# at a time, niced, each stopped after MUTANTS_MINUTES; the score per module at the end.
+# at a time, niced, each stopped (SIGINT: mutmut keeps what it judged) after MUTANTS_MINUTES, its
+# score printed at once (a later run re-judges a module whose code or tests changed).
 MUTANT_MODULES ?= lejon_bus.kinematics lejon_bus.odometry lejon_bus.figures lejon_bus.ranges \
 	lejon_bus.navigation services.steerer.core services.steerer.engine services.steerer.controllers \
 	services.steerer.lejon services.steerer.actuation services.drive_model.core \
@@ -44,8 +45,7 @@ MUTANTS_CHILDREN ?= 1
 
 mutants: $(BIN)/.installed
 	@for m in $(MUTANT_MODULES); do \
-	  echo "make: mutants: $$m"; \
-	  timeout $$(( $(MUTANTS_MINUTES) * 60 )) nice -n 19 $(BIN)/mutmut run "$$m.*" --max-children $(MUTANTS_CHILDREN) \
-	    >/dev/null 2>&1 || echo "make: mutants: $$m stopped (its time bound, or no mutant)"; \
+	  timeout -s INT $$(( $(MUTANTS_MINUTES) * 60 )) nice -n 19 $(BIN)/mutmut run "$$m.*" \
+	    --max-children $(MUTANTS_CHILDREN) >/dev/null 2>&1 || echo "make: mutants: $$m stopped at its time bound"; \
+	  $(BIN)/python benchmarks/mutation_scores.py $$m | tail -n 1; \
 	done
-	$(BIN)/python benchmarks/mutation_scores.py $(MUTANT_MODULES)
