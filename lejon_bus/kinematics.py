@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -117,8 +117,11 @@ class Constants:
 def per_profile(compute: Callable[[DriveParameters], T]) -> Callable[[DriveParameters], T]:
     """`compute` once per profile object (a profile is frozen): what a batch derives from its
     profile for every leg of thousands of robots. Keyed by the id of the profile, which the
-    entry keeps alive (so the id is not reused); at most `PER_PROFILE_MAX` profiles are kept."""
+    entry keeps alive (so the id is not reused); at most `PER_PROFILE_MAX` profiles are kept.
+    `clear_per_profile` empties every such cache (a mutation run clears them before each test, so
+    that each test is seen to call what it uses)."""
     known: dict[int, tuple[DriveParameters, T]] = {}
+    _PER_PROFILE_CACHES.append(known)
 
     def cached(profile: DriveParameters) -> T:
         hit = known.get(id(profile))
@@ -134,6 +137,15 @@ def per_profile(compute: Callable[[DriveParameters], T]) -> Callable[[DriveParam
 
 
 PER_PROFILE_MAX = 64
+_PER_PROFILE_CACHES: list[dict[int, Any]] = []
+
+
+def clear_per_profile() -> None:
+    """Forget every profile's derived values (`per_profile`)."""
+    for known in _PER_PROFILE_CACHES:
+        known.clear()
+
+
 _constants_of = per_profile(Constants._of)
 
 

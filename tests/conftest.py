@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 from hypothesis import settings
 
+from lejon_bus.kinematics import clear_per_profile
 from lejon_bus.session import BusOptions
 
 settings.register_profile("repeatable", derandomize=True, database=None, deadline=None, print_blob=True)
@@ -27,6 +28,14 @@ settings.register_profile("explore", deadline=None, print_blob=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
 
 DEPLOY = Path(__file__).resolve().parents[1] / "deploy" / "zenoh"
+
+
+@pytest.fixture(autouse=True)
+def _per_profile_afresh_under_mutation() -> None:
+    """Under `make mutants` each test computes its profiles' derived values itself, so that mutmut
+    sees which tests call them (a warm cache would hide the callers; docs/tools/mutants.md)."""
+    if os.environ.get("MUTANT_UNDER_TEST"):
+        clear_per_profile()
 
 
 @pytest.fixture(autouse=True)
