@@ -1,5 +1,6 @@
 """The README and docs/ hold together: every relative link lands on a file (and heading), every docs
-page is linked from the README, and the README shows the exact command CI runs."""
+page is linked from the README, the README shows the exact command CI runs, and every test file
+named anywhere exists."""
 
 from __future__ import annotations
 
@@ -96,3 +97,15 @@ def test_that_the_readme_shows_the_exact_command_ci_runs() -> None:
     blocks = re.findall(r"^```sh\n(.*?)^```", README.read_text(encoding="utf-8"), re.M | re.S)
     shown = {line.split("#")[0].strip() for block in blocks for line in block.splitlines()}
     assert [c for c in commands if c not in shown] == []
+
+
+_TEST_PATH = re.compile(r"(?<![\w/.])tests/[\w/]+\.py\b")
+NAMING = [*PAGES, *sorted((ROOT / "tests").rglob("*.py")), ROOT / "pyproject.toml", ROOT / "Makefile"]
+
+
+def test_that_every_test_file_named_in_the_docs_the_tests_and_the_build_exists() -> None:
+    named = {
+        (name(page), path) for page in NAMING for path in _TEST_PATH.findall(page.read_text(encoding="utf-8"))
+    }
+    assert len(named) > 40  # the docs, pyproject.toml's mutmut judges and the tests' own pointers
+    assert sorted((page, path) for page, path in named if not (ROOT / path).is_file()) == []

@@ -19,8 +19,8 @@ from services.rcx_sim.core import RcxSimCore
 from services.steerer.core import Phase, SteererBusy, SteererCore, SteererStateError, SteerStep
 
 DIDI = msgspec.structs.replace(load_profile("didi"), controller="lejon2006")
-"""These tests pin the seed's Steerer (3.3.2): its target-tick stop and its drift PID; the lejon
-controller has its own tests (tests/test_lejon_controller.py)."""
+"""These tests pin the 2006 report's Steerer (3.3.2): its target-tick stop and its drift PID; the
+lejon controller has its own tests (tests/test_lejon_controller.py)."""
 
 
 def sample(seq: int, left: int = 0, right: int = 0) -> SensorSample:
