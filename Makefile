@@ -43,7 +43,12 @@ MUTANT_MODULES ?= lejon_bus.kinematics lejon_bus.odometry lejon_bus.figures lejo
 MUTANTS_MINUTES ?= 15
 MUTANTS_CHILDREN ?= 1
 
+# The first run makes every mutant and runs the tests once to learn which test calls what; it is
+# not bounded (stopped halfway, it leaves empty copies of the modules behind) and judges no mutant
+# (its name matches none, so mutmut stops there with an error, the stats kept).
 mutants: $(BIN)/.installed
+	@nice -n 19 $(BIN)/mutmut run "none.matches" --max-children $(MUTANTS_CHILDREN) >/dev/null 2>&1; \
+	  test -s mutants/mutmut-stats.json || { echo "make: mutants: no stats (mutmut run shows why)"; exit 1; }
 	@for m in $(MUTANT_MODULES); do \
 	  timeout -s INT $$(( $(MUTANTS_MINUTES) * 60 )) nice -n 19 $(BIN)/mutmut run "$$m.*" \
 	    --max-children $(MUTANTS_CHILDREN) >/dev/null 2>&1 || echo "make: mutants: $$m stopped at its time bound"; \
