@@ -159,8 +159,10 @@ class Rig:
                     out.append(event)
         return out
 
-    async def ready(self, services: Sequence[str] = SERVICES, timeout: float = 15.0) -> DriveState:
-        """Until the liveliness tokens of `services` are seen, then the drive-model's state."""
+    async def ready(self, services: Sequence[str] = SERVICES, timeout: float = 60.0) -> DriveState:
+        """Until the liveliness tokens of `services` are seen, then the drive-model's state. The
+        bound is a failure's, not a speed: `lejon run` processes import numpy, numba and zenoh
+        before they declare themselves, 12 s for one on a loaded two-core machine."""
         watch = self.client.watch_alive(self.keys.alive_all)
         present: set[str] = set()
         try:
