@@ -130,6 +130,21 @@ def test_path_errors() -> None:
     assert path_errors(Curve(50.0, -90.0), mirrored) == pytest.approx((2.0, -5.0))
 
 
+def test_a_right_rotates_overshoot_is_negative_and_a_small_rotates_counts_too() -> None:
+    assert path_errors(Rotate(-90.0), Pose(0.0, 0.0, -100.0)) == (0.0, -10.0)
+    assert path_errors(Rotate(0.5), Pose(0.0, 0.0, 0.8)) == pytest.approx((0.0, 0.3))
+    assert path_errors(Rotate(-0.5), Pose(0.0, 0.0, -0.8)) == pytest.approx((0.0, -0.3))
+
+
+def test_a_curves_directional_error_wraps_to_a_half_turn_either_way() -> None:
+    on_arc = Pose(50 * math.sin(math.pi / 4), 50 * (1 - math.cos(math.pi / 4)), 45.0 + 360.0)
+    assert path_errors(Curve(50.0, 90.0), on_arc) == pytest.approx((0.0, 0.0), abs=1e-9)
+    behind = Pose(on_arc.x_cm, on_arc.y_cm, 45.0 + 190.0)  # 190° ahead is 170° behind
+    assert path_errors(Curve(50.0, 90.0), behind)[1] == pytest.approx(-170.0)
+    twice = Pose(on_arc.x_cm, on_arc.y_cm, 45.0 - 2 * 360.0 + 10.0)
+    assert path_errors(Curve(50.0, 90.0), twice)[1] == pytest.approx(10.0)
+
+
 @pytest.mark.parametrize(
     ("figure", "field", "rule"),
     [
