@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import msgspec
 import numpy as np
 import pytest
 from hypothesis import given
@@ -64,6 +65,18 @@ def test_lejon2006_uses_the_linear_plant_of_the_velocity_vector() -> None:
     assert isinstance(ctrl, Lejon2006)
     dp = ctrl.offset(np.array([1.0]), PidState.zeros(1), np.array([4.0]), ALL)
     assert dp[0] == pytest.approx(1.4 * 2.84)  # 3.976
+
+
+def test_the_linear_plant_spans_the_levels_above_the_lowest_over_the_vectors_ends() -> None:
+    # levels 2..7 over 1..9 ticks per time base: K_r = 5 / 8; a vector under one tick, and a flat one
+    levels = msgspec.structs.replace(
+        DIDI, power_min=2, power_max=7, velocity_vector=[1.0, 3.0, 5.0, 6.0, 8.0, 9.0]
+    )
+    assert linear_gain(levels) == pytest.approx(0.625)
+    slow = msgspec.structs.replace(levels, velocity_vector=[0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
+    assert linear_gain(slow) == pytest.approx(10.0)
+    flat = msgspec.structs.replace(levels, velocity_vector=[4.0] * 6)
+    assert linear_gain(flat) == 1.0  # no plant to invert: the offset passes through
 
 
 def test_ppt1_gain_by_hand() -> None:
