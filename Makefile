@@ -15,7 +15,7 @@ UV := .uv/bin/uv
 COMPILE = $(UV) pip compile pyproject.toml requirements/build.in --all-extras --generate-hashes \
 	--universal --python-version 3.11 --quiet
 
-.PHONY: demo test lint browser upgrade test-oldest
+.PHONY: demo test lint browser upgrade test-oldest mutants
 
 # A venv holds exactly one lock: made anew (--clear) when the lock or pyproject.toml changes; the
 # project itself is installed editable without build isolation, so its build backend is the lock's.
@@ -72,3 +72,25 @@ $(OLDEST_VENV)/bin/.installed: pyproject.toml $(OLDEST)
 
 test-oldest: $(OLDEST_VENV)/bin/.installed browser
 	$(OLDEST_VENV)/bin/pytest -q
+
+# Mutation testing of the pure modules (docs/tools/mutants.md): not part of `make test`. One module
+# at a time, niced, each stopped (SIGINT: mutmut keeps what it judged) after MUTANTS_MINUTES, its
+# score printed at once (a later run re-judges a module whose code or tests changed).
+MUTANT_MODULES ?= lejon_bus.kinematics lejon_bus.odometry lejon_bus.figures lejon_bus.ranges \
+	lejon_bus.navigation services.steerer.core services.steerer.engine services.steerer.controllers.drift \
+	services.steerer.controllers.lejon services.steerer.actuation services.drive_model.core \
+	services.drive_model.state_machine
+MUTANTS_MINUTES ?= 15
+MUTANTS_CHILDREN ?= 1
+
+# The first run makes every mutant and runs the tests once to learn which test calls what; it is
+# not bounded (stopped halfway, it leaves empty copies of the modules behind) and judges no mutant
+# (its name matches none, so mutmut stops there with an error, the stats kept).
+mutants: $(BIN)/.installed
+	@nice -n 19 $(BIN)/mutmut run "none.matches" --max-children $(MUTANTS_CHILDREN) >/dev/null 2>&1; \
+	  test -s mutants/mutmut-stats.json || { echo "make: mutants: no stats (mutmut run shows why)"; exit 1; }
+	@for m in $(MUTANT_MODULES); do \
+	  timeout -s INT $$(( $(MUTANTS_MINUTES) * 60 )) nice -n 19 $(BIN)/mutmut run "$$m.*" \
+	    --max-children $(MUTANTS_CHILDREN) >/dev/null 2>&1 || echo "make: mutants: $$m stopped at its time bound"; \
+	  $(BIN)/python benchmarks/mutation_scores.py $$m | tail -n 1; \
+	done

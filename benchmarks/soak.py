@@ -21,7 +21,7 @@ robot drives, so `cancel --all` ends the rest), then it checks and prints:
     .venv/bin/python benchmarks/soak.py --stateful 2000 [--stateful-steps 200] [--seed 0]
 
 `--stateful N` runs, instead of the processes, the drive-model core's state machine
-(tests/test_drive_model_stateful.py: the same invariants, checked after every step of random
+(tests/drive_model/test_drive_model_stateful.py: the same invariants, checked after every step of random
 paths, steerer messages, faults and restarts) for N random examples.
 
 Exit 0 when every check holds, 1 otherwise.
@@ -393,8 +393,8 @@ def main() -> int:
         type=int,
         default=0,
         metavar="N",
-        help="instead: the drive-model core's state machine (tests/test_drive_model_stateful.py), "
-        "N random examples",
+        help="instead: the drive-model core's state machine "
+        "(tests/drive_model/test_drive_model_stateful.py), N random examples",
     )
     parser.add_argument("--stateful-steps", type=int, default=200, metavar="S", help="steps per example")
     args = parser.parse_args()

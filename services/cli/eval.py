@@ -15,6 +15,7 @@ from lejon_bus.errors import InvalidInput
 from lejon_bus.profile import load_profile
 from schemas.profile import ControllerName, DriveParameters
 from services.cli.common import ExitCode, Subparsers
+from services.evaluation import headline
 from services.evaluation import report as eval_report
 from services.evaluation.plot import write_plots
 from services.evaluation.run import CONTROLLERS, FIGURES, SIZES, evaluate
@@ -72,6 +73,14 @@ def register(sub: Subparsers) -> None:
         metavar="FILE",
         help="with --recording: the measured end pose of each figure, a line `x y [θ]` each (cm, degrees "
         "from the start mark), as `lejon umbmark --measure ask` takes them; stands for the truth",
+    )
+    p.add_argument(
+        "--readme",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="write the accuracy headline into FILE's block <!-- headline: accuracy --> (README.md: "
+        "--powers 2-7 --controllers lejon,lejon2006)",
     )
     p.set_defaults(func=_eval)
 
@@ -203,6 +212,11 @@ def _eval(args: argparse.Namespace) -> int:
         print(eval_report.text(result.rows, seconds), end="")
     if args.json or args.markdown:  # stdout stays one document
         print(f"lejon eval: {len(result.rows)} rows in {seconds:.2f} s", file=sys.stderr)
+    if args.readme is not None:
+        table = headline.accuracy(result.rows, Path(args.profile).stem, args.runs)
+        changed = headline.write(args.readme, "accuracy", table)
+        print(f"lejon eval: {args.readme}: the accuracy headline {'written' if changed else 'unchanged'}",
+              file=sys.stderr)  # fmt: skip
     if args.plot is not None:
         for path in write_plots(result, args.plot):
             print(f"plot: {path}", file=sys.stderr if args.json else sys.stdout)
