@@ -95,7 +95,8 @@ class RcxSimService:
         self.estop.start()
         self.bus.declare_token(self.keys.alive(NAME))
         run = self._lockstep() if self.mode == "lockstep" else self._realtime()
-        self.task = self.bus.spawn(run, "rcx-sim clock")
+        # its own task, watched by the daemon (a lockstep timeout is the robot's failure: `Running.failed`)
+        self.task = self.bus.loop.create_task(run, name="rcx-sim clock")
         log.info("rcx-sim up for robot %s (%s)", self.keys.robot, self.mode)
 
     def _on_steerer(self, change: PresenceChange) -> None:
