@@ -211,12 +211,7 @@ def _fit(args: argparse.Namespace) -> int:
     print()
     print("\n".join(residual_table(rows, before, after)))
     if args.out is not None:
-        patched = patch_profile(text, "sim", result.best, str(args.out))
-        try:
-            args.out.write_text(patched, encoding="utf-8")
-        except OSError as error:
-            raise InvalidInput("out", f"cannot be written ({error.strerror})") from error
-        print(f"\nwrote {args.out}", file=sys.stderr)
+        _write_patched(args.out, text, result.best)
     return ExitCode.DONE
 
 
@@ -257,10 +252,15 @@ def _fit_recording(args: argparse.Namespace) -> int:
                 rms = f"{a.rms_ticks:.2f} → {b.rms_ticks:.2f}"
                 print(f"| {path.name} | {t.robot} | {seen} | {a.time_bases} | {rms} | {ends} |")
     if args.out is not None:
-        patched = patch_profile(text, "sim", result.best, str(args.out))
-        try:
-            args.out.write_text(patched, encoding="utf-8")
-        except OSError as error:
-            raise InvalidInput("out", f"cannot be written ({error.strerror})") from error
-        print(f"\nwrote {args.out}", file=sys.stderr)
+        _write_patched(args.out, text, result.best)
     return ExitCode.DONE
+
+
+def _write_patched(out: Path, text: str, best: dict[str, float]) -> None:
+    """The profile with its `[sim]` section set to the fitted values, to `--out`."""
+    patched = patch_profile(text, "sim", best, str(out))
+    try:
+        out.write_text(patched, encoding="utf-8")
+    except OSError as error:
+        raise InvalidInput("out", f"cannot be written ({error.strerror})") from error
+    print(f"\nwrote {out}", file=sys.stderr)

@@ -3,16 +3,14 @@
 
 from __future__ import annotations
 
-import asyncio
 import math
-import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
 import pytest
+from test_e2e_processes import listening
 
 from schemas.common import Pose, WheelPair
 from schemas.drive import Accepted
@@ -25,20 +23,6 @@ STAND_CM = 15.0
 """Asserted here: the steerer brakes within a time base of the token's loss, about 5 cm at DIDI's
 top speed plus ~3 ticks of braking (benchmarks/stop_on_supervisor_loss.py measures it); without
 the watch the robot drove the figure to its end (298.7 cm of 300)."""
-
-
-async def listening(endpoint: str, timeout: float = 15.0) -> None:
-    """Until a TCP endpoint accepts (a process that is starting up; bounded polling)."""
-    host, port = endpoint.removeprefix("tcp/").rsplit(":", 1)
-    deadline = time.monotonic() + timeout
-    while True:
-        try:
-            with socket.create_connection((host, int(port)), timeout=0.2):
-                return
-        except OSError:
-            if time.monotonic() > deadline:
-                raise
-            await asyncio.sleep(0.05)
 
 
 async def full_speed(rig: Any, limit: int = 100) -> TruthPose:
