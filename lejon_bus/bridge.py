@@ -64,7 +64,7 @@ from lejon_bus.channel import Channel
 from lejon_bus.codec import ENCODING, decode, encode
 from lejon_bus.errors import InvalidInput
 from lejon_bus.fanout import FANOUT_CAPACITY, FanOut
-from lejon_bus.keys import Delivery, delivery_of
+from lejon_bus.keys import Delivery, delivery_of, in_turn
 from lejon_bus.session import BusOptions, open_session
 
 log = logging.getLogger("lejon.bus")
@@ -75,10 +75,6 @@ R = TypeVar("R")
 RELIABLE_CAPACITY = 4096
 LATEST_CAPACITY = 256
 DROP_HOOK_TIMEOUT_S = 2.0
-
-IN_TURN = "/drive/"
-"""The drive-model's other outputs to clients (its reports) go out behind its events still in the
-fan-out queue, so that `activity()` (one subscription on `drive/**`) sees publication order."""
 
 _CONGESTION = {
     Delivery.RELIABLE: zenoh.CongestionControl.BLOCK,
@@ -190,6 +186,8 @@ class Bus:
         """Made at the first FANOUT put."""
         self._fanned: set[str] = set()
         """The keys published FANOUT."""
+        self._in_turn: set[str] = set()
+        """The keys published behind the FANOUT puts still queued (`KeySpec.in_turn`)."""
         self._fanout_reported = 0.0
 
     @property
@@ -262,12 +260,13 @@ class Bus:
             self._publishers[key] = publisher
             if policy is Delivery.FANOUT:
                 self._fanned.add(key)
+            elif in_turn(key):
+                self._in_turn.add(key)
+        fanout = self._fanout
         if key in self._fanned:
             self._fan_out(publisher, payload)
-        elif not (
-            self._fanout is not None and IN_TURN in key and self._fanout.put_in_turn(publisher, payload)
-        ):
-            publisher.put(payload)
+        elif fanout is None or key not in self._in_turn or not fanout.put_in_turn(publisher, payload):
+            publisher.put(payload)  # at once: no events of this bus are queued ahead of it
         local = self._local.get(key)
         if local is None:
             target = zenoh.KeyExpr(key)

@@ -60,6 +60,9 @@ class KeySpec:
     reply: Any = None
     """For queries: the reply type."""
     delivery: Delivery = Delivery.RELIABLE
+    in_turn: bool = False
+    """Published behind the publisher's FANOUT puts still queued (the bus's fan-out thread), so a
+    subscriber of it and the events together (`drive/**`) sees publication order."""
     schema: str = ""
     """Stem of the message's file in `schemas/json/` (the reply's for queries: `reply_schema`)."""
     reply_schema: str = ""
@@ -163,6 +166,7 @@ KEY_SPECS: tuple[KeySpec, ...] = (
         "publish",
         drive.MotionReport,
         delivery=Delivery.LATEST,
+        in_turn=True,
         schema="motion-report",
         doc="drive-model → clients, every time base while a figure runs",
     ),
@@ -401,3 +405,9 @@ def delivery_of(key: str) -> Delivery:
     """The delivery policy of a key; keys outside the key space are treated as reliable."""
     spec = spec_of(key)
     return spec.delivery if spec else Delivery.RELIABLE
+
+
+def in_turn(key: str) -> bool:
+    """The key goes out behind the events still queued (`KeySpec.in_turn`)."""
+    spec = spec_of(key)
+    return spec.in_turn if spec else False
