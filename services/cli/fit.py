@@ -216,7 +216,7 @@ def _fit(args: argparse.Namespace) -> int:
 
 
 def _fit_recording(args: argparse.Namespace) -> int:
-    from services.calibration.trace_fit import DEFAULT_PARAMS, fit, prediction, traces, with_sim
+    from services.calibration.trace_fit import DEFAULT_PARAMS, figure_poses, fit, prediction, traces, with_sim
     from services.recording.read import read_recording
 
     if args.measurements:
@@ -251,9 +251,54 @@ def _fit_recording(args: argparse.Namespace) -> int:
                 ends = f"{al:+.0f}/{ar:+.0f} → {bl:+.0f}/{br:+.0f}"
                 rms = f"{a.rms_ticks:.2f} → {b.rms_ticks:.2f}"
                 print(f"| {path.name} | {t.robot} | {seen} | {a.time_bases} | {rms} | {ends} |")
+    print()
+    print(
+        "| recording | robot | figure | end | time bases | recorded end x, y cm, θ° | ticks off (L/R) "
+        "| predicted end off cm, ° | against rcx/truth cm, ° |"
+    )
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    judged: dict[bool, list[tuple[float, float]]] = {False: [], True: []}
+    for path, t in [(p, t) for p, ts in (checked or fitted_on).items() for t in ts]:
+        for was, now in zip(figure_poses(profile, t), figure_poses(fitted, t), strict=True):
+            judged[False].append((was.position_cm, abs(was.heading_deg)))
+            judged[True].append((now.position_cm, abs(now.heading_deg)))
+            r, span = now.recorded, now.span
+            ticks = f"{was.ticks[0]:+.0f}/{was.ticks[1]:+.0f} → {now.ticks[0]:+.0f}/{now.ticks[1]:+.0f}"
+            off = f"{_off(was.position_cm, was.heading_deg)} → {_off(now.position_cm, now.heading_deg)}"
+            truth = "—"
+            if was.truth_cm is not None and was.truth_deg is not None:
+                truth = f"{_off(was.truth_cm, was.truth_deg)} → {_off(now.truth_cm, now.truth_deg)}"
+            print(
+                f"| {path.name} | {t.robot} | {span.command_id}/{span.figure_index} | {span.kind} "
+                f"| {span.last - span.first} | {r.x_cm:.1f}, {r.y_cm:.1f}, {r.theta_deg:.1f} | {ticks} "
+                f"| {off} | {truth} |"
+            )
+    if judged[True]:
+        print()
+        print(_how_well(judged, "not fitted on" if checked else "fitted on (give --validate to judge it)"))
     if args.out is not None:
         _write_patched(args.out, text, result.best)
     return ExitCode.DONE
+
+
+def _off(cm: float | None, deg: float | None) -> str:
+    return "—" if cm is None or deg is None else f"{cm:.1f}/{deg:+.1f}"
+
+
+def _how_well(judged: dict[bool, list[tuple[float, float]]], which: str) -> str:
+    """The sentence that says how well the fit predicts each figure's end pose, before → after."""
+
+    def said(errors: list[tuple[float, float]]) -> str:
+        cm, deg = zip(*errors, strict=True)
+        return (
+            f"{max(cm):.1f} cm / {max(deg):.1f}° of the recorded odometry "
+            f"(mean {sum(cm) / len(cm):.1f} cm / {sum(deg) / len(deg):.1f}°)"
+        )
+
+    return (
+        f"On the recordings it was {which}, the end pose of each of its {len(judged[True])} figures "
+        f"is predicted within {said(judged[True])}; before the fit within {said(judged[False])}."
+    )
 
 
 def _write_patched(out: Path, text: str, best: dict[str, float]) -> None:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import msgspec
 import pytest
 from recorded import Run, drive, recording
 
@@ -13,9 +14,10 @@ from lejon_bus.errors import InvalidInput
 from lejon_bus.net import free_endpoint
 from lejon_bus.profile import load_profile
 from lejon_bus.session import BusOptions
+from schemas.drive import MotionEvent
 from schemas.figures import Curve, Figure, Rotate, Translate
 from schemas.profile import DriveParameters
-from services.calibration.trace_fit import fit, loss, prediction, traces, with_sim
+from services.calibration.trace_fit import figure_poses, fit, loss, prediction, traces, with_sim
 from services.cli.main import main
 from services.daemon import RobotOptions, running_fleet
 from services.recording.read import Recorded, Recording, read_recording
@@ -59,12 +61,27 @@ async def test_that_the_fit_recovers_altered_parameters_and_predicts_an_unseen_r
     before, after = prediction(DIDI, unseen), prediction(with_sim(DIDI, result.best), unseen)
     assert after.rms_ticks < 0.5 * before.rms_ticks
     assert max(abs(v) for v in after.end_ticks) <= 1.0 < max(abs(v) for v in before.end_ticks)
+    # per figure: the recorded odometric end is the drive-model's; the fitted prediction is on it
+    finished = [m for m in read_recording(check_on).bus() if m.key.endswith("/drive/event/finished")]
+    assert [f.span.last for f in figure_poses(DIDI, unseen)] == [
+        msgspec.json.decode(m.payload, type=MotionEvent).seq for m in finished
+    ]
+    start, fitted = figure_poses(DIDI, unseen), figure_poses(with_sim(DIDI, result.best), unseen)
+    for f, m in zip(fitted, finished, strict=True):
+        end = msgspec.json.decode(m.payload, type=MotionEvent).global_pose
+        assert (f.recorded.x_cm, f.recorded.y_cm) == pytest.approx((end.x_cm, end.y_cm), abs=1e-9)
+        assert f.truth is not None and f.truth_cm is not None and f.truth_cm < 1.0  # odometry's own error
+    assert len(fitted) == 3 and max(f.position_cm for f in fitted) < 0.5
+    assert max(abs(f.heading_deg) for f in fitted) < 1.0  # DIDI turning: 4.5° a tick
+    assert max(f.position_cm for f in start) > 3.0 and max(abs(f.heading_deg) for f in start) >= 4.5
 
     out = tmp_path / "fitted.toml"
     args = ["fit", "--recording", str(fit_on), "--validate", str(check_on), "--out", str(out)]
     assert main(args) == 0
     text = capsys.readouterr().out
     assert "| battery |" in text and "| motor_lag_ms |" in text and "check.mcap" in text
+    assert "| check.mcap | didi | cmd-1/2 | finished |" in text
+    assert "not fitted on, the end pose of each of its 3 figures is predicted within 0.0 cm" in text
     fitted = load_profile(str(out))
     assert fitted.sim.battery == pytest.approx(0.9, abs=0.01)
 
