@@ -17,13 +17,13 @@ import argparse
 import asyncio
 import itertools
 import math
-import socket
 import statistics
 import time
 from pathlib import Path
 
 from lejon_bus.bridge import Bus
 from lejon_bus.keys import Keys
+from lejon_bus.net import free_endpoint
 from lejon_bus.profile import load_profile
 from lejon_bus.session import BusOptions
 from schemas.drive import MotionEvent, SubmitPath
@@ -37,12 +37,6 @@ from services.hardware.contract import WheelDevice
 
 PROFILE = load_profile("spike")
 FIGURES = ("translate", "rotate")
-
-
-def free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 def figure(name: str, size: float, power: int) -> Figure:

@@ -22,45 +22,21 @@ import argparse
 import asyncio
 import os
 import signal
-import socket
-import statistics
-import subprocess
-import sys
 import time
-from pathlib import Path
+
+from processes import lejon_run, percentiles
 
 from lejon_bus.bridge import Bus, Subscription
 from lejon_bus.client import LejonClient
 from lejon_bus.keys import Keys
+from lejon_bus.net import free_endpoint
 from lejon_bus.session import BusOptions
 from schemas.estop import EStopCheckIn, EStopEvent, EStopResume
 from schemas.figures import Translate
 from schemas.rcx import MotorCommand
 
-ROOT = Path(__file__).resolve().parents[1]
 TIMEOUT_S = 10.0
 SILENT_TIMEOUT_S = 0.5
-
-
-def free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
-
-
-def lejon_run(*args: str) -> subprocess.Popen[bytes]:
-    return subprocess.Popen(
-        [sys.executable, "-m", "services.cli.main", "run", *args],
-        cwd=ROOT,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-
-
-def percentiles(values: list[float]) -> str:
-    ms = sorted(1000 * v for v in values)
-    p99 = ms[min(len(ms) - 1, round(0.99 * (len(ms) - 1)))]
-    return f"p50 {statistics.median(ms):6.1f} ms  p99 {p99:6.1f} ms  max {ms[-1]:6.1f} ms  (n={len(ms)})"
 
 
 async def event(events: Subscription[EStopEvent], kind: str, service: str) -> float:
@@ -157,12 +133,13 @@ async def main() -> None:
         with open("/proc/loadavg") as f:
             load = f.read().split()[:3]
         print(f"e-stop over the bus, DIDI realtime (time base 100 ms), load {' '.join(load)}:")
-        print(f"  press -> steerer's brake command   {percentiles(up[0])}")
-        print(f"  press -> RCX braked (its event)    {percentiles(up[1])}")
-        print(f"  drive-model killed: steerer        {percentiles(down[0])}")
-        print(f"  drive-model killed: RCX braked     {percentiles(down[1])}")
+        print(f"  press -> steerer's brake command   {percentiles([1000 * v for v in up[0]])}")
+        print(f"  press -> RCX braked (its event)    {percentiles([1000 * v for v in up[1]])}")
+        print(f"  drive-model killed: steerer        {percentiles([1000 * v for v in down[0]])}")
+        print(f"  drive-model killed: RCX braked     {percentiles([1000 * v for v in down[1]])}")
         print(
-            f"  silent endpoint ({SILENT_TIMEOUT_S:g} s): RCX braked after its timeout + {percentiles(late)}"
+            f"  silent endpoint ({SILENT_TIMEOUT_S:g} s): RCX braked after its timeout + "
+            f"{percentiles([1000 * v for v in late])}"
         )
     finally:
         for proc in (robot_side, drive_model):

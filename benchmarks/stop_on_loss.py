@@ -18,9 +18,8 @@ import argparse
 import asyncio
 import math
 import statistics
-import subprocess
-import sys
-from pathlib import Path
+
+from processes import lejon_run
 
 from lejon_bus.bridge import Bus, Subscription
 from lejon_bus.keys import Keys
@@ -31,17 +30,6 @@ from schemas.drive import PathStatus, StatusReply, StatusRequest, SubmitPath, Su
 from schemas.figures import Translate
 from schemas.rcx import TruthPose
 from services.drive_model.loss import loss_bound_cm
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def lejon_run(*args: str) -> subprocess.Popen[bytes]:
-    return subprocess.Popen(
-        [sys.executable, "-m", "services.cli.main", "run", *args],
-        cwd=ROOT,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
 
 
 class NeverStarted(RuntimeError):

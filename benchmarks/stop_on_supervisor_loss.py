@@ -20,21 +20,20 @@ from __future__ import annotations
 import argparse
 import asyncio
 import math
-import socket
 import statistics
-import subprocess
-import sys
 from pathlib import Path
+
+from processes import lejon_run, listening
 
 from lejon_bus.bridge import Bus, Subscription
 from lejon_bus.keys import Keys
+from lejon_bus.net import free_endpoint
 from lejon_bus.session import BusOptions
 from schemas.drive import PathStatus, StatusReply, StatusRequest, SubmitPath, SubmitReply
 from schemas.figures import Translate
 from schemas.rcx import MotorCommand, MotorOutput, RcxEvent, SensorSample, TruthPose
 from services.rcx_sim.service import DEADMAN_TIME_BASES
 
-ROOT = Path(__file__).resolve().parents[1]
 FULL_SPEED_CM = 4.5
 """A time base at DIDI's top speed: 6 ticks, 4.95 cm."""
 
@@ -42,35 +41,6 @@ FULL_SPEED_CM = 4.5
 class NeverStarted(RuntimeError):
     """The figure ran on the steerer but the robot never moved (seen under load with clients that
     join a router at about the same time: the motor commands did not reach the RCX)."""
-
-
-def free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
-
-
-def lejon_run(state_dir: Path, *args: str) -> subprocess.Popen[bytes]:
-    return subprocess.Popen(
-        [sys.executable, "-m", "services.cli.main", "run", "--state-dir", str(state_dir), *args],
-        cwd=ROOT,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-
-
-async def listening(endpoint: str, timeout: float = 15.0) -> None:
-    host, port = endpoint.removeprefix("tcp/").rsplit(":", 1)
-    loop = asyncio.get_running_loop()
-    deadline = loop.time() + timeout
-    while True:
-        try:
-            with socket.create_connection((host, int(port)), timeout=0.2):
-                return
-        except OSError:
-            if loop.time() > deadline:
-                raise
-            await asyncio.sleep(0.05)
 
 
 async def status(bus: Bus, keys: Keys, command_id: str) -> str:
@@ -105,7 +75,7 @@ async def drive_model_loss(run: int, state_dir: Path) -> float:
     keys = Keys(robot)
     common = ("--robot", robot, "--mode", "realtime", "--seed", str(run))
     router = ("--zenoh-mode", "router", "--listen", endpoint)
-    procs = [lejon_run(state_dir, "--services", "rcx-sim", *router, *common)]
+    procs = [lejon_run("--state-dir", str(state_dir), "--services", "rcx-sim", *router, *common)]
     try:
         await listening(endpoint)
         client = ("--zenoh-mode", "client", "--connect", endpoint, *common)
@@ -115,7 +85,7 @@ async def drive_model_loss(run: int, state_dir: Path) -> float:
             # clients that joined a router together sometimes did not get each other's data here
             for name in ("rcx-sim", "steerer", "drive-model"):
                 if name != "rcx-sim":
-                    procs.append(lejon_run(state_dir, "--services", name, *client))
+                    procs.append(lejon_run("--state-dir", str(state_dir), "--services", name, *client))
                 await bus.watch_alive(keys.alive(name)).get(30.0)
             drive_model = procs[-1]
             # a first figure loads the steerer's controller (its loop stands meanwhile)
@@ -138,7 +108,7 @@ async def link_loss(run: int, state_dir: Path) -> tuple[float, bool]:
     endpoint, robot = free_endpoint(), f"linkloss{run}"
     keys = Keys(robot)
     common = ("--robot", robot, "--seed", str(run))
-    rcx = lejon_run(state_dir, "--services", "rcx-sim", "--listen", endpoint, *common)
+    rcx = lejon_run("--state-dir", str(state_dir), "--services", "rcx-sim", "--listen", endpoint, *common)
     try:
         await listening(endpoint)
         async with await Bus.open(BusOptions.for_client(connect=(endpoint,))) as bus:

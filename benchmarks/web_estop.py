@@ -16,16 +16,17 @@ from __future__ import annotations
 import argparse
 import asyncio
 import shutil
-import socket
-import statistics
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+from processes import percentiles
+
 from lejon_bus.bridge import Bus, Subscription
 from lejon_bus.client import LejonClient
 from lejon_bus.keys import Keys
+from lejon_bus.net import free_endpoint
 from lejon_bus.session import BusOptions
 from schemas.estop import EStopEvent
 from schemas.figures import Translate
@@ -34,18 +35,6 @@ from services.web.server import WebServer
 
 ROOT = Path(__file__).resolve().parents[1]
 TIMEOUT_S = 10.0
-
-
-def free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
-
-
-def percentiles(ms: list[float]) -> str:
-    ms = sorted(ms)
-    p99 = ms[min(len(ms) - 1, round(0.99 * (len(ms) - 1)))]
-    return f"p50 {statistics.median(ms):6.1f} ms  p99 {p99:6.1f} ms  max {ms[-1]:6.1f} ms  (n={len(ms)})"
 
 
 async def event(events: Subscription[EStopEvent], kind: str, service: str) -> float:
