@@ -1,4 +1,4 @@
-"""Kinematics of the differential drive and the odometric constants of seed 1.2.1–1.2.10.
+"""Kinematics of the differential drive and the odometric constants of the 2006 report's 1.2.1–1.2.10.
 
 Angles inside the maths are radians; the wire and the user see degrees.
 """

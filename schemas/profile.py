@@ -114,7 +114,7 @@ class SimParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """Constant part of the deceleration of a wheel with its motor braked (mode stop), in
     ticks/s² (friction and the brake's constant torque). Alone it sets the coasting after a
     stop, s = v²/(2a); with `brake_time_constant_ms` both act (DIDI: about 3 ticks after a
-    ROTATE, seed 4.2.2). Measure: coasting ticks after a stop from a known speed."""
+    ROTATE, the 2006 report's 4.2.2). Measure: coasting ticks after a stop from a known speed."""
     brake_time_constant_ms: NonNegativeFloat = 0.0
     """The braked motor's back-EMF brake: a short-circuited DC motor brakes with a torque
     proportional to its speed, so on top of `brake_decel` the speed decays as e^{−t/τ}; strong
@@ -135,7 +135,7 @@ class SimParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     change of many point rotations against the ticks counted."""
     motor_gain_mismatch: float = 0.0
     """This robot's right motor gain / left motor gain − 1 (one robot's motors differ by a fixed
-    amount, seed 2.1.1). Measure: ticks of each wheel at the same power, wheels off the floor."""
+    amount, the 2006 report's 2.1.1). Measure: ticks of each wheel at the same power, wheels off the floor."""
     motor_gain_sd: NonNegativeFloat = 0.0
     """Relative spread of a motor's torque (speed) gain from robot to robot, motor to motor."""
     wheel_diameter_sd: NonNegativeFloat = 0.0
@@ -150,8 +150,8 @@ class SimParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """Slip noise: standard deviation of a wheel's ground travel per √cm of travel, in cm/√cm
     (a random walk: 0.05 gives 1 cm after 400 cm). Measure: spread of repeated straight runs."""
     sensor_max_rate: PositiveFloat = 1.0e9
-    """Highest sensor-shaft rate the RCX counts, in ticks/s; beyond it counts are lost (seed
-    4.1: lost ticks above a 1:2 gear). Measure: spin the wheel free at known speed."""
+    """Highest sensor-shaft rate the RCX counts, in ticks/s; beyond it counts are lost (the 2006
+    report's 4.1: lost ticks above a 1:2 gear). Measure: spin the wheel free at known speed."""
 
 
 FigureEnd = Literal["each", "first", "reference", "sum"]
@@ -172,7 +172,7 @@ class Steerer2006(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """`each`: a wheel is braked at its own target ticks, the figure ends when both are; `first`:
     both motors are braked on the first sample that shows a wheel at its target ("bei
     Übereinstimmung der gemessenen Ticks mit den Zielticks ist die Figur beendet ... Die Bewegung
-    wird gestoppt", seed 3.1, 3.3.4); `reference`: both motors are braked on the first sample
+    wird gestoppt", the 2006 report's 3.1, 3.3.4); `reference`: both motors are braked on the first sample
     that shows the reference wheel, the one Algorithm 1 does not regulate (the right for v_d* >= 0,
     the left for v_d* < 0), at its target: the outer wheel of a curve, the right of a TRANSLATE;
     `sum`: both motors are braked on the first sample that shows the summed ticks at the summed

@@ -78,7 +78,7 @@ class SteerOdometry(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     command_id: str
     figure_index: NonNegativeInt
     time_base: NonNegativeInt
-    """Time bases since the figure started (the MotionReport's creation time, seed 3.3.1)."""
+    """Time bases since the figure started (the MotionReport's creation time, the 2006 report's 3.3.1)."""
     pose: Pose
     """Local pose, relative to the figure's start."""
     ticks: WheelPair

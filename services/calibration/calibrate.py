@@ -1,4 +1,4 @@
-"""Calibration of the simulated robot against the 2006 measurements (seed chapter 4).
+"""Calibration of the simulated robot against the 2006 measurements (the 2006 report's chapter 4).
 
 Runs every cell of tables 4.1 (TRANSLATE, lejon2006) and 4.3 (ROTATE, lejon2006), the published
 columns of table 4.5 (CURVE R = 50 cm, 45° and 180°, lejon2006) and the RotationNavigator
@@ -327,7 +327,8 @@ def _curve_table(cal: Calibration) -> list[str]:
 
 
 def _character(cells: list[Cell]) -> list[str]:
-    """What the navigator does not see: y and θ at the end of its TRANSLATE (seed: means of 3 runs)."""
+    """What the navigator does not see: y and θ at the end of its TRANSLATE (the 2006 report: means
+    of 3 runs)."""
     head = "| P | " + " | ".join(
         f"{d}cm seed y | sim y | sim abs y | seed θ | sim θ | sim abs θ" for d in (50, 200)
     )

@@ -17,7 +17,7 @@ from services.cli.common import ExitCode, Subparsers, add_figure_arguments, figu
 
 
 def register(sub: Subparsers) -> None:
-    p = sub.add_parser("plan", help="steering parameters of one figure (seed tables 1.3-1.5)")
+    p = sub.add_parser("plan", help="steering parameters of one figure (the 2006 report's tables 1.3-1.5)")
     add_figure_arguments(p)
     p.add_argument("--profile", default="didi", metavar="NAME|PATH")
     p.add_argument("--json", action="store_true")

@@ -33,7 +33,7 @@ def _profile(args: argparse.Namespace) -> int:
     for key, value in data.items():
         if key != "name":
             print(f"  {key:26} {value}")
-    print("derived (seed 1.2.5-1.2.10)")
+    print("derived (the 2006 report's 1.2.5-1.2.10)")
     for key, value in derived.items():
         print(f"  {key:26} {value:.6g}")
     print("ranges (lejon_bus.ranges)")

@@ -1,1 +1,1 @@
-"""drive-model: queues figure paths, runs the motion state machine, reports (seed DriveModel)."""
+"""drive-model: queues figure paths, runs the motion state machine, reports (the 2006 report's DriveModel)."""

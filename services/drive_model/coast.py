@@ -4,7 +4,7 @@ When the steerer vanishes mid-figure, its last odometry is the last pose anyone 
 robot drives on until the brake takes effect and then coasts. Each odometry carries the raw
 cumulative counts and the boot epoch of the sample it was computed from, and the RCX's samples
 carry the counts still: once they stand still, the ticks since the last odometry's sample become
-a pose increment (the steerer's own odometry, seed 1.3.2), which the global pose takes.
+a pose increment (the steerer's own odometry, the 2006 report's 1.3.2), which the global pose takes.
 
 Only an accounting needs samples, so the service follows `rcx/sensors` only while `accounting`
 (from `lost` until the increment, a give-up, a restarted RCX or a new figure): a figure that runs

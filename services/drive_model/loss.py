@@ -17,7 +17,7 @@ from schemas.rcx import MotorCommand, MotorOutput
 
 LOSS_TIME_BASES = 2
 """The bound counts this many time bases at the profile's top speed: the one before the stop
-takes effect and the braking (DIDI brakes within about 3 ticks, seed 4.2.2)."""
+takes effect and the braking (DIDI brakes within about 3 ticks, the 2006 report's 4.2.2)."""
 
 
 def brake(seq: int) -> MotorCommand:

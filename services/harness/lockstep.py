@@ -45,7 +45,7 @@ class SimulationStuck(RuntimeError):
 @dataclass(frozen=True)
 class FigureResult:
     truth: Pose
-    """Ground truth at the figure's end, relative to its start (seed 1.3.3)."""
+    """Ground truth at the figure's end, relative to its start (the 2006 report's 1.3.3)."""
     odometry: Pose
     """The odometric pose at the figure's end, relative to its start."""
     ticks: WheelPair

@@ -3,7 +3,7 @@
 Per sample: odometry (1.3.2), target-tick check, drift error (eq. 1.3.2), controller, actuation.
 Pure and deterministic: arrays in, arrays out; `SteererCore` is its N = 1 facade.
 
-How a figure ends ("bei Übereinstimmung der gemessenen Ticks mit den Zielticks", seed 3.1):
+How a figure ends ("bei Übereinstimmung der gemessenen Ticks mit den Zielticks", the 2006 report's 3.1):
 each command tells the brick how many ticks each wheel has left to its target G (`stop_after`),
 and the brick brakes that wheel's motor on the tick it gets there, not on the next sample (the
 RotationNavigator's polling loop did the same). The profile's `stop = "sample"` is the 2006

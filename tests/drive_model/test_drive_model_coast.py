@@ -56,7 +56,9 @@ def test_a_turn_after_the_last_odometry_is_the_steerers_odometry_of_its_ticks() 
     assert increment is not None
     constants = Constants.of(DIDI)
     assert constants.left_scale == constants.right_scale == 1.0
-    dtheta = -3 / (constants.axle_cm * constants.tpc)  # seed 1.3.2: (dT_r - dT_l)/(l TPC), left +3
+    dtheta = -3 / (
+        constants.axle_cm * constants.tpc
+    )  # the 2006 report's 1.3.2: (dT_r - dT_l)/(l TPC), left +3
     ds = 3 / (2 * constants.tpc)  # (dT_r + dT_l)/(2 TPC)
     assert increment.theta_deg == pytest.approx(math.degrees(dtheta))
     chord = 2 * ds / dtheta * math.sin(dtheta / 2)  # an arc of length ds turning by dtheta

@@ -1,4 +1,5 @@
-"""The drive-model core without a bus: seed 3.1 use cases, 3.3.3 states, the queue and its rules (DIDI)."""
+"""The drive-model core without a bus: the 2006 report's 3.1 use cases, 3.3.3 states, the queue and
+its rules (DIDI)."""
 
 import msgspec
 import pytest

@@ -1,4 +1,4 @@
-"""Pause, resume and cancel mid-figure on the wall clock, as the use cases of seed 3.1 say."""
+"""Pause, resume and cancel mid-figure on the wall clock, as the use cases of the 2006 report's 3.1 say."""
 
 from __future__ import annotations
 
