@@ -123,8 +123,19 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 def _check(args: argparse.Namespace) -> int:
     profile = load_profile(args.profile or DEFAULT_PROFILE[args.hardware])
-    if args.hardware == "buildhat":
-        return _check_buildhat(args, profile)
+    try:
+        if args.hardware == "buildhat":
+            return _check_buildhat(args, profile)
+        return _check_nxt(args, profile)
+    except DeviceError as error:
+        print(f"lejon: {error}", file=sys.stderr)
+        return NO_DEVICE
+    except InvalidInput as error:
+        print(f"lejon: the profile does not fit the device: {error.field}: {error.rule}", file=sys.stderr)
+        return NO_DEVICE
+
+
+def _check_nxt(args: argparse.Namespace, profile: DriveParameters) -> int:
     device = device_factory(args)[0]
     assert callable(device)
     wheels: WheelDevice = device(profile, 0)
@@ -142,12 +153,6 @@ def _check(args: argparse.Namespace) -> int:
         if args.spin:
             for side in ("left", "right"):
                 _spin(wheels, profile, side)
-    except DeviceError as error:
-        print(f"lejon: {error}", file=sys.stderr)
-        return NO_DEVICE
-    except InvalidInput as error:
-        print(f"lejon: the profile does not fit the device: {error.field}: {error.rule}", file=sys.stderr)
-        return NO_DEVICE
     finally:
         wheels.close()
     return 0
@@ -181,14 +186,7 @@ def _check_buildhat(args: argparse.Namespace, profile: DriveParameters) -> int:
     wheel spins, and it says which way each wheel counted against the profile."""
     from services.hardware.buildhat.check import check
 
-    try:
-        ok = check(make_device(profile, args.hat_device), profile, args.spin)
-    except DeviceError as error:
-        print(f"lejon: {error}", file=sys.stderr)
-        return NO_DEVICE
-    except InvalidInput as error:
-        print(f"lejon: the profile does not fit the device: {error.field}: {error.rule}", file=sys.stderr)
-        return NO_DEVICE
+    ok = check(make_device(profile, args.hat_device), profile, args.spin)
     return 0 if ok else 1
 
 
