@@ -1,8 +1,8 @@
 """Distance the robot travels after a `kill -9` of the steerer at full speed.
 
 Realtime, DIDI, the services as processes: `lejon run --services drive-model,rcx-sim` and
-`lejon run --services steerer`. Each run drives a warm-up figure (the steerer's first loads its
-controller), then a long TRANSLATE at power 7, kills the steerer with SIGKILL once the robot has
+`lejon run --services steerer`. Each run drives a short first figure (the robot seen to drive),
+then a long TRANSLATE at power 7, kills the steerer with SIGKILL once the robot has
 driven a full time base (4.9 cm; a run that never does is retried and counted), and measures
 on `rcx/truth` the distance from the last true pose before the kill to where the robot stands
 still. The drive-model sees the steerer's liveliness token go and tells the RCX to brake
@@ -67,7 +67,7 @@ async def one_run(run: int) -> float:
             steerer = lejon_run("--services", "steerer", "--connect", endpoint, *common)
             procs.append(steerer)
             await alive.get(30.0)
-            # a first figure loads the steerer's controller (its loop stands meanwhile)
+            # a short first figure: each run then starts from a robot seen to drive
             await bus.query(keys.submit, SubmitPath([Translate(5.0)], "warm-up"), SubmitReply, timeout=5.0)
             async with asyncio.timeout(20.0):
                 while await status(bus, keys, "warm-up") != "ended":

@@ -88,7 +88,7 @@ async def drive_model_loss(run: int, state_dir: Path) -> float:
                     procs.append(lejon_run("--state-dir", str(state_dir), "--services", name, *client))
                 await bus.watch_alive(keys.alive(name)).get(30.0)
             drive_model = procs[-1]
-            # a first figure loads the steerer's controller (its loop stands meanwhile)
+            # a short first figure: each run then starts from a robot seen to drive
             await bus.query(keys.submit, SubmitPath([Translate(5.0)], "warm-up"), SubmitReply, timeout=5.0)
             async with asyncio.timeout(20.0):
                 while await status(bus, keys, "warm-up") != "ended":

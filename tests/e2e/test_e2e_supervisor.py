@@ -74,10 +74,7 @@ async def drive_model_killed(
         for name in ("rcx-sim", "steerer", "drive-model"):
             daemon.start(name, tmp_path, "--services", name, *client)
         await rig.ready()
-        # a first figure loads the steerer's controller: meanwhile its loop stands, and the
-        # backlog of samples it then answers at once looks like wheels that do not turn
-        await rig.submit([Translate(5.0)], command_id="warm-up")
-        await rig.terminals(1)
+        # the first figure after start-up: the kernels were compiled before the tokens (warm_up)
         assert isinstance(await rig.submit([Translate(300.0)], command_id="orphan"), Accepted)
         last = await full_speed(rig)
         daemon.procs["drive-model"].kill()
