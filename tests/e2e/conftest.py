@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import jsonschema
 import pytest
+from schema_validators import validator
 
 from lejon_bus.bridge import Bus, Raw, Subscription
 from lejon_bus.codec import decode, encode
@@ -38,20 +38,11 @@ from schemas.drive import (
     SubmitPath,
     SubmitReply,
 )
-from schemas.export import JSON_DIR
 from schemas.figures import Figure
 from schemas.rcx import RcxEvent, TruthPose
 from services.daemon import Running, running_services
 
 ROOT = Path(__file__).resolve().parents[2]
-_VALIDATORS: dict[str, jsonschema.Draft202012Validator] = {}
-
-
-def validator(stem: str) -> jsonschema.Draft202012Validator:
-    if stem not in _VALIDATORS:
-        schema = json.loads((JSON_DIR / f"{stem}.schema.json").read_text())
-        _VALIDATORS[stem] = jsonschema.Draft202012Validator(schema)
-    return _VALIDATORS[stem]
 
 
 @dataclass

@@ -6,32 +6,19 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import json
 from collections.abc import AsyncIterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-
-import jsonschema
 
 from lejon_bus.bridge import Bus, Raw
 from lejon_bus.keys import Delivery, Keys
 from lejon_bus.net import free_endpoint
 from lejon_bus.session import BusOptions
 from schemas.drive import TERMINAL_EVENTS, MotionEvent, SubmitPath, SubmitReply
-from schemas.export import JSON_DIR
 from schemas.figures import Figure
 from services.daemon import RobotOptions, running_fleet
 from services.recording.recorder import Recorder
 from services.recording.writer import RecordingWriter
-
-_VALIDATORS: dict[str, jsonschema.Draft202012Validator] = {}
-
-
-def validator(stem: str) -> jsonschema.Draft202012Validator:
-    if stem not in _VALIDATORS:
-        schema = json.loads((JSON_DIR / f"{stem}.schema.json").read_text())
-        _VALIDATORS[stem] = jsonschema.Draft202012Validator(schema)
-    return _VALIDATORS[stem]
 
 
 @dataclass

@@ -14,7 +14,8 @@ from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
-from recorded import Run, daemon, drive, per_key, recording, validator
+from recorded import Run, daemon, drive, per_key, recording
+from schema_validators import validator
 
 from lejon_bus.net import free_endpoint
 from schemas.figures import Curve, Rotate, Translate
