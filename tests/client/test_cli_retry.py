@@ -1,4 +1,4 @@
-"""Issue 9, finding 3 through the CLI and the client library: a retried `--wait` of an ended path
+"""Through the CLI and the client library: a retried `--wait` of an ended path
 returns at once with that path's exit code, `lejon status ID` tells any path's outcome, and an
 absurd figure is refused with exit 2 and no traceback."""
 

@@ -1,4 +1,4 @@
-"""Issue 9, finding 8: every event of a path submitted through LejonClient reaches its handle,
+"""Every event of a path submitted through LejonClient reaches its handle,
 however many paths are in flight (it used to keep the events of only 256 unclaimed paths)."""
 
 import asyncio

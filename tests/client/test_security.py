@@ -1,4 +1,4 @@
-"""Issue 9, finding 7: the secure router of deploy/zenoh/ (TLS, user/password, access control) with
+"""The secure router of deploy/zenoh/ (TLS, user/password, access control) with
 a throw-away CA made at test time. A TLS operator drives the robot; a plain-text client, a client
 without the CA and a wrong password cannot connect; an operator's forged events, reports, truth,
 motor commands and liveliness tokens never reach anyone; the CLI tells a refused login apart

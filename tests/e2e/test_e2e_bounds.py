@@ -1,4 +1,4 @@
-"""Issue 9, findings 1-3 over a real zenoh session: absurd figures are refused and leave nothing
+"""Over a real zenoh session: absurd figures are refused and leave nothing
 behind, the queue is bounded and `cancel --all` answers in time, an ended path's outcome outlives
 its events (a retry and a status query answer it)."""
 

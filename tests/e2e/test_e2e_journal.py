@@ -1,4 +1,4 @@
-"""Issue 9, finding 5 over a real zenoh session: a drive-model killed with SIGKILL and restarted on
+"""Over a real zenoh session: a drive-model killed with SIGKILL and restarted on
 the same journal never reuses an id, fails every accepted figure that had not ended exactly once
 (reason: drive-model restarted), starts nothing by itself, and restores the pose, marked uncertain."""
 

@@ -1,4 +1,4 @@
-"""Issue 9, findings 4 and 6 over a real zenoh session: a rcx-sim killed with SIGKILL and restarted
+"""Over a real zenoh session: a rcx-sim killed with SIGKILL and restarted
 counts from sample 0 again under a new boot epoch; the steerer takes it as the new baseline at
 once, so the next figure runs (it used to fail with `no odometry for 2 s` for as long as the old
 one had run). A steerer killed at full speed: the robot brakes within the loss bound."""
@@ -69,7 +69,7 @@ async def test_a_restarted_rcx_sim_runs_the_next_figure(
 async def test_killing_the_steerer_at_full_speed_brakes_within_the_loss_bound(
     daemon: Any, client_at: Any, endpoint_factory: Any, tmp_path: Path, rcx_apart: bool
 ) -> None:
-    """Finding 6: the drive-model tells the RCX to brake as soon as the steerer's token goes (it
+    """The drive-model tells the RCX to brake as soon as the steerer's token goes (it
     used to float after the deadman's 5 time bases and coast about 48 cm), and the ticks driven
     after the last odometry are counted from the RCX's cumulative counts into the pose (it used to
     stay at the last odometry without any sign that it was wrong). The drive-model subscribes to
