@@ -168,7 +168,8 @@ async def test_a_lapsed_lease_with_finish_ends_the_running_figure_and_drops_the_
 ) -> None:
     async with LejonClient("didi", daemon, client="alice") as alice:
         events = alice.lease_events()
-        path = await alice.submit([Translate(100.0), Translate(10.0)], "a-two")
+        # 20 m: hundreds of lockstep time bases, so that the pause comes while it runs
+        path = await alice.submit([Translate(2000.0), Translate(10.0)], "a-two")
         await started(alice, "a-two")
         await alice.pause()  # the first figure waits until the lease has lapsed
         state = await alice.state()
