@@ -23,6 +23,7 @@ import contextlib
 import hmac
 import ipaddress
 import logging
+import re
 import time
 from collections.abc import Awaitable, Callable
 from importlib import resources
@@ -66,7 +67,10 @@ _LOOPBACK_NAMES = {"localhost", "127.0.0.1", "::1"}
 
 
 PAGE_ESTOP_TIMEOUT_S = 3.0
-"""A pressed page checks in twice a second; a background tab's timers may run once a second."""
+"""A pressed or guarding page checks in twice a second; a background tab's timers may run once a
+second."""
+PAGE_STATION = re.compile(r"page-[A-Za-z0-9]{1,16}")
+"""The station a page names itself by (kept by its tab across reconnects): `<client>/page-...`."""
 
 
 def is_loopback(host: str) -> bool:
@@ -89,6 +93,11 @@ class _Page:
         self.ws = ws
         self.queue: asyncio.Queue[str] = asyncio.Queue(CLIENT_BACKLOG)
         self.task: asyncio.Task[None] | None = None
+        self.station = ""
+        """Its e-stop endpoint's station, once it has checked in."""
+        self.pressed = False
+        self.holding = False
+        """Its endpoint is registered (pressed or guarding): dropping the page leaves it silent."""
 
     def offer(self, text: str) -> bool:
         try:
@@ -131,7 +140,9 @@ class WebServer:
         self._state_queries: set[str] = set()
         self._subscriptions: list[Subscription[Any]] = []
         self._runner: web.AppRunner | None = None
-        self._pages_opened = 0
+        self._gone: set[str] = set()
+        """Stations of pages that went away holding their endpoint (silent now): a release from
+        another page releases them too."""
 
     # -- lifecycle --------------------------------------------------------------------------------
 
@@ -308,35 +319,53 @@ class WebServer:
         await ws.prepare(request)
         page = _Page(ws)
         page.task = asyncio.create_task(page.pump())
-        self._pages_opened += 1
-        station = f"page-{self._pages_opened}"
         authorised = self._authorised(request)
+        page.offer(msgspec.json.encode({"type": "hello", "robots": {}, "control": authorised}).decode())
         self._joining.append(page)
         try:
             async for message in ws:  # the page sends only its STOP's check-ins
                 if message.type == WSMsgType.ERROR:
                     break
                 if message.type == WSMsgType.TEXT:
-                    self._page_estop(station, message.data, authorised)
+                    self._page_estop(page, message.data, authorised)
         finally:
             self._drop(page)
+            if page.holding:  # no more check-ins are relayed: the endpoint falls silent
+                self._gone.add(page.station)
         return ws
 
-    def _page_estop(self, station: str, text: str, authorised: bool) -> None:
-        """The page's STOP is an e-stop endpoint `<client>/page-N` of every robot it may control:
-        while pressed the page checks in (a page that goes silent leaves the robots stopped); its
-        release leaves. Anybody who sees the page may stop; releasing needs the token."""
+    def _page_estop(self, page: _Page, text: str, authorised: bool) -> None:
+        """The page's STOP is an e-stop endpoint `<client>/page-...` of every robot it may
+        control while pressed, and while guarding (opt-in, with the right to control): the page
+        checks in and the server relays each check-in, so a page that closes, loses its socket or
+        stops checking in leaves the robots stopped. Its release and its unguarding leave.
+        Anybody who sees the page may stop; releasing and guarding need the token."""
         try:
             data = msgspec.json.decode(text)
         except msgspec.DecodeError:
             return
         if not isinstance(data, dict) or data.get("type") != "estop":
             return
+        station = data.get("station")
+        if not isinstance(station, str) or PAGE_STATION.fullmatch(station) is None:
+            return
         pressed = data.get("pressed") is True
+        guard = data.get("guard") is True
         if not pressed and not authorised:
             return
+        released = page.pressed and not pressed
+        leave = not pressed and not guard
+        page.station, page.pressed, page.holding = station, pressed, not leave
+        self._gone.discard(station)
+        self._relay(station, pressed, leave)
+        if released:
+            for gone_station in sorted(self._gone):
+                self._relay(gone_station, False, True)
+            self._gone.clear()
+
+    def _relay(self, station: str, pressed: bool, leave: bool) -> None:
         robots = self.robots if self.robots is not None else sorted(self.view.robots)
-        message = EStopCheckIn(self.client, PAGE_ESTOP_TIMEOUT_S, pressed, not pressed, station)
+        message = EStopCheckIn(self.client, PAGE_ESTOP_TIMEOUT_S, pressed, leave, station)
         for robot in robots:
             self.bus.publish(Keys(robot).estop_endpoint(self.client), message)
 

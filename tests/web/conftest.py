@@ -36,6 +36,14 @@ async def daemon(endpoint: str) -> AsyncIterator[BusOptions]:
         yield BusOptions.for_client(connect=(endpoint,))
 
 
+@pytest_asyncio.fixture
+async def realtime(endpoint: str) -> AsyncIterator[BusOptions]:
+    """The same in realtime (DIDI's 100 ms time base), for what takes seconds of the wall clock."""
+    options = BusOptions.for_daemon(listen=(endpoint,))
+    async with running_services("didi", "didi", mode="realtime", seed=7, bus=options):
+        yield BusOptions.for_client(connect=(endpoint,))
+
+
 async def start_web(options: BusOptions, token: str | None = None) -> tuple[WebServer, str]:
     bus = await Bus.open(options)
     server = WebServer(bus, None, token=token)
@@ -58,6 +66,17 @@ async def web(daemon: BusOptions) -> AsyncIterator[str]:
 async def guarded_web(daemon: BusOptions) -> AsyncIterator[str]:
     """The same with `--token TOKEN`."""
     server, url = await start_web(daemon, TOKEN)
+    try:
+        yield url
+    finally:
+        await server.close()
+        await server.bus.close()
+
+
+@pytest_asyncio.fixture
+async def realtime_web(realtime: BusOptions) -> AsyncIterator[str]:
+    """`lejon web --all` beside the realtime daemon."""
+    server, url = await start_web(realtime)
     try:
         yield url
     finally:

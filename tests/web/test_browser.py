@@ -13,10 +13,12 @@ from __future__ import annotations
 import asyncio
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
 import sys
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -25,12 +27,12 @@ import msgspec
 import pytest
 
 from lejon_bus.bridge import Bus
-from lejon_bus.client import LejonClient
+from lejon_bus.client import LejonClient, Refused
 from lejon_bus.session import BusOptions
 from schemas.figures import Rotate, Translate
 from services.daemon import running_services
 from services.harness.course import COURSE
-from services.web.server import WebServer
+from services.web.server import PAGE_ESTOP_TIMEOUT_S, WebServer
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 CHROMEDRIVER = shutil.which("chromedriver")
@@ -186,7 +188,7 @@ async def test_at_phone_width_the_map_comes_first_and_stop_is_one_tap(
         await until(phone, f"{card_text('didi')}.includes('by alice')", "the submitter")
         await click(phone, "stop")  # one tap
         stopped = await events.get(WAIT_S)
-        assert stopped.kind == "stopped" and stopped.stopped_by[0].endswith("/page-1")
+        assert stopped.kind == "stopped" and re.search(r"/page-[a-z0-9]{8}$", stopped.stopped_by[0])
         await until(phone, f"{card_text('didi')}.includes('E-STOP held by')", "the stop state")
         await click(phone, "stop")  # release: still stopped until a resume
         await until(phone, f"{card_text('didi')}.includes('E-STOP released')", "released")
@@ -432,3 +434,71 @@ async def test_the_card_shows_who_holds_the_lease_and_the_page_is_refused_by_nam
         assert said.startswith(f"Refused (lease): robot leased by alice until {lease.until} (")
         assert said.endswith(". Nothing changed.")
     await until(browser, f"!{card_text('didi')}.includes('leased by')", "the lease returned")
+
+
+async def open_tab(driver: WebDriver, url: str, guard: bool) -> str:
+    """A new tab on the page, guarding or not; returns the tab's e-stop station."""
+    await run(driver.switch_to.new_window, "tab")
+    await open_page(driver, url)
+    await until(driver, "!document.getElementById('guard').disabled", "the guard offered")
+    if guard:
+        await click(driver, "guard")
+        await until(driver, "guarding && lastCheckIn > 0", "the first check-in")
+    station: str = await run(driver.execute_script, "return station")
+    return station
+
+
+@pytest.mark.asyncio
+async def test_a_guarding_tab_closed_mid_figure_stops_the_robot_until_released(
+    browser: WebDriver, realtime: BusOptions, realtime_web: str
+) -> None:
+    """Guard on, the tab closed while a figure runs: its endpoint falls silent, the steerer and the
+    RCX stop, the figure pauses, a resume is refused; a release from another page lets it go on."""
+    first = browser.current_window_handle
+    async with LejonClient("didi", realtime, client="alice") as alice:
+        events = alice.estop_events()
+        station = await open_tab(browser, realtime_web, guard=True)
+        far = await alice.submit([Translate(20000.0)], "far")
+        await until(browser, f"{card_text('didi')}.includes('MOVING')", "MOVING")
+        last_check_in_ms = await run(browser.execute_script, "return lastCheckIn")
+        await run(browser.close)
+        closed = time.time()
+        await run(browser.switch_to.window, first)
+        stopped = await events.get(PAGE_ESTOP_TIMEOUT_S + WAIT_S)
+        now = time.time()
+        print(
+            f"\ntab closed -> {stopped.service} stopped {now - closed:.3f} s; its last check-in -> "
+            f"stopped {now - last_check_in_ms / 1000:.3f} s (timeout {PAGE_ESTOP_TIMEOUT_S} s)"
+        )
+        assert stopped.kind == "stopped" and stopped.stopped_by[0].endswith(f"/{station}")
+        assert "did not check in within its timeout" in stopped.reason
+        await open_page(browser, realtime_web)  # another page
+        await until(browser, f"{card_text('didi')}.includes('paused far #0')", "the figure paused")
+        assert [e.kind for e in far.events if e.kind == "paused"] == ["paused"]
+        with pytest.raises(Refused) as refused:
+            await alice.resume()
+        assert refused.value.field == "estop" and station in refused.value.rule
+        await click(browser, "stop")  # press and release: that of the tab gone is released too
+        await click(browser, "stop")
+        await until(browser, f"{card_text('didi')}.includes('E-STOP released')", "released")
+        assert (await alice.resume()).state == "MOVING"
+        await alice.cancel("far")
+
+
+@pytest.mark.asyncio
+async def test_a_tab_that_does_not_guard_stops_nothing_when_closed(
+    browser: WebDriver, realtime: BusOptions, realtime_web: str
+) -> None:
+    first = browser.current_window_handle
+    async with LejonClient("didi", realtime, client="alice") as alice:
+        events = alice.estop_events()
+        await open_tab(browser, realtime_web, guard=False)
+        await alice.submit([Translate(20000.0)], "far")
+        await until(browser, f"{card_text('didi')}.includes('MOVING')", "MOVING")
+        await run(browser.close)
+        await run(browser.switch_to.window, first)
+        with pytest.raises(TimeoutError):  # nothing to await: no stop within the timeout and more
+            await events.get(PAGE_ESTOP_TIMEOUT_S + 1.0)
+        state = await alice.state()
+        assert state.state == "MOVING" and not state.stopped
+        await alice.cancel("far")

@@ -12,10 +12,11 @@ import aiohttp
 import pytest
 
 from lejon_bus.bridge import Bus
-from lejon_bus.client import LejonClient
+from lejon_bus.client import LejonClient, Refused
 from lejon_bus.session import BusOptions
+from schemas.figures import Translate
 from services.daemon import running_services
-from services.web.server import WebServer
+from services.web.server import PAGE_ESTOP_TIMEOUT_S, WebServer
 
 DEPLOY = Path(__file__).resolve().parents[2] / "deploy" / "zenoh"
 WAIT_S = 15.0
@@ -193,3 +194,39 @@ async def test_that_a_robot_nobody_serves_is_said_so_not_a_timeout(daemon: BusOp
     finally:
         await server.close()
         await server.bus.close()
+
+
+def check_in(station: str, *, pressed: bool = False, guard: bool = False) -> dict[str, Any]:
+    return {"type": "estop", "station": station, "pressed": pressed, "guard": guard}
+
+
+@pytest.mark.asyncio
+async def test_a_guarding_page_whose_socket_drops_stops_the_robot_and_an_unguarded_one_does_not(
+    realtime: BusOptions, realtime_web: str
+) -> None:
+    """Guarding, the server relays the page's check-ins; when its socket drops the endpoint falls
+    silent and the robot stops; unguarding leaves cleanly; another page's release releases it."""
+    url = f"{realtime_web}/ws"
+    async with LejonClient("didi", realtime, client="alice") as alice, aiohttp.ClientSession() as http:
+        events = alice.estop_events()
+        await alice.submit([Translate(20000.0)], "far")
+        async with http.ws_connect(url) as ws:
+            assert json.loads((await ws.receive()).data) == {"type": "hello", "robots": {}, "control": True}
+            await ws.send_json(check_in("page-quiet", guard=True))
+            await ws.send_json(check_in("page-quiet"))  # unguard: a release, not a silence
+        with pytest.raises(TimeoutError):  # nothing to await: no stop within the timeout and more
+            await events.get(PAGE_ESTOP_TIMEOUT_S + 1.0)
+        async with http.ws_connect(url) as ws:
+            await ws.send_json(check_in("page-guard", guard=True))
+        stopped = await events.get(PAGE_ESTOP_TIMEOUT_S + WAIT_S)
+        assert stopped.kind == "stopped" and stopped.stopped_by[0].endswith("/page-guard")
+        with pytest.raises(Refused):
+            await alice.resume()
+        async with http.ws_connect(url) as ws:  # another page presses and releases
+            await ws.send_json(check_in("page-other", pressed=True))
+            await ws.send_json(check_in("page-other"))
+            async with asyncio.timeout(WAIT_S):  # the drive-model's view, which a resume asks
+                while (await alice.state()).estop:
+                    await asyncio.sleep(0.05)
+        assert (await alice.resume()).state == "MOVING"
+        await alice.cancel("far")

@@ -21,6 +21,8 @@ window.lejonUpdates = 0;
 
 let socket = null;                // the WebSocket: the stream in, the STOP's check-ins out
 let stopPressed = false;
+let guarding = false;             // opt-in: this page is an e-stop endpoint while it is open
+const station = "page-" + [...crypto.getRandomValues(new Uint8Array(8))].map((b) => (b % 36).toString(36)).join("");
 
 function connect() {
   const scheme = location.protocol === "https:" ? "wss:" : "ws:";
@@ -30,7 +32,7 @@ function connect() {
   const status = document.getElementById("connection");
   ws.onopen = () => {
     status.textContent = "web server live (each robot says its own)"; status.className = "up";
-    if (stopPressed) checkIn();
+    if (stopPressed || guarding) checkIn();
   };
   ws.onclose = () => {
     status.textContent = "web server unreachable: reconnecting… (what is shown is what it last knew)";
@@ -39,6 +41,8 @@ function connect() {
   };
   ws.onmessage = (message) => {
     const data = JSON.parse(message.data);
+    if (data.type === "hello") { document.getElementById("guard").disabled = !data.control; return; }
+    if (guarding && Date.now() - lastCheckIn >= CHECK_IN_MS) checkIn();  // timers of a hidden tab lag
     const keep = selected;
     if (data.type === "snapshot") {
       robots.clear(); document.getElementById("robots").replaceChildren();
@@ -473,6 +477,7 @@ function setup() {
     send("submit", {figures: [figure]});
   };
   document.getElementById("stop").onclick = toggleStop;
+  document.getElementById("guard").onchange = (e) => setGuard(e.target.checked);
   document.getElementById("robot").onchange = (e) => select_(e.target.value);
   document.getElementById("submit-path").onclick = () => {
     let parsed;
@@ -498,10 +503,17 @@ function setup() {
   connect();
 }
 
-// -- STOP: this page is an e-stop endpoint of every robot it may control while it is pressed -------
+// -- STOP: this page is an e-stop endpoint of every robot it may control while it is pressed, and
+// while it guards (opt-in): then closing it, losing its link or its checking in stops the robots --
+
+const CHECK_IN_MS = 500;          // a sixth of the server's PAGE_ESTOP_TIMEOUT_S
+let lastCheckIn = 0;
 
 function checkIn() {
-  if (socket && socket.readyState === WebSocket.OPEN) socket.send(JSON.stringify({type: "estop", pressed: stopPressed}));
+  if (socket && socket.readyState === WebSocket.OPEN) {
+    socket.send(JSON.stringify({type: "estop", station, pressed: stopPressed, guard: guarding}));
+    lastCheckIn = Date.now();
+  }
 }
 
 function toggleStop() {
@@ -512,8 +524,17 @@ function toggleStop() {
   checkIn();
   show(document.getElementById("result"), stopPressed ? "refused" : "accepted", stopPressed
     ? "E-stop pressed: the robots brake now; they move again after a release and a Resume."
-    : "E-stop released here: press Resume to move again.");
+    : "E-stop released here (and that of pages that went away guarding): press Resume to move again.");
 }
-setInterval(() => { if (stopPressed) checkIn(); }, 500);
+
+function setGuard(on) {
+  guarding = on;
+  document.getElementById("guard-label").classList.toggle("on", on);
+  checkIn();
+  show(document.getElementById("result"), "accepted", on
+    ? "Guarding: if this page closes, loses its link or stops checking in, the robots stop."
+    : "Not guarding: closing this page stops nothing.");
+}
+setInterval(() => { if (stopPressed || guarding) checkIn(); }, CHECK_IN_MS);
 
 setup();
