@@ -116,6 +116,10 @@ async def test_that_with_a_token_the_controls_need_it_and_the_page_holds_none(
         for path in ("/", "/static/web.js", "/static/web.css"):
             async with http.get(guarded_web + path) as response:
                 assert token not in await response.text()
+        for query, control in (("", False), (f"?token={token}", True)):  # guarding needs the token
+            async with http.ws_connect(f"{guarded_web}/ws{query}") as ws:
+                hello = json.loads((await ws.receive()).data)
+                assert hello == {"type": "hello", "robots": {}, "control": control}
 
 
 @pytest.mark.asyncio
