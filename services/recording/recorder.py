@@ -80,7 +80,8 @@ class Recorder:
         self._flush_s = flush_s
         self._subscriptions: list[Subscription[Raw]] = []
         self._full = asyncio.Event()
-        self._written = asyncio.Event()
+        self._waiters: list[tuple[Callable[[RecordingWriter], bool], asyncio.Future[None]]] = []
+        """`until`'s predicates, each checked after every message written."""
         self.started_ns = 0
         self.stopped_ns = 0
 
@@ -110,7 +111,9 @@ class Recorder:
     def _write(self, raw: Raw) -> None:
         if not self.writer.add(raw.key, raw.payload, self._clock()):
             self._full.set()
-        self._written.set()
+        for predicate, done in self._waiters:
+            if not done.done() and predicate(self.writer):
+                done.set_result(None)
 
     async def _pump(self, subscription: Subscription[Raw]) -> None:
         async for raw in subscription:
@@ -148,7 +151,11 @@ class Recorder:
     async def until(self, predicate: Callable[[RecordingWriter], bool], timeout: float) -> None:
         """Until `predicate(writer)` holds (checked after each message written), TimeoutError after
         `timeout` s: for tests and tools that wait for what they know was published."""
-        async with asyncio.timeout(timeout):
-            while not predicate(self.writer):
-                self._written.clear()
-                await self._written.wait()
+        if predicate(self.writer):
+            return
+        waiter = (predicate, asyncio.get_running_loop().create_future())
+        self._waiters.append(waiter)
+        try:
+            await asyncio.wait_for(waiter[1], timeout)
+        finally:
+            self._waiters.remove(waiter)

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-from collections.abc import AsyncIterator, Sequence
+from collections.abc import AsyncIterator, Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -102,3 +102,17 @@ def per_key(pairs: Sequence[tuple[str, bytes]]) -> dict[str, list[bytes]]:
     for key, payload in pairs:
         keyed.setdefault(key, []).append(payload)
     return keyed
+
+
+def caught_up(seen: Sequence[tuple[str, bytes]]) -> Callable[[RecordingWriter], bool]:
+    """A `Recorder.until` predicate: the recorder has written each key's last payload of `seen`,
+    each at some moment (checked after every message: the keys of several publishers interleave
+    differently on each link, so they need not all stand there at once)."""
+    pending = dict(seen)
+
+    def done(writer: RecordingWriter) -> bool:
+        for key in [k for k, payload in pending.items() if writer.counts.last.get(k) == payload]:
+            del pending[key]
+        return not pending
+
+    return done

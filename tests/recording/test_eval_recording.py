@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 from msgspec.structs import astuple
-from recorded import Run, daemon, drive, recording
+from recorded import Run, caught_up, daemon, drive, recording
 
 from lejon_bus.errors import InvalidInput
 from lejon_bus.profile import load_profile
@@ -29,8 +29,7 @@ async def _record(tmp_path: Path, figure: str, size: float) -> Path:
     run = Run()
     async with daemon(["didi"], seed=SEED) as endpoint, recording(endpoint, ["didi"], out) as recorder:
         await drive(endpoint, ["didi"], figure_path(figure, size, POWER, COURSE), run)
-        last = dict(run.seen)
-        await recorder.until(lambda w: all(w.counts.last.get(k) == p for k, p in last.items()), timeout=10.0)
+        await recorder.until(caught_up(run.seen), timeout=10.0)
     return out
 
 

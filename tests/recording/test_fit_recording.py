@@ -8,7 +8,7 @@ from pathlib import Path
 
 import msgspec
 import pytest
-from recorded import Run, drive, recording
+from recorded import Run, caught_up, drive, recording
 
 from lejon_bus.errors import InvalidInput
 from lejon_bus.net import free_endpoint
@@ -36,10 +36,7 @@ async def _record(tmp_path: Path, name: str, profile: DriveParameters, path: lis
         run = Run()
         async with recording(endpoint, ["didi"], out) as recorder:
             await drive(endpoint, ["didi"], path, run)
-            last = dict(run.seen)
-            await recorder.until(
-                lambda w: all(w.counts.last.get(k) == p for k, p in last.items()), timeout=10.0
-            )
+            await recorder.until(caught_up(run.seen), timeout=10.0)
     return out
 
 

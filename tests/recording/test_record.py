@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
-from recorded import Run, daemon, drive, per_key, recording
+from recorded import Run, caught_up, daemon, drive, per_key, recording
 from schema_validators import validator
 
 from lejon_bus.net import free_endpoint
@@ -32,8 +32,7 @@ async def _record(tmp_path: Path, robots: list[str], mode: str = "lockstep") -> 
     run = Run()
     async with daemon(robots, mode) as endpoint, recording(endpoint, robots, out) as recorder:
         await drive(endpoint, robots, PATH, run)
-        last = dict(run.seen)  # each key's last payload the subscriber saw
-        await recorder.until(lambda w: all(w.counts.last.get(k) == p for k, p in last.items()), timeout=10.0)
+        await recorder.until(caught_up(run.seen), timeout=10.0)
     assert run.dropped == 0 and recorder.dropped == 0
     return run, out
 

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from recorded import Run, daemon, drive, recording
+from recorded import Run, caught_up, daemon, drive, recording
 
 from lejon_bus.bridge import Bus
 from lejon_bus.errors import InvalidInput
@@ -29,8 +29,7 @@ async def _recorded(tmp_path: Path) -> tuple[Run, Recording]:
     run = Run()
     async with daemon(["didi"]) as endpoint, recording(endpoint, ["didi"], out) as recorder:
         await drive(endpoint, ["didi"], [Translate(30.0), Rotate(-90.0)], run)
-        last = dict(run.seen)
-        await recorder.until(lambda w: all(w.counts.last.get(k) == p for k, p in last.items()), timeout=10.0)
+        await recorder.until(caught_up(run.seen), timeout=10.0)
     return run, read_recording(out)
 
 

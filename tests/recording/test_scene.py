@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
-from recorded import Run, daemon, drive, recording
+from recorded import Run, caught_up, daemon, drive, recording
 
 from lejon_bus.codec import decode, encode
 from schemas.common import Pose
@@ -136,8 +136,7 @@ async def test_that_a_recorded_run_shows_its_poses_and_targets_in_foxglove_schem
     run = Run()
     async with daemon(["didi"]) as endpoint, recording(endpoint, ["didi"], out) as recorder:
         await drive(endpoint, ["didi"], [Translate(40.0), Translate(-20.0)], run)
-        last = dict(run.seen)
-        await recorder.until(lambda w: all(w.counts.last.get(k) == p for k, p in last.items()), timeout=10.0)
+        await recorder.until(caught_up(run.seen), timeout=10.0)
     got = read_recording(out)
     by_topic: dict[str, list[bytes]] = {}
     for m in got.messages:
