@@ -398,10 +398,11 @@ async def test_a_drive_model_killed_and_restarted_shows_its_failed_and_an_uncert
             first.wait(WAIT_S)
             await until(phone, f"{card_text('didi')}.includes('NO DRIVE-MODEL')", "the drive-model gone")
             second = drive_model_process(endpoint, tmp_path)
-            text = await until(
+            text = await until(  # the event it missed, and the pose's doubt from the state after it
                 phone,
-                f"{card_text('didi')}.includes('failed far #0') && {card_text('didi')}",
-                "the failed event it missed",
+                f"{card_text('didi')}.includes('failed far #0') && {card_text('didi')}.includes('uncertain')"
+                f" && {card_text('didi')}",
+                "the failed event it missed and the uncertain pose",
             )
             assert "failed far #0 (drive-model restarted)" in text
             assert "uncertain" in text and "(reset-pose once measured)" in text
