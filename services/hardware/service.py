@@ -255,6 +255,8 @@ class BridgeService:
                 one_way = max(0.0, time.monotonic() - reading.read_at)
                 span = reading.read_at - last.read_at
                 for wheel in set(wheels) - braked:
+                    if wheel in braked:  # braked meanwhile, with the other wheel's brake: one write
+                        continue
                     now = (reading.left, reading.right)[wheel]
                     left = ticks[wheel] - abs(now - (since.left, since.right)[wheel])
                     if left <= 0:
