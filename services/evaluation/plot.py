@@ -94,12 +94,7 @@ def _tracks_plot(plt: Any, evaluation: Evaluation, figure: str, out: Path) -> Pa
                     ax.plot(
                         [p.x_cm for p in odometry], [p.y_cm for p in odometry], "--", color=f"C{j}", lw=0.9
                     )
-            ax.set_aspect("equal", adjustable="datalim")
-            ax.set_xlabel("x [cm]")
-            ax.set_ylabel("y [cm]")
-            ax.set_title(f"{controller}: true (solid) vs odometric (dashed)")
-            ax.grid(True, alpha=0.3)
-            ax.legend(loc="best", fontsize="small")
+            track_axes(ax, f"{controller}: true (solid) vs odometric (dashed)")
         fig.tight_layout()
         fig.savefig(out, format="png")
     finally:
@@ -123,3 +118,13 @@ def write_plots(evaluation: Evaluation, directory: Path) -> list[Path]:
         if any(k[1] == figure for k in evaluation.tracks):
             written.append(_tracks_plot(plt, evaluation, figure, directory / f"tracks-{figure}.png"))
     return written
+
+
+def track_axes(ax: Any, title: str) -> None:
+    """A plane of tracks: equal scales in cm, the title, a light grid and the legend."""
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [cm]")
+    ax.set_ylabel("y [cm]")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")

@@ -11,6 +11,7 @@ import msgspec
 
 from schemas.common import Pose
 from schemas.rcx import TruthPose
+from services.evaluation.plot import track_axes
 from services.recording.evaluate import FigureEnd
 from services.recording.read import Recording
 
@@ -61,12 +62,7 @@ def write_recording_plot(
             targets = [e.target for e in ends if e.robot == robot]
             if targets:
                 ax.plot([t.x_cm for t in targets], [t.y_cm for t in targets], "x", color="C1", ms=8, mew=2)
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.set_xlabel("x [cm]")
-        ax.set_ylabel("y [cm]")
-        ax.set_title(title)
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize="small")
+        track_axes(ax, title)
         fig.tight_layout()
         fig.savefig(out, format="png")
     finally:
