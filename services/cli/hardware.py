@@ -5,6 +5,7 @@ its firmware, battery, ports and counts, and with `--spin` turns each wheel's mo
 forward and says which way its count went, and whether it counted at all (a motor in another
 port); which way the wheel turned a person sees (an NXT motor's encoder always counts up when it
 is driven forward: a wheel that turned backward is `motors_reversed` and `sensors_count_backward`).
+With `--speeds` it measures the robot's own velocity vector (`services/hardware/speeds.py`).
 Exit 0 when all is well, 4 when the device cannot be reached or refuses the profile's ports.
 """
 
@@ -21,6 +22,7 @@ from lejon_bus.profile import load_profile
 from schemas.common import WheelPair
 from schemas.profile import DriveParameters
 from schemas.rcx import MotorOutput
+from services.hardware import speeds
 from services.hardware.contract import DeviceError, WheelDevice
 
 if TYPE_CHECKING:
@@ -118,6 +120,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     check.add_argument(
         "--spin", action="store_true", help=f"turn each motor {SPIN_TICKS}° forward and say how it counted"
     )
+    check.add_argument(
+        "--speeds",
+        action="store_true",
+        help="measure each level's speed, the robot turning in place, and print its velocity_vector",
+    )
     check.set_defaults(func=_check)
 
 
@@ -153,6 +160,8 @@ def _check_nxt(args: argparse.Namespace, profile: DriveParameters) -> int:
         if args.spin:
             for side in ("left", "right"):
                 _spin(wheels, profile, side)
+        if args.speeds:
+            speeds.report(wheels, profile)
     finally:
         wheels.close()
     return 0
@@ -186,7 +195,7 @@ def _check_buildhat(args: argparse.Namespace, profile: DriveParameters) -> int:
     wheel spins, and it says which way each wheel counted against the profile."""
     from services.hardware.buildhat.check import check
 
-    ok = check(make_device(profile, args.hat_device), profile, args.spin)
+    ok = check(make_device(profile, args.hat_device), profile, args.spin, speeds=args.speeds)
     return 0 if ok else 1
 
 

@@ -3,7 +3,8 @@
 It opens the HAT through the library, prints the firmware, the input voltage, what is on each
 port and the two wheels' counts, measures the position stream for half a second, and with
 `spin` turns each wheel a few degrees forward (one at a time, at a low level, the HAT's pulse
-renewed every time base) and says which way it counted against what the profile expects.
+renewed every time base) and says which way it counted against what the profile expects; with
+`speeds`, each level's speed and the profile's velocity vector (`services/hardware/speeds.py`).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from schemas.common import WheelPair
 from schemas.profile import DriveParameters
 from schemas.rcx import MotorOutput
 from services.hardware.buildhat.device import BuildHatDevice
+from services.hardware.speeds import report
 
 SPIN_LEVEL_SHARE = 0.3
 """A spin drives at this share of power_max: slow enough to watch, fast enough to overcome friction."""
@@ -30,10 +32,15 @@ def expected_sign(profile: DriveParameters) -> int:
 
 
 def check(
-    device: BuildHatDevice, profile: DriveParameters, spin: bool, say: Callable[[str], None] = print
+    device: BuildHatDevice,
+    profile: DriveParameters,
+    spin: bool,
+    say: Callable[[str], None] = print,
+    *,
+    speeds: bool = False,
 ) -> bool:
-    """Print what the HAT says and (with `spin`) how each wheel counts; False if a wheel counted
-    the wrong way or not at all."""
+    """Print what the HAT says, (with `spin`) how each wheel counts and (with `speeds`) each
+    level's speed and the velocity vector; False if a wheel counted the wrong way or not at all."""
     info = device.open(profile.ports)
     try:
         volts = f"{info.battery_mv / 1000:.2f} V" if info.battery_mv is not None else "unknown"
@@ -53,9 +60,10 @@ def check(
             f"counts: left {reading.left}, right {reading.right}; "
             f"position lines {rate:.0f}/s (200 expected: 2 × 100 Hz)"
         )
-        if not spin:
-            return True
-        return all(_spin(device, profile, wheel, say) for wheel in (0, 1))
+        ok = all(_spin(device, profile, wheel, say) for wheel in (0, 1)) if spin else True
+        if speeds and ok:
+            report(device, profile, say)
+        return ok
     finally:
         device.close()
 
