@@ -5,8 +5,9 @@ real `buildhat` library, the fake HAT on a pty in this process, its serial link'
 wall clock, one SPIKE robot per seed, driving every size of TRANSLATE and ROTATE in turn as its
 own path; the error is the true end pose (at standstill) against the commanded one, in the
 frame of the pose it started from. In process: `services.evaluation.run.evaluate` of the same robots
-(the same seeds: the same motors, wheels and axle) on the simulated RCX. The bridge run also
-records the samples' intervals and ages, seq gaps and the position lines received.
+(the same seeds: the same motors, wheels and axle, not the same slip: the fake HAT steps its
+physics on its own clock) and of POPULATION robots, the reference without a few seeds' luck. The
+bridge run also records the samples' intervals and ages, seq gaps and the position lines received.
 
     .venv/bin/python benchmarks/buildhat_eval.py [--runs 3] [--power 100]
 """
@@ -37,6 +38,8 @@ from services.hardware.contract import WheelDevice
 
 PROFILE = load_profile("spike")
 FIGURES = ("translate", "rotate")
+POPULATION = 600
+"""Robots of the in-process reference population (seeds 0..599; seconds in the batch)."""
 
 
 def figure(name: str, size: float, power: int) -> Figure:
@@ -136,23 +139,31 @@ def main() -> None:
     }
     hat = [asyncio.run(through_the_hat(seed, args.power, stats)) for seed in range(args.runs)]
     print(f"load after {Path('/proc/loadavg').read_text().split()[:3]}")
-    reference = evaluate(
-        PROFILE, controllers=["lejon"], figures=FIGURES, powers=[args.power], runs=args.runs, seed=0
+    reference, population = (
+        evaluate(PROFILE, controllers=["lejon"], figures=FIGURES, powers=[args.power], runs=n, seed=0)
+        for n in (args.runs, POPULATION)
     )
-    print(f"{'figure':10s} {'size':>6s}  {'in process':>17s}  {'through the HAT':>17s}  ratio (pos, head)")
+    print(
+        f"{'figure':10s} {'size':>6s}  {'in process':>17s}  {f'{POPULATION} robots':>17s}  "
+        f"{'through the HAT':>17s}  ratio: same seeds, {POPULATION} robots (the figure's own error)"
+    )
     worst = 0.0
-    for row in reference.rows:
+    for row, whole in zip(reference.rows, population.rows, strict=True):
         key = (row.figure, row.size)
         pos = statistics.mean(run[key][0] for run in hat)
         head = statistics.mean(run[key][1] for run in hat)
         ref_pos, ref_head = row.truth_error.position_cm, row.truth_error.heading_deg
-        ratios = (pos / ref_pos, head / ref_head)
-        worst = max(worst, *ratios)
+        all_pos, all_head = whole.truth_error.position_cm, whole.truth_error.heading_deg
+        own, same, expected = (
+            (pos, ref_pos, all_pos) if row.figure == "translate" else (head, ref_head, all_head)
+        )
+        worst = max(worst, own / expected)
         print(
             f"{row.figure:10s} {row.size:6.0f}  {ref_pos:6.2f} cm {ref_head:5.2f}°  "
-            f"{pos:6.2f} cm {head:5.2f}°  {ratios[0]:.2f} {ratios[1]:.2f}"
+            f"{all_pos:6.2f} cm {all_head:5.2f}°  {pos:6.2f} cm {head:5.2f}°  "
+            f"{own / same:.2f} {own / expected:.2f}"
         )
-    print(f"worst ratio {worst:.2f} ({args.runs} robots, power {args.power})")
+    print(f"worst ratio to the population {worst:.2f} ({args.runs} robots, power {args.power})")
     tb = PROFILE.time_base_ms
     print(
         f"samples {sum(stats['samples']):.0f}, seq gaps {sum(stats['gaps']):.0f}; interval median "

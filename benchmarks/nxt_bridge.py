@@ -1,7 +1,7 @@
 """The NXT bridge against the fake brick, with each transport's latency (prints, asserts nothing).
 
     .venv/bin/python benchmarks/nxt_bridge.py cycle [SECONDS]     # cycle time per transport
-    .venv/bin/python benchmarks/nxt_bridge.py accuracy usb|bluetooth [SEEDS] [robot-speeds]
+    .venv/bin/python benchmarks/nxt_bridge.py accuracy usb|bluetooth [SEEDS]
     .venv/bin/python benchmarks/nxt_bridge.py stop [usb|bluetooth]  # after kill -9 and a cut link
 
 cycle: the fake brick in its own process (`lejon fake-device nxt`), the bridge here answered at
@@ -9,9 +9,10 @@ every sample with full power forward, as mid-figure: the read's round trip, the 
 cycle (median, p99), this process's CPU per cycle, samples dropped (ticks without a sample).
 accuracy: TRANSLATE and ROTATE at every size of `lejon eval`, full power, through the whole
 navigator on the bus and the fake brick in process, beside `lejon eval`'s in-process figures on
-the same seeds: mean |true end − commanded| (cm, °); `robot-speeds`: the bridge times its brakes on
-the fake robot's own speed per level (its PPT1 curve under the battery) instead of the profile's
-velocity vector, the navigator above it unchanged (where the short figures lose). stop: `lejon
+the same seeds and on POPULATION robots: mean |true end − commanded| (cm, °). The same seed is
+the same robot (motors, wheels, axle) but not the same slip: the fake brick steps its physics
+every 1 ms, so its wheels draw other noise than the batch's 2 ms steps; the population's mean is
+what a robot of the profile makes in process, the reference without the few seeds' luck. stop: `lejon
 run` processes at full speed on a TRANSLATE of 400 cm, then kill -9 of the bridge, of the
 steerer, or the link cut: how far the fake brick's robot goes on (cm).
 """
@@ -28,8 +29,6 @@ import sys
 import time
 from typing import Any
 
-import msgspec
-
 from lejon_bus.bridge import Bus
 from lejon_bus.client import LejonClient
 from lejon_bus.keys import Keys
@@ -44,7 +43,6 @@ from services.hardware.nxt.bridge import FakeNxt, with_time_base
 from services.hardware.nxt.device import NxtDevice, Transport
 from services.hardware.nxt.fake_brick import LATENCIES, FakeBrick
 from services.hardware.service import BridgeService
-from services.rcx_sim.physics import ppt1_speed
 from services.steerer.service import SteererService
 
 LEJON = [sys.executable, "-m", "services.cli.main"]
@@ -131,13 +129,8 @@ async def cycle(seconds: float) -> None:
             proc.wait(timeout=5)
 
 
-def robot_speeds(profile: DriveParameters) -> DriveParameters:
-    """The profile with the simulated robot's own speed per level as its velocity vector (ticks
-    per time base): what the fake brick's wheels do, where the profile's vector is a model."""
-    per_tb = profile.time_base_ms / 1000.0
-    levels = range(profile.power_min, profile.power_max + 1)
-    vector = [round(ppt1_speed(profile, p) * profile.sim.battery * per_tb, 4) for p in levels]
-    return msgspec.structs.replace(profile, velocity_vector=vector)
+POPULATION = 600
+"""Robots of the in-process reference population (seeds 0..599; a second or two in the batch)."""
 
 
 async def drive(
@@ -145,17 +138,15 @@ async def drive(
     figures: list[Figure],
     seed: int,
     latency: str,
-    bridge_profile: DriveParameters | None = None,
 ) -> tuple[float, float, float]:
-    """One path through the whole navigator and a fake brick in process: the true end pose.
-    `bridge_profile`: the bridge's own (its brake timing's speeds), else `profile`."""
+    """One path through the whole navigator and a fake brick in process: the true end pose."""
     brick = FakeBrick(profile, LATENCIES[latency], seed=seed)
     bus = await Bus.open(BusOptions.for_daemon(listen=(f"tcp/127.0.0.1:{free_port()}",)))
     keys = Keys("acc")
     bridge = BridgeService(
         bus,
         keys,
-        bridge_profile or profile,
+        profile,
         FakeNxt.serve(brick, "devfile" if latency == "bluetooth" else "socket"),
     )
     services = [bridge, SteererService(bus, keys, profile), DriveModelService(bus, keys, profile)]
@@ -175,32 +166,34 @@ async def drive(
         await bus.close()
 
 
-async def accuracy(latency: str, seeds: int, speeds: bool = False) -> None:
-    model = "the robot's own speeds" if speeds else "the profile's velocity vector"
-    print(f"load {load()}; {latency}, {seeds} seeds, full power, the bridge's brakes timed on {model}")
+async def accuracy(latency: str, seeds: int) -> None:
+    print(f"load {load()}; {latency}, {seeds} seeds, full power")
     nominal = load_profile("nxt")
     profile = with_time_base(nominal, 50 if latency == "usb" else 200)
-    bridge_profile = robot_speeds(profile) if speeds else profile
-    inproc = evaluate(
-        profile, controllers=["lejon"], figures=["translate", "rotate"], powers=[100], runs=seeds
+    same, population = (
+        evaluate(profile, controllers=["lejon"], figures=["translate", "rotate"], powers=[100], runs=n)
+        for n in (seeds, POPULATION)
     )
-    print("figure     size   in-process   through the bridge (± s.e.)   ratio")
-    for row in inproc.rows:
+    print(f"figure     size   in process: same seeds, {POPULATION} robots   through the bridge   ratios")
+    for row, whole in zip(same.rows, population.rows, strict=True):
         errors = []
         for seed in range(seeds):
             figure: Figure = Translate(row.size, 100) if row.figure == "translate" else Rotate(row.size, 100)
-            x, y, theta = await drive(profile, [figure], seed, latency, bridge_profile)
+            x, y, theta = await drive(profile, [figure], seed, latency)
             if row.figure == "translate":
                 errors.append(math.hypot(x - row.size, y))
             else:
                 errors.append(abs((theta - row.size + 180.0) % 360.0 - 180.0))
-        inside = row.truth_error.position_cm if row.figure == "translate" else row.truth_error.heading_deg
+        translate = row.figure == "translate"
+        inside = row.truth_error.position_cm if translate else row.truth_error.heading_deg
+        expected = whole.truth_error.position_cm if translate else whole.truth_error.heading_deg
         bridged = statistics.mean(errors)
         sem = statistics.stdev(errors) / math.sqrt(len(errors)) if len(errors) > 1 else 0.0
-        unit = "cm" if row.figure == "translate" else "°"
+        unit = "cm" if translate else "°"
         print(
-            f"{row.figure:9} {row.size:5.0f}   {inside:7.2f} {unit:2}   {bridged:7.2f} {unit:2} "
-            f"± {sem:4.2f}   {bridged / max(inside, 1e-9):8.2f}"
+            f"{row.figure:9} {row.size:5.0f}   {inside:7.2f} {unit:2} {expected:7.2f} {unit:2}   "
+            f"{bridged:7.2f} {unit:2} ± {sem:4.2f}   {bridged / max(inside, 1e-9):5.2f} "
+            f"{bridged / max(expected, 1e-9):5.2f}"
         )
     print(f"load {load()}")
 
@@ -272,9 +265,7 @@ def main() -> None:
     elif what == "accuracy":
         asyncio.run(
             accuracy(
-                sys.argv[2] if len(sys.argv) > 2 else "usb",
-                int(sys.argv[3]) if len(sys.argv) > 3 else 2,
-                len(sys.argv) > 4 and sys.argv[4] == "robot-speeds",
+                sys.argv[2] if len(sys.argv) > 2 else "usb", int(sys.argv[3]) if len(sys.argv) > 3 else 2
             )
         )
     else:
