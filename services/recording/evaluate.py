@@ -9,9 +9,13 @@ Per figure (a `finished`, `cancelled` or `failed` event of `drive/event/*`):
   frame, as a global pose);
 - odometry: the event's global pose (what the robot believed);
 - truth: the simulator's `rcx/truth` of the time base after the one the figure finished on (as the
-  harness takes it), anchored where the path began: the true pose relative to the true pose at the
-  path's `accepted` event (the simulator's origin where none was recorded before it: a robot
-  that had not moved yet), composed onto the odometric pose there. None where nothing was recorded
+  harness takes it), anchored where the path began: the true pose relative to the true pose of
+  the sample its first figure started on (`steer/odometry`'s seq less its time base), composed
+  onto the odometric pose of the path's `accepted` event (sample 0, where a recording that began
+  with the robot often lacks it, is the simulator's origin). Matched by seq, not by the order the
+  messages were recorded in: a daemon puts its events from another thread than its samples, so
+  across keys the order is not kept (without `steer/odometry`, the last truth recorded before the
+  `accepted` event, or the origin where there is none). None where nothing was recorded
   on `rcx/truth` (a real robot), unless a measured end pose is given (`measured`, in cm and
   degrees from the start mark, x ahead, y left: what `lejon umbmark --measure ask` takes).
 
@@ -125,6 +129,8 @@ def figure_ends(recording: Recording, measured: Sequence[Pose] | None = None) ->
     started: dict[tuple[str, str, int], float] = {}
     sample_ms: dict[str, float] = {}
     paths: dict[tuple[str, str], _Path] = {}
+    first_sample: dict[tuple[str, str], int] = {}
+    """Per path, the sample its first figure started on (every key keeps its own order)."""
     ends: list[tuple[str, MotionEvent]] = []
     for m in recording.bus():
         robot, suffix = m.key.split("/", 2)[1:]
@@ -151,6 +157,14 @@ def figure_ends(recording: Recording, measured: Sequence[Pose] | None = None) ->
                 ends.append((robot, event))
         elif suffix == "drive/report":
             odometry[robot] = msgspec.json.decode(m.payload, type=_Report).global_pose
+        elif suffix == "steer/odometry":
+            steered = msgspec.json.decode(m.payload, type=_Steered)
+            first_sample.setdefault((robot, steered.command_id), steered.seq - steered.time_base)
+    true_at = {robot: {t.seq: t.pose for t in poses} for robot, poses in truth.items()}
+    for (robot, command_id), seq in first_sample.items():
+        start = true_at.get(robot, {}).get(seq, Pose() if seq == 0 else None)  # 0: the simulator's origin
+        if (robot, command_id) in paths and start is not None:
+            paths[(robot, command_id)] = _Path(paths[(robot, command_id)].odometry_start, start)
     out = []
     for i, (robot, event) in enumerate(ends):
         figure = (robot, event.command_id, event.figure_index)
@@ -191,6 +205,12 @@ class _Report(msgspec.Struct):
 
 class _Timed(msgspec.Struct):
     time_ms: float
+
+
+class _Steered(msgspec.Struct):
+    seq: int
+    command_id: str
+    time_base: int
 
 
 def read_measured(path: Path) -> list[Pose]:

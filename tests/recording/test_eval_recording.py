@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import msgspec
 import pytest
 from msgspec.structs import astuple
 from recorded import Run, caught_up, daemon, drive, recording
@@ -14,11 +15,12 @@ from recorded import Run, caught_up, daemon, drive, recording
 from lejon_bus.errors import InvalidInput
 from lejon_bus.profile import load_profile
 from schemas.common import Pose
+from schemas.rcx import TruthPose
 from services.cli.main import main
 from services.evaluation.run import Errors, evaluate, figure_path
 from services.harness.course import COURSE
 from services.recording.evaluate import FigureEnd, figure_ends, read_measured
-from services.recording.read import read_recording
+from services.recording.read import Recorded, Recording, read_recording
 
 SEED = 3
 POWER = 5
@@ -31,6 +33,27 @@ async def _record(tmp_path: Path, figure: str, size: float) -> Path:
         await drive(endpoint, ["didi"], figure_path(figure, size, POWER, COURSE), run)
         await recorder.until(caught_up(run.seen), timeout=10.0)
     return out
+
+
+@pytest.mark.asyncio
+async def test_that_the_truth_is_anchored_by_seq_whatever_order_the_keys_came_in(tmp_path: Path) -> None:
+    """A daemon puts its events from another thread than its samples, so a recorder may take the
+    `accepted` event after samples of the figure it started (seen under load), and a recording
+    begun with the robot lacks sample 0: the truth is anchored on the first figure's start sample
+    by seq, and comes out the same for every order of the keys."""
+    recorded = read_recording(await _record(tmp_path, "translate", 100.0))
+    as_recorded = figure_ends(recorded)
+    accepted = next(m for m in recorded.messages if m.key.endswith("drive/event/accepted"))
+    rest = [m for m in recorded.messages if m is not accepted and not _truth_of_sample(m, 0)]
+    truths = [i for i, m in enumerate(rest) if m.key.endswith("rcx/truth")]
+    late = [*rest[: truths[5] + 1], accepted, *rest[truths[5] + 1 :]]  # after six samples of motion
+    reordered = figure_ends(Recording(messages=late, schemas=recorded.schemas))
+    assert [e.truth for e in reordered] == [e.truth for e in as_recorded]
+    assert reordered[-1].truth is not None and reordered[-1].truth.x_cm > 90.0
+
+
+def _truth_of_sample(m: Recorded, seq: int) -> bool:
+    return m.key.endswith("rcx/truth") and msgspec.json.decode(m.payload, type=TruthPose).seq == seq
 
 
 def approx(e: Errors | None) -> object:
