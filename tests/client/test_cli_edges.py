@@ -60,14 +60,16 @@ async def test_a_state_offset_beyond_any_queue_is_refused_naming_field_and_rule(
 @pytest.mark.asyncio
 async def test_a_reader_that_closes_the_pipe_ends_the_cli_quietly(daemon: BusOptions) -> None:
     """`lejon send ... --wait --json | head -1`: the reader takes one line and goes; the CLI
-    exits 141 (128 + SIGPIPE) and prints no traceback."""
+    exits 141 (128 + SIGPIPE) and prints no traceback. The figure is long enough (20 m,
+    hundreds of time bases even in lockstep) for the CLI to have a line left to write after the
+    reader went: a short one may be over, all its lines in the pipe, before the reader closes it."""
     process = await asyncio.create_subprocess_exec(
         sys.executable,
         "-m",
         "services.cli.main",
         "send",
         "translate",
-        "30",
+        "2000",
         "--wait",
         "--json",
         "--connect",

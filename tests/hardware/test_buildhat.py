@@ -93,8 +93,15 @@ def test_a_wheel_is_braked_on_the_line_that_shows_its_limit(device: FakeBuildHat
         device.apply(FULL, FULL, WheelPair(90, 180), since)
         time.sleep(SPIKE.time_base_ms / 1000.0)
     end = newest(device)
-    assert 90 <= end.left - since.left <= 90 + 25  # a report (≤ 9 ticks), the link, then the braked coast
-    assert 180 <= end.right - since.right <= 180 + 25
+    # the decision on the line that shows the limit (≤ a report's travel past it, 9 ticks at full
+    # speed), or timed between lines from one before it (≤ a report and the brake's dead time
+    # ahead, 14 ticks), whatever the host's load (the lines are taken in order); then, from the
+    # limit or the late line, the link and the braked coast
+    on = device.braked_on
+    assert on[0] is not None and on[1] is not None
+    assert 90 - 14 <= on[0] - since.left <= 90 + 9 and 180 - 14 <= on[1] - since.right <= 180 + 9
+    assert end.left - since.left >= 90 and end.left - max(since.left + 90, on[0]) <= 25
+    assert end.right - since.right >= 180 and end.right - max(since.right + 180, on[1]) <= 25
     assert [state for state, _ in device.fake.motor_state()[:2]] == ["pwm", "pwm"]
 
 
@@ -157,7 +164,7 @@ def test_the_counts_wrap_as_the_hat_counter_does() -> None:
     d = FakeBuildHatDevice(SPIKE, noise=False, initial_position=2**31 - 300)
     d.open(SPIKE.ports)
     try:
-        start = d.latest()
+        start = newest(d)
         assert (start.left, start.right) == (2**31 - 300, 2**31 - 300)
         end = drive(d, FULL, FULL, 0.8)
         assert end.right < 0 and end.left < 0  # past 2**31 − 1 on to −2**31 and up

@@ -132,6 +132,9 @@ class BuildHatDevice:
         one does nothing."""
         self._speed: list[float | None] = [None, None]
         """Per wheel: ticks/s from its last two lines (10 ms apart on the HAT's clock)."""
+        self.braked_on: list[int | None] = [None, None]
+        """Per wheel: the count of the newest line when its limit braked it (what the decision saw;
+        the wheel itself goes on for the brake's dead time and its coast)."""
         self._sent = ["", ""]
         self._hat: Any = None
         self._motors: list[Any] = []
@@ -280,6 +283,7 @@ class BuildHatDevice:
 
     def _brake_at_limit(self, wheel: int) -> None:
         self._braked[wheel] = self._at_limit[wheel] = True
+        self.braked_on[wheel] = self._positions[wheel]
         command = f"port {self.ports[wheel]} ; pwm ; set 0"
         self._write_locked(command)
         self._sent[wheel] = command
