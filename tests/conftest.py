@@ -30,6 +30,14 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
 DEPLOY = Path(__file__).resolve().parents[1] / "deploy" / "zenoh"
 
 
+def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter, config: pytest.Config) -> None:
+    """The shuffled order's number at the end of every run, `-q` or not (pytest-randomly says it
+    only in the header, which `-q` leaves out): `pytest --randomly-seed=N` replays a red run."""
+    if config.pluginmanager.has_plugin("randomly"):
+        seed = config.getoption("randomly_seed")
+        terminalreporter.write_line(f"the tests ran in the order of --randomly-seed={seed} (it replays them)")
+
+
 @pytest.fixture(autouse=True)
 def _per_profile_afresh_under_mutation() -> None:
     """Under `make mutants` each test computes its profiles' derived values itself, so that mutmut
