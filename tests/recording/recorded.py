@@ -78,7 +78,7 @@ async def recording(endpoint: str, robots: Sequence[str], out: Path) -> AsyncIte
     every message of `Run.seen` (waited for) and the file is finished."""
     async with (
         Bus(BusOptions.for_client(connect=(endpoint,))) as bus,
-        Recorder(bus, robots, RecordingWriter(out)) as recorder,
+        Recorder(bus, robots, KeptWriter(out)) as recorder,
     ):
         for robot in robots:  # a query answered: the subscriptions declared before it are known
             await _ready(bus, Keys(robot))
@@ -104,15 +104,29 @@ def per_key(pairs: Sequence[tuple[str, bytes]]) -> dict[str, list[bytes]]:
     return keyed
 
 
+class KeptWriter(RecordingWriter):
+    """A RecordingWriter that also keeps every payload it wrote, per key: a wait can then ask
+    whether a payload was written at any moment, before the wait began too."""
+
+    def __init__(self, out: Path) -> None:
+        super().__init__(out)
+        self.written: dict[str, set[bytes]] = {}
+
+    def add(self, key: str, payload: bytes, log_time_ns: int) -> bool:
+        added = super().add(key, payload, log_time_ns)
+        if added:
+            self.written.setdefault(key, set()).add(payload)
+        return added
+
+
 def caught_up(seen: Sequence[tuple[str, bytes]]) -> Callable[[RecordingWriter], bool]:
-    """A `Recorder.until` predicate: the recorder has written each key's last payload of `seen`,
-    each at some moment (checked after every message: the keys of several publishers interleave
-    differently on each link, so they need not all stand there at once)."""
-    pending = dict(seen)
+    """A `Recorder.until` predicate: the recorder (a KeptWriter) has written each key's last payload
+    of `seen`, at any moment. Not "its last payload is that one": a robot in real time goes on
+    publishing, and under load the recorder may be past it before the wait begins."""
+    last = dict(seen)
 
     def done(writer: RecordingWriter) -> bool:
-        for key in [k for k, payload in pending.items() if writer.counts.last.get(k) == payload]:
-            del pending[key]
-        return not pending
+        assert isinstance(writer, KeptWriter)
+        return all(payload in writer.written.get(key, ()) for key, payload in last.items())
 
     return done
