@@ -17,6 +17,8 @@ from test_e2e_processes import exit_code, listening
 from lejon_bus.profile import load_profile
 from schemas.drive import Accepted
 from schemas.figures import Translate
+from schemas.rcx import TruthPose
+from schemas.steer import SteerOdometry
 from services.drive_model.loss import loss_bound_cm
 
 DIDI = load_profile("didi")
@@ -84,12 +86,13 @@ async def test_killing_the_steerer_at_full_speed_brakes_within_the_loss_bound(
     steerer = daemon.start("steerer", tmp_path, "--services", "steerer", "--connect", endpoint, *common)
     async with client_at("e2", endpoint) as rig:
         await rig.ready()
+        odometry = rig.client.subscribe(rig.keys.steer_odometry, SteerOdometry)
+        truths: dict[int, TruthPose] = {}
         await rig.submit([Translate(2000.0, power=7)], "full-speed")
         while (await rig.reports.get(10.0)).time_base < 10:
             pass
-        last = await rig.truth.get(5.0)
         while (newer := rig.truth.get_nowait()) is not None:
-            last = newer
+            truths[newer.seq] = newer
         steerer.kill()
         failed = await rig.until("failed", timeout=5.0)
         assert "steerer not alive" in failed.reason
@@ -97,9 +100,19 @@ async def test_killing_the_steerer_at_full_speed_brakes_within_the_loss_bound(
         while not poses[-1].pose == poses[-2].pose == poses[-3].pose and len(poses) < 50:
             poses.append(await rig.truth.get(5.0))
         assert poses[-1].pose == poses[-2].pose == poses[-3].pose, "still moving"
-        travelled = math.hypot(poses[-1].pose.x_cm - last.pose.x_cm, poses[-1].pose.y_cm - last.pose.y_cm)
+        truths.update((t.seq, t) for t in poses)
+        # measured from the truth of the sample the drive-model's last odometry came from (its pose
+        # is the failed event's), by seq: at or before the kill, so no shorter than the way after
+        # it, and whatever a loaded machine delays this test's own view of the truth by
+        sent: list[SteerOdometry] = []
+        while (o := odometry.get_nowait()) is not None:
+            sent.append(o)
+        anchor = [o.seq for o in sent if o.pose == failed.pose]
+        assert anchor, "the failed event's pose is none of the steerer's odometry"
+        start = truths[anchor[-1]]
+        travelled = math.hypot(poses[-1].pose.x_cm - start.pose.x_cm, poses[-1].pose.y_cm - start.pose.y_cm)
         bound = loss_bound_cm(DIDI)
-        print(f"travelled {travelled:.1f} cm after kill -9 of the steerer (bound {bound:.1f} cm)")
+        print(f"travelled {travelled:.1f} cm from the last odometry on, steerer killed (≤ {bound:.1f} cm)")
         # the README promises at most 10 cm; the drive-model's own bound is 9.9 cm (5.3 measured here;
         # 48 cm when the deadman floated the motors)
         assert bound <= 10.0
