@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from schemas.common import WheelPair
 from schemas.profile import DriveParameters
 from schemas.rcx import MotorOutput
-from services.hardware.contract import Reading, WheelDevice
+from services.hardware.contract import DeviceError, Reading, WheelDevice
 
 MEASURED_LEVELS = 11
 """Profiles with more levels than this are measured at this many, evenly from the lowest to the
@@ -28,6 +28,9 @@ highest (NXT and Build HAT: 0, 10, …, 100); fewer (the RCX's eight) at every o
 SETTLE_S = 0.6
 """Time for a level's speed to settle before counting: several motor lags (60–80 ms)."""
 WINDOW_S = 0.6
+MAX_CYCLES_FACTOR = 3
+"""A level gives up after this many times the time bases it should take (a device whose read
+time stands still would keep it measuring for ever)."""
 GUARD_TIME_BASES = 3
 """Each cycle's limit: this many time bases' travel at full speed, so that the device stops the
 wheels by itself (the bridge's guard) if this command stops coming."""
@@ -89,7 +92,11 @@ def measure(
             first: Reading | None = None
             last = device.read()
             started = last.read_at
+            cycles = 0
             while last.read_at - started < settle_s + window_s:
+                cycles += 1
+                if cycles > MAX_CYCLES_FACTOR * (settle_s + window_s) / time_base_s:
+                    raise DeviceError(f"the device's counts stopped coming at level {level}")
                 device.apply(back, forward, WheelPair(guard, guard), last)
                 sleep(time_base_s)
                 last = device.read()

@@ -11,9 +11,12 @@ import msgspec
 import pytest
 
 from lejon_bus.profile import load_profile
+from schemas.common import WheelPair
+from schemas.rcx import MotorOutput
 from services.cli.main import main
+from services.hardware.contract import DeviceError, Reading
 from services.hardware.nxt.fake_brick import LATENCIES, FakeBrick
-from services.hardware.speeds import LevelSpeed, measured_levels, velocity_vector
+from services.hardware.speeds import LevelSpeed, measure, measured_levels, velocity_vector
 from services.rcx_sim.physics import ppt1_speed
 
 
@@ -75,3 +78,21 @@ def test_a_build_hat_measures_the_speeds_of_its_robot(capsys: Any) -> None:
     assert len(measured) == 101 and measured[0] == 0.0
     for level in range(10, 101, 10):  # the spike profile's vector is its robot's PPT1 curve
         assert measured[level] == pytest.approx(profile.velocity_vector[level], rel=0.04), level
+
+
+def test_a_device_whose_counts_stop_coming_ends_the_measurement_with_a_clear_error() -> None:
+    """The loop is bounded: a read time that stands still (a stream gone quiet) is an error, not
+    a measurement for ever; the wheels are braked on the way out."""
+    profile = load_profile("nxt")
+    applied: list[tuple[str, str]] = []
+
+    class Frozen:
+        def read(self) -> Reading:
+            return Reading(0, 0, 100.0, 0.0)
+
+        def apply(self, left: MotorOutput, right: MotorOutput, limit: WheelPair, since: Reading) -> None:
+            applied.append((left.mode, right.mode))
+
+    with pytest.raises(DeviceError, match="stopped coming at level 0"):
+        measure(Frozen(), profile, sleep=lambda s: None)  # type: ignore[arg-type]
+    assert 0 < len(applied) <= 3 * 1.2 / 0.05 + 1 and applied[-1] == ("stop", "stop")
