@@ -164,12 +164,17 @@ async def test_a_lapsed_lease_stops_its_holders_paths(daemon: BusOptions) -> Non
 
 @pytest.mark.asyncio
 async def test_a_lapsed_lease_with_finish_ends_the_running_figure_and_drops_the_rest(
-    daemon: BusOptions,
+    endpoint: str,
 ) -> None:
-    async with LejonClient("didi", daemon, client="alice") as alice:
+    # realtime: a lockstep robot drives 20 m in a tenth of a second, which a loaded test's pause
+    # can miss; a realtime one takes seconds over 30 cm
+    options = BusOptions.for_daemon(listen=(endpoint,))
+    async with (
+        running_services("didi", "didi", mode="realtime", seed=7, bus=options),
+        LejonClient("didi", BusOptions.for_client(connect=(endpoint,)), client="alice") as alice,
+    ):
         events = alice.lease_events()
-        # 20 m: hundreds of lockstep time bases, so that the pause comes while it runs
-        path = await alice.submit([Translate(2000.0), Translate(10.0)], "a-two")
+        path = await alice.submit([Translate(30.0), Translate(10.0)], "a-two")
         await started(alice, "a-two")
         await alice.pause()  # the first figure waits until the lease has lapsed
         state = await alice.state()

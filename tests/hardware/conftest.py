@@ -65,7 +65,8 @@ class BridgeKind:
     """The profile the suite drives it with."""
     start: Callable[[Bus, Keys, DriveParameters, DriveParameters, dict[str, Any]], Started]
     """(daemon bus, keys, the bridge's profile, the robot behind the device, options) → Started;
-    options: seed, rotation_start (counts start there), ... (a kind ignores what it cannot do)."""
+    options: seed, rotation_start (counts start there), pulse_s (a Build HAT's own stop), ... (a
+    kind ignores what it cannot do)."""
     token: str = "rcx"
     """The liveliness token it holds (the simulated RCX keeps its own name, `rcx-sim`)."""
     refuses_ports: bool = True
@@ -115,7 +116,11 @@ def _buildhat(
 ) -> Started:
     """The Build HAT's device through the buildhat library, its fake HAT on a pty in this process."""
     device = FakeBuildHatDevice(
-        profile, robot=robot, seed=options.get("seed", 0), initial_position=options.get("rotation_start", 0)
+        profile,
+        robot=robot,
+        seed=options.get("seed", 0),
+        initial_position=options.get("rotation_start", 0),
+        pulse_s=options.get("pulse_s"),
     )
     service = BridgeService(bus, keys, profile, device, deadman_time_bases=_deadman(options))
     return Started(service, device.fake.go_silent, device.fake.stop)

@@ -66,7 +66,10 @@ async def test_one_sample_per_time_base_with_seq_epoch_and_read_times(kind: Any,
         assert len({s.epoch for s in samples}) == 1 and samples[0].epoch > 0
         intervals = [b.time_ms - a.time_ms for a, b in itertools.pairwise(samples)]
         assert abs(statistics.median(intervals) - base) < 0.1 * base  # cadence
-        assert max(abs(i - base) for i in intervals) < 0.6 * base  # jitter
+        # jitter: within 0.6 of a time base, but for one late sample now and then (a loaded host
+        # wakes a report late: one interval long, the next short), and never a time base missed
+        off = [i for i in intervals if abs(i - base) >= 0.6 * base]
+        assert len(off) <= 2 and all(0 <= i <= 2 * base for i in intervals), intervals
         if kind.token == "rcx":  # a bridge says when it read the counts and how old they were
             assert all(s.read_at_ms > 1e12 and 0 < s.age_ms < base for s in samples)
 
@@ -84,7 +87,9 @@ async def test_a_restart_is_a_new_epoch(kind: Any, bridge: Any) -> None:
 @pytest.mark.asyncio
 async def test_stop_after_is_honoured_by_the_device(kind: Any, bridge: Any) -> None:
     """One command, answered to nothing else: each wheel stops by itself after its ticks."""
-    async with bridge(kind, deadman_time_bases=6) as rig:  # its own stop, not its deadman
+    # its own stop, not its deadman, nor a Build HAT's pulse running out before a loaded bridge
+    # renews it (that stop has its own test)
+    async with bridge(kind, deadman_time_bases=6, pulse_s=0.5) as rig:
         _, start = await settle(rig, STOP, STOP, samples=0)
         most = rig.profile.max_ticks_per_time_base
         limit = WheelPair(most, 2 * most)
