@@ -35,6 +35,15 @@ async def daemon(endpoint: str) -> AsyncIterator[BusOptions]:
         yield BusOptions.for_client(connect=(endpoint,))
 
 
+@pytest_asyncio.fixture
+async def realtime(endpoint: str) -> AsyncIterator[BusOptions]:
+    """A robot on the wall clock, for the tests that race a lease's ttl: a lockstep robot drives
+    200 m in about a second (20 m in a tenth), which a loaded test can let run out first."""
+    options = BusOptions.for_daemon(listen=(endpoint,))
+    async with running_services("didi", "didi", mode="realtime", seed=7, bus=options):
+        yield BusOptions.for_client(connect=(endpoint,))
+
+
 async def started(client: LejonClient, command_id: str) -> None:
     events = client.events()
     try:
@@ -147,8 +156,8 @@ async def test_the_lease_refuses_others_says_who_and_a_supervisor_takes_it(daemo
 
 
 @pytest.mark.asyncio
-async def test_a_lapsed_lease_stops_its_holders_paths(daemon: BusOptions) -> None:
-    async with LejonClient("didi", daemon, client="alice") as alice:
+async def test_a_lapsed_lease_stops_its_holders_paths(realtime: BusOptions) -> None:
+    async with LejonClient("didi", realtime, client="alice") as alice:
         events = alice.lease_events()
         await alice.acquire_lease(ttl_s=0.5, on_lapse="stop")  # and no keep-alive
         far = await alice.submit([FAR, Translate(10.0)], "a-far")
@@ -164,17 +173,11 @@ async def test_a_lapsed_lease_stops_its_holders_paths(daemon: BusOptions) -> Non
 
 @pytest.mark.asyncio
 async def test_a_lapsed_lease_with_finish_ends_the_running_figure_and_drops_the_rest(
-    endpoint: str,
+    realtime: BusOptions,
 ) -> None:
-    # realtime: a lockstep robot drives 20 m in a tenth of a second, which a loaded test's pause
-    # can miss; a realtime one takes seconds over 30 cm
-    options = BusOptions.for_daemon(listen=(endpoint,))
-    async with (
-        running_services("didi", "didi", mode="realtime", seed=7, bus=options),
-        LejonClient("didi", BusOptions.for_client(connect=(endpoint,)), client="alice") as alice,
-    ):
+    async with LejonClient("didi", realtime, client="alice") as alice:
         events = alice.lease_events()
-        path = await alice.submit([Translate(30.0), Translate(10.0)], "a-two")
+        path = await alice.submit([Translate(30.0), Translate(10.0)], "a-two")  # seconds of driving
         await started(alice, "a-two")
         await alice.pause()  # the first figure waits until the lease has lapsed
         state = await alice.state()
