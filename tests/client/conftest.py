@@ -30,3 +30,13 @@ async def daemon(endpoint: str, seed: int) -> AsyncIterator[BusOptions]:
     options = BusOptions.for_daemon(listen=(endpoint,))
     async with running_services("didi", "didi", mode="lockstep", seed=seed, bus=options):
         yield BusOptions.for_client(connect=(endpoint,))
+
+
+@pytest_asyncio.fixture
+async def realtime(endpoint: str, seed: int) -> AsyncIterator[BusOptions]:
+    """The same on the wall clock, for the tests that race a figure against the wall clock (a
+    lease's ttl, a CLI's session opening): in lockstep 200 m take about a second, 20 m a tenth,
+    which a loaded test can let run out first."""
+    options = BusOptions.for_daemon(listen=(endpoint,))
+    async with running_services("didi", "didi", mode="realtime", seed=seed, bus=options):
+        yield BusOptions.for_client(connect=(endpoint,))

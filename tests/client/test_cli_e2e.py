@@ -106,18 +106,18 @@ async def test_refused_commands_exit_2_naming_field_and_rule(
 
 @pytest.mark.asyncio
 async def test_wait_exits_1_when_the_path_is_cancelled(
-    daemon: BusOptions, capsys: pytest.CaptureFixture[str]
+    realtime: BusOptions, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    async with LejonClient("didi", daemon) as client:
+    async with LejonClient("didi", realtime) as client:
         events = client.events()
         waiting = asyncio.create_task(
-            lejon("send", "translate", "20000", "--id", "far", "--wait", *connect(daemon))
+            lejon("send", "translate", "20000", "--id", "far", "--wait", *connect(realtime))
         )
         async with asyncio.timeout(WAIT_S):
             while (await events.get(WAIT_S)).kind != "started":
                 pass
-    assert await lejon("pause", *connect(daemon)) == 0
-    assert await lejon("cancel", "--all", *connect(daemon)) == 0
+    assert await lejon("pause", *connect(realtime)) == 0
+    assert await lejon("cancel", "--all", *connect(realtime)) == 0
     assert await waiting == 1
     out = capsys.readouterr().out.splitlines()  # the waiting send's lines and the others', interleaved
     assert "pause done, state PAUSED: far" in out

@@ -35,15 +35,6 @@ async def daemon(endpoint: str) -> AsyncIterator[BusOptions]:
         yield BusOptions.for_client(connect=(endpoint,))
 
 
-@pytest_asyncio.fixture
-async def realtime(endpoint: str) -> AsyncIterator[BusOptions]:
-    """A robot on the wall clock, for the tests that race a lease's ttl: a lockstep robot drives
-    200 m in about a second (20 m in a tenth), which a loaded test can let run out first."""
-    options = BusOptions.for_daemon(listen=(endpoint,))
-    async with running_services("didi", "didi", mode="realtime", seed=7, bus=options):
-        yield BusOptions.for_client(connect=(endpoint,))
-
-
 async def started(client: LejonClient, command_id: str) -> None:
     events = client.events()
     try:
