@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import inspect
 import logging
 import threading
 from collections.abc import AsyncIterator, Awaitable, Callable
@@ -582,7 +583,13 @@ class Bus:
         except RuntimeError:
             task = self.loop.create_task(work, name=name)
         self._tasks.add(task)
-        task.add_done_callback(self._tasks.discard)
+
+        def done(task: asyncio.Task[None]) -> None:
+            self._tasks.discard(task)
+            if inspect.iscoroutine(coroutine):  # a task cancelled before it began never ran it:
+                coroutine.close()  # closed here, not left for the collector to warn of
+
+        task.add_done_callback(done)
         return task
 
     # ------------------------------------------------------------------ close

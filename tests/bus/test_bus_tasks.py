@@ -5,6 +5,8 @@ themselves on leaving their block, and `lejon_bus` exports its public API."""
 from __future__ import annotations
 
 import asyncio
+import gc
+import warnings
 
 import pytest
 
@@ -129,3 +131,16 @@ def test_that_lejon_bus_exports_its_public_api() -> None:
     )
     with pytest.raises(AttributeError, match="no attribute 'Nothing'"):
         _ = lejon_bus.Nothing  # type: ignore[attr-defined]
+
+
+@pytest.mark.asyncio
+async def test_a_task_cancelled_before_it_began_leaves_no_coroutine_unawaited() -> None:
+    async def never_begun() -> None:
+        raise AssertionError("it ran")
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        async with Bus(daemon_options()) as bus:
+            bus.spawn(never_begun(), "late").cancel()  # as a closing bus cancels a task just spawned
+        gc.collect()
+    assert [str(w.message) for w in caught if "never awaited" in str(w.message)] == []
