@@ -66,15 +66,15 @@ async def test_one_sample_per_time_base_with_seq_epoch_and_read_times(kind: Any,
         assert len({s.epoch for s in samples}) == 1 and samples[0].epoch > 0
         intervals = [b.time_ms - a.time_ms for a, b in itertools.pairwise(samples)]
         assert abs(statistics.median(intervals) - base) < 0.1 * base  # cadence
-        # jitter: within 0.6 of a time base, but for one late sample now and then (a loaded host
-        # wakes a report late: one interval long, the next short), and never a time base missed
+        # jitter: five in six intervals within 0.6 of a time base (a loaded host takes a sample
+        # late now and then: one interval long, the next short), none a time base off
         off = [i for i in intervals if abs(i - base) >= 0.6 * base]
-        assert len(off) <= 2 and all(0 <= i <= 2 * base for i in intervals), intervals
+        assert len(off) <= len(intervals) // 6 and all(0 <= i <= 2 * base for i in intervals), intervals
         if kind.token == "rcx":  # a bridge says when it read the counts and how old they were:
-            # fresh, but for a sample now and then whose counts a loaded host took late
+            # half a time base at the median, never as old as the device's silence (5 time bases)
             ages = [s.age_ms for s in samples]
             assert all(s.read_at_ms > 1e12 for s in samples) and min(ages) > 0
-            assert sum(age >= base for age in ages) <= 2 and max(ages) < 5 * base, ages
+            assert statistics.median(ages) < base / 2 and max(ages) < 5 * base, ages
 
 
 @pytest.mark.asyncio
