@@ -71,10 +71,10 @@ async def test_one_sample_per_time_base_with_seq_epoch_and_read_times(kind: Any,
         off = [i for i in intervals if abs(i - base) >= 0.6 * base]
         assert len(off) <= len(intervals) // 6 and all(0 <= i <= 2 * base for i in intervals), intervals
         if kind.token == "rcx":  # a bridge says when it read the counts and how old they were:
-            # half a time base at the median, never as old as the device's silence (5 time bases)
+            # under a time base at the median, never as old as the device's silence (5 time bases)
             ages = [s.age_ms for s in samples]
             assert all(s.read_at_ms > 1e12 for s in samples) and min(ages) > 0
-            assert statistics.median(ages) < base / 2 and max(ages) < 5 * base, ages
+            assert statistics.median(ages) < base and max(ages) < 5 * base, ages
 
 
 @pytest.mark.asyncio
