@@ -61,6 +61,14 @@ async def until_state(client: LejonClient, state: str) -> None:
             await asyncio.sleep(0.05)
 
 
+async def until_held_by(client: LejonClient, holders: list[str]) -> None:
+    """The drive-model's view of the e-stop: it takes the check-ins on its own subscription, so
+    it may come a moment after the steerer's and the RCX's events (it sends none of its own)."""
+    async with asyncio.timeout(WAIT_S):
+        while (await client.state()).estop != holders:
+            await asyncio.sleep(0.05)
+
+
 @pytest.mark.asyncio
 async def test_a_press_stops_the_figure_and_only_release_and_resume_move_it_again(
     realtime: BusOptions,
@@ -185,8 +193,8 @@ async def test_lejon_estop_stops_on_a_key_and_on_its_own_exit(realtime: BusOptio
                 await terminal.wait()
         seen = await stopped_by_both(events)
         assert all("desk pressed the e-stop and left" in e.reason for e in seen.values())
-        state = await alice.state()
-        assert state.stopped and state.estop == []  # it left: a resume is enough now
+        await until_held_by(alice, [])  # it left: a resume is enough now
+        assert (await alice.state()).stopped
         await alice.resume()
         assert not (await alice.state()).stopped
 
@@ -210,4 +218,4 @@ async def test_a_check_in_on_another_clients_key_is_dropped(realtime: BusOptions
         alice.bus.publish(K.estop_endpoint("bob"), EStopCheckIn("bob", 1.0, pressed=True, station="tab-1"))
         seen = await stopped_by_both(events)
         assert all(e.stopped_by == ["bob/tab-1"] for e in seen.values())
-        assert (await alice.state()).estop == ["bob/tab-1"]
+        await until_held_by(alice, ["bob/tab-1"])
