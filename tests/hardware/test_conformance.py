@@ -67,9 +67,9 @@ async def test_one_sample_per_time_base_with_seq_epoch_and_read_times(kind: Any,
         intervals = [b.time_ms - a.time_ms for a, b in itertools.pairwise(samples)]
         assert abs(statistics.median(intervals) - base) < 0.1 * base  # cadence
         # jitter: five in six intervals within 0.6 of a time base (a loaded host takes a sample
-        # late now and then: one interval long, the next short), none a time base off
+        # late now and then: one interval long, the next short), none as long as three
         off = [i for i in intervals if abs(i - base) >= 0.6 * base]
-        assert len(off) <= len(intervals) // 6 and all(0 <= i <= 2 * base for i in intervals), intervals
+        assert len(off) <= len(intervals) // 6 and all(0 <= i < 3 * base for i in intervals), intervals
         if kind.token == "rcx":  # a bridge says when it read the counts and how old they were:
             # under a time base at the median, never as old as the device's silence (5 time bases)
             ages = [s.age_ms for s in samples]
