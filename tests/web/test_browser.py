@@ -251,7 +251,10 @@ async def test_a_robot_whose_services_die_says_so_and_what_it_last_knew(
             "the services gone",
         )
         assert "services gone (drive-model, rcx-sim, steerer): it may be doing anything" in text
-        assert "Last known: MOVING, running cmd-1" in text
+        # what the drive-model last said: the running figure, or (when its answer to the page's
+        # last question came before it left) none, its path cancelled as the daemon stopped
+        last_known = r"Last known: (MOVING, running cmd-1 #0|(MOVING|IDLE), no figure running)"
+        assert re.search(last_known, text), text
         click_result = "document.getElementById('result').innerText"
         await click(phone, "pause")
         said = await until(phone, f"{click_result}.includes('drive-model') && {click_result}", "the refusal")
