@@ -97,6 +97,7 @@ class SteererService:
             self.core.rebase(sample)
             self.held = self.answer = None
         now = self.bus.loop.time()
+        joined = self.held is None
         if self.held is not None and self.answer is not None:
             verdict = self.gate.verdict(self.held.seq, sample.seq, now)
             if verdict is Verdict.STALE:
@@ -112,7 +113,7 @@ class SteererService:
                     sample.seq,
                     sample.seq - self.held.seq,
                     self.held.seq,
-                    self.gate.allowed(now),
+                    self.gate.allowed(self.held.seq, now),
                     self.gate.refused,
                 )
                 return
@@ -124,8 +125,9 @@ class SteererService:
                     sample.seq,
                 )
                 self.core.rebase(sample)
+                joined = True
         self.held = sample
-        self.gate.taken(now)
+        self.gate.taken(sample.seq, now, joined=joined)
         self._answer(self.core.on_sample(sample))
 
     def _answer(self, step: SteerStep) -> None:
