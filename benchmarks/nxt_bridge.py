@@ -112,7 +112,7 @@ async def cycle(seconds: float) -> None:
             cpu = time.process_time() - cpu0
             cycles = bridge.samples - n0
             dropped = (bridge.seq - seq0) - cycles
-            reads = [1000 * c for c in bridge.cycle_s[-cycles:]]
+            reads = [1000 * c for c in list(bridge.cycle_s)[-cycles:]]
             writes = [1000 * a for a in applies[-cycles:]]
             whole = [r + w for r, w in zip(reads, writes, strict=False)]
             wpc = device.writes / max(1, device.reads)

@@ -15,7 +15,7 @@ import logging
 import math
 import secrets
 import time
-from collections import OrderedDict
+from collections import OrderedDict, deque
 from typing import Literal
 
 from lejon_bus.bridge import Bus, Subscription
@@ -44,6 +44,8 @@ log = logging.getLogger("lejon.bridge")
 NAME = RCX_NAME
 KEPT_READINGS = 32
 """Readings kept by seq: a command's `stop_after` counts from its sample's read."""
+KEPT_CYCLES = 3000
+"""Read times kept for the measurements: a minute at 50 samples a second (a daemon runs for days)."""
 
 STOP_WATCH_S = 1.0
 """How long a wheel near its `stop_after` is watched at most (a wheel that never gets there)."""
@@ -95,8 +97,8 @@ class BridgeService:
         self._worker = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="lejon-bridge-device")
         self._motors: Subscription[MotorCommand] | None = None
         self._writer: asyncio.Task[None] | None = None
-        self.cycle_s: list[float] = []
-        """Wall time of each tick's read (s), for the measurements."""
+        self.cycle_s: deque[float] = deque(maxlen=KEPT_CYCLES)
+        """Wall time of each recent tick's read (s), for the measurements."""
 
     def start(self) -> None:
         self._motors = self.bus.subscribe(self.keys.motors, MotorCommand)
