@@ -1,10 +1,11 @@
 """The steerer on hardware's samples: late and irregular (it takes the interval from the samples'
-own times, not the nominal time base), one dropped, one repeated."""
+own times, not the nominal time base), one dropped, one repeated, the ones after a stall."""
 
 from __future__ import annotations
 
 import asyncio
 import socket
+import time
 
 import numpy as np
 import pytest
@@ -108,6 +109,37 @@ async def test_a_repeated_sample_over_the_bus_gets_the_same_answer_and_steps_not
         client.publish(keys.sensors, SensorSample(3, 150.0, 3 * TICKS, 3 * TICKS, 1))  # an old one
         client.publish(keys.sensors, SensorSample(7, 350.0, 7 * TICKS, 7 * TICKS, 1))  # 6 dropped
         assert (await answers.get(3.0)).seq == 7  # the old one got no answer
+    finally:
+        await client.close()
+        await daemon.close()
+
+
+@pytest.mark.asyncio
+async def test_a_steerer_that_stalled_answers_the_samples_its_rcx_went_on_to() -> None:
+    """The host stalls 0.4 s (8 time bases) as sample 6 comes: the steerer takes it at the stall's
+    end, and the RCX, whose clock went on and skipped the time bases it missed, sends 23 a moment
+    later, 17 ahead. 23 is answered: the stream's clock, that of its samples on time, says it is
+    due (by the late take of 6 it would be 16 time bases early, and every sample after it too)."""
+    endpoint = free_endpoint()
+    keys = Keys("stall")
+    daemon = await Bus.open(BusOptions.for_daemon(listen=(endpoint,)))
+    client = await Bus.open(BusOptions.for_client(connect=(endpoint,)))
+    try:
+        steerer = SteererService(daemon, keys, NXT)
+        steerer.start()
+        answers = client.subscribe(keys.motors, MotorCommand)
+        await asyncio.sleep(0.2)
+        steerer.core.setup("c", 0, plan(Translate(300.0), NXT))
+        steerer.core.move()
+        for k in range(6):
+            client.publish(keys.sensors, SensorSample(k, 50.0 * k, TICKS * k, TICKS * k, 1))
+            assert (await answers.get(3.0)).seq == k
+        client.publish(keys.sensors, SensorSample(6, 300.0, 6 * TICKS, 6 * TICKS, 1))
+        time.sleep(0.4)  # the stall itself: the loop (the steerer's) is held
+        client.publish(keys.sensors, SensorSample(23, 1150.0, 23 * TICKS, 23 * TICKS, 1))
+        assert (await answers.get(3.0)).seq == 6
+        assert (await answers.get(3.0)).seq == 23
+        assert steerer.gate.refused == 0
     finally:
         await client.close()
         await daemon.close()
