@@ -104,6 +104,13 @@ def per_key(pairs: Sequence[tuple[str, bytes]]) -> dict[str, list[bytes]]:
     return keyed
 
 
+def after_the_start(pairs: Sequence[tuple[str, bytes]]) -> list[tuple[str, bytes]]:
+    """(key, payload) without the RCX's `started` event: it comes as the daemon starts, so the
+    recorder, which joins first, takes it when a loaded host published it late, the subscriber of
+    `drive` (it joins after the recorder is ready) hardly ever. Everything after, both take."""
+    return [(k, p) for k, p in pairs if not (k.endswith("/rcx/event") and b'"kind":"started"' in p)]
+
+
 class KeptWriter(RecordingWriter):
     """A RecordingWriter that also keeps every payload it wrote, per key: a wait can then ask
     whether a payload was written at any moment, before the wait began too."""

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
-from recorded import Run, caught_up, daemon, drive, per_key, recording
+from recorded import Run, after_the_start, caught_up, daemon, drive, per_key, recording
 from schema_validators import validator
 
 from lejon_bus.net import free_endpoint
@@ -43,8 +43,9 @@ async def test_that_a_lockstep_run_read_back_equals_what_a_subscriber_saw(tmp_pa
     got = read_recording(out)
     assert got.complete and got.error == ""
     assert len(run.seen) > 100
-    assert len(got.bus()) == len(run.seen)
-    assert per_key([(m.key, m.payload) for m in got.bus()]) == per_key(run.seen)
+    recorded = after_the_start([(m.key, m.payload) for m in got.bus()])
+    assert len(recorded) == len(after_the_start(run.seen))
+    assert per_key(recorded) == per_key(after_the_start(run.seen))
     for m in got.bus():
         errors = list(validator(m.schema).iter_errors(json.loads(m.payload)))
         assert errors == [], (m.key, errors[0].message)

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from recorded import Run, caught_up, daemon, drive, recording
+from recorded import Run, after_the_start, caught_up, daemon, drive, per_key, recording
 
 from lejon_bus.bridge import Bus
 from lejon_bus.errors import InvalidInput
@@ -52,14 +52,17 @@ async def test_that_a_replay_seen_by_a_subscriber_equals_the_original(
                 publisher.put_raw(PROBE, b"{}")
                 await asyncio.sleep(0.02)
         plan = schedule(got, robot, speed=4.0)
-        assert await replay(publisher, plan) == len(run.seen)
+        assert await replay(publisher, plan) == len(got.bus())
         received: list[tuple[str, bytes]] = []
         async with asyncio.timeout(10.0):
-            while len(received) < len(run.seen):
+            while len(received) < len(got.bus()):
                 raw = await seen.get(10.0)
                 received.append((raw.key, raw.payload))
         assert seen.dropped == 0
     assert received == [(rename(m.key, name), m.payload) for m in got.bus()]  # the file's order
+    assert per_key(after_the_start(received)) == per_key(  # and the file, what the run's subscriber saw
+        [(rename(k, name), p) for k, p in after_the_start(run.seen)]
+    )
 
 
 def _recording(*times_s: float) -> Recording:
@@ -121,7 +124,7 @@ async def test_that_replay_waits_for_each_offset_on_its_clock() -> None:
 
 @pytest.mark.asyncio
 async def test_that_lejon_replay_publishes_the_recording_to_a_listening_subscriber(tmp_path: Path) -> None:
-    run, got = await _recorded(tmp_path)
+    _, got = await _recorded(tmp_path)
     endpoint = free_endpoint()
     async with Bus(BusOptions.for_daemon(listen=(endpoint,))) as listener:
         seen = listener.subscribe_raw("lejon/copy/**", Delivery.RELIABLE, 1 << 20)
@@ -140,10 +143,10 @@ async def test_that_lejon_replay_publishes_the_recording_to_a_listening_subscrib
         )
         _, err = await asyncio.wait_for(proc.communicate(), 30.0)
         assert proc.returncode == 0, err.decode()
-        assert f"{len(run.seen)} messages published" in err.decode()
+        assert f"{len(got.bus())} messages published" in err.decode()
         received: list[tuple[str, bytes]] = []
         async with asyncio.timeout(10.0):
-            while len(received) < len(run.seen):
+            while len(received) < len(got.bus()):
                 raw = await seen.get(10.0)
                 received.append((raw.key, raw.payload))
     assert received == [(rename(m.key, "copy"), m.payload) for m in got.bus()]
