@@ -10,6 +10,8 @@ import math
 
 import pytest
 
+from lejon_bus.net import free_endpoint
+from lejon_bus.session import BusOptions
 from schemas.rcx import MotorCommand, MotorOutput, RcxEvent, SensorSample, TruthPose
 from services.daemon import running_services
 
@@ -20,7 +22,8 @@ brakes) plus the braking; 5 time bases without a command drove about 30 cm."""
 
 @pytest.mark.asyncio
 async def test_the_deadman_brakes_on_the_first_time_base_without_a_command() -> None:
-    async with running_services("dm1", services="rcx-sim", mode="realtime", seed=3) as running:
+    daemon = BusOptions.for_daemon(listen=(free_endpoint(),))  # a free port, never 7447
+    async with running_services("dm1", services="rcx-sim", mode="realtime", seed=3, bus=daemon) as running:
         bus, keys = running.bus, running.keys
         truth = bus.subscribe(keys.truth, TruthPose)
         samples = bus.subscribe(keys.sensors, SensorSample)
