@@ -126,6 +126,14 @@ def figure_ends(recording: Recording, measured: Sequence[Pose] | None = None) ->
     odometry: dict[str, Pose] = {}
     truth: dict[str, list[TruthPose]] = {}
     targets: dict[tuple[str, str, int], Pose] = {}
+    """Each figure's commanded end: its first leg's end from the odometric pose it started at,
+    which its `started` event says (a daemon puts its events from another thread than its
+    steering commands, so a recorder may take the previous figure's `finished` after this
+    one's set-up, seen under load); the pose last seen where there is no `started`."""
+    legs: dict[tuple[str, str, int], Pose] = {}
+    """Each figure's first leg's end relative to the pose it started at."""
+    starts: dict[tuple[str, str, int], Pose] = {}
+    """Each figure's odometric pose at its start, from its `started` event."""
     started: dict[tuple[str, str, int], float] = {}
     sample_ms: dict[str, float] = {}
     paths: dict[tuple[str, str], _Path] = {}
@@ -142,13 +150,16 @@ def figure_ends(recording: Recording, measured: Sequence[Pose] | None = None) ->
             command = msgspec.json.decode(m.payload, type=SteerCommand)
             if isinstance(command, SteerSetup) and command.params.reference is not None:
                 here = odometry.get(robot, Pose())
-                goal = compose(here, leg_end(command.params.reference))
+                leg = leg_end(command.params.reference)
                 figure = (robot, command.command_id, command.figure_index)
-                targets.setdefault(figure, goal)
+                targets.setdefault(figure, compose(here, leg))
+                legs.setdefault(figure, leg)
                 started.setdefault(figure, sample_ms.get(robot, 0.0))  # 0: the clock at power-on
         elif suffix.startswith("drive/event/"):
             event = msgspec.json.decode(m.payload, type=MotionEvent)
             figure = (robot, event.command_id, event.figure_index)
+            if event.kind == "started":
+                starts.setdefault(figure, event.global_pose)
             if event.kind == "accepted":
                 seen = truth.get(robot)
                 paths[(robot, event.command_id)] = _Path(event.global_pose, seen[-1].pose if seen else Pose())
@@ -160,6 +171,9 @@ def figure_ends(recording: Recording, measured: Sequence[Pose] | None = None) ->
         elif suffix == "steer/odometry":
             steered = msgspec.json.decode(m.payload, type=_Steered)
             first_sample.setdefault((robot, steered.command_id), steered.seq - steered.time_base)
+    for figure, leg in legs.items():
+        if figure in starts:
+            targets[figure] = compose(starts[figure], leg)
     true_at = {robot: {t.seq: t.pose for t in poses} for robot, poses in truth.items()}
     for (robot, command_id), seq in first_sample.items():
         start = true_at.get(robot, {}).get(seq, Pose() if seq == 0 else None)  # 0: the simulator's origin

@@ -52,6 +52,29 @@ async def test_that_the_truth_is_anchored_by_seq_whatever_order_the_keys_came_in
     assert reordered[-1].truth is not None and reordered[-1].truth.x_cm > 90.0
 
 
+@pytest.mark.asyncio
+async def test_that_the_targets_do_not_depend_on_when_the_events_came(tmp_path: Path) -> None:
+    """A recorder may take a figure's `finished` event (the events' thread) after the next
+    figure's set-up (the loop's), seen under load: each target is its first leg's end from the
+    pose the figure's `started` event gives, not from the pose last seen at its set-up."""
+    recorded = read_recording(await _record(tmp_path, "course", 0.0))
+    as_recorded = figure_ends(recorded)
+    late: list[Recorded] = []
+    held: list[Recorded] = []
+    for m in recorded.messages:  # every finished event and report held back past the next set-up
+        if m.key.endswith(("drive/event/finished", "drive/report")):
+            held.append(m)
+            continue
+        late.append(m)
+        if m.key.endswith("steer/command") and b'"type":"setup"' in m.payload:
+            late, held = [*late, *held], []
+    reordered = figure_ends(Recording(messages=[*late, *held], schemas=recorded.schemas))
+    assert len(as_recorded) == len(figure_path("course", 0.0, POWER, COURSE)) > 2
+    assert [e.target for e in reordered] == [e.target for e in as_recorded]
+    closed = as_recorded[-1].target  # the course is closed: back at the start, one turn further
+    assert astuple(closed) == pytest.approx((0.0, 0.0, 360.0), abs=1e-9)
+
+
 def _truth_of_sample(m: Recorded, seq: int) -> bool:
     return m.key.endswith("rcx/truth") and msgspec.json.decode(m.payload, type=TruthPose).seq == seq
 
