@@ -21,10 +21,12 @@ takes effect and the braking (DIDI brakes within about 3 ticks, the 2006 report'
 
 
 def brake(seq: int) -> MotorCommand:
-    """Both motors braked; `idle` (no figure): a lockstep RCX, which waits for the non-idle
-    command of its sample, is not stepped by it."""
+    """Both motors braked, for the last sample seen. Not `idle`: an idle command tells a lockstep
+    RCX that no figure runs, and it would wait for the next without its timeout. Braked, it
+    steps a time base when the command is for the sample it waits on and then, with no steerer
+    to answer, fails loudly by its lockstep timeout, whichever sample the drive-model saw last."""
     stop = MotorOutput("stop")
-    return MotorCommand(seq, (stop, stop), idle=True)
+    return MotorCommand(seq, (stop, stop))
 
 
 def loss_bound_cm(profile: DriveParameters) -> float:

@@ -13,6 +13,7 @@ from lejon_bus.keys import Keys
 from lejon_bus.session import BusOptions
 from schemas.rcx import MotorCommand, MotorOutput, RcxEvent, SensorSample
 from services.daemon import parse_services, running_services
+from services.drive_model.loss import brake
 from services.rcx_sim.service import LockstepTimeout
 
 
@@ -59,3 +60,30 @@ async def test_lockstep_rcx_waits_on_idle_and_fails_loudly_on_a_missing_command(
         while (event := await events.get(5.0)).kind != "lockstep-timeout":
             pass
         assert event.seq == 2
+
+
+@pytest.mark.asyncio
+async def test_lockstep_rcx_braked_by_the_drive_model_still_fails_loudly(endpoint_factory: Any) -> None:
+    """The drive-model's brake when the steerer vanishes mid-figure (`loss.brake`), for the very
+    sample the RCX waits on: the RCX brakes a time base on it and, no steerer answering, fails by
+    its lockstep timeout (an idle brake made it wait for ever)."""
+    endpoint = endpoint_factory()
+    keys = Keys("rb")
+    options = BusOptions.for_daemon(listen=(endpoint,))
+    async with (
+        running_services(
+            "rb", services="rcx-sim", mode="lockstep", bus=options, lockstep_timeout_s=0.3
+        ) as running,
+        Bus(BusOptions.for_client(connect=(endpoint,))) as steerer,
+    ):
+        samples = steerer.subscribe(keys.sensors, SensorSample)
+        steerer.declare_token(keys.alive("steerer"))
+        assert (await samples.get(5.0)).seq == 0
+        forward = MotorOutput("forward", 7)
+        steerer.publish(keys.motors, MotorCommand(0, (forward, forward)))  # moving
+        assert (await samples.get(5.0)).seq == 1
+        failed = asyncio.ensure_future(running.failed())
+        steerer.publish(keys.motors, brake(1))  # the drive-model's, for the sample waited on
+        assert (await samples.get(5.0)).seq == 2  # stepped: braked for a time base
+        error = await asyncio.wait_for(failed, 5.0)
+        assert isinstance(error, LockstepTimeout) and "sample 2" in str(error)
