@@ -78,6 +78,12 @@ class _Robot:
     true: LejonPose | None = None
     target: LejonPose | None = None
     segments: int = 0
+    starts: dict[tuple[str, int], LejonPose] = field(default_factory=dict)
+    """Figures whose `started` event came before their first set-up: the pose each started at."""
+    pending: dict[tuple[str, int], LejonPose] = field(default_factory=dict)
+    """Figures whose first set-up came before their `started` event: the first leg's end."""
+    begun: set[tuple[str, int]] = field(default_factory=set)
+    """Figures whose first set-up has been seen."""
 
 
 @dataclass
@@ -97,20 +103,49 @@ class Scene:
                 pose = msgspec.json.decode(payload, type=MotionReport).global_pose
                 return self._pose(robot, state, "odometry", pose, log_time_ns)
             if suffix.startswith("drive/event/"):
-                pose = msgspec.json.decode(payload, type=MotionEvent).global_pose
-                return self._pose(robot, state, "odometry", pose, log_time_ns)
+                event = msgspec.json.decode(payload, type=MotionEvent)
+                out = self._pose(robot, state, "odometry", event.global_pose, log_time_ns)
+                if event.kind == "started":
+                    figure = (event.command_id, event.figure_index)
+                    leg = state.pending.pop(figure, None)
+                    if leg is None:
+                        state.starts[figure] = event.global_pose
+                    else:
+                        goal = compose(event.global_pose, leg)
+                        out += self._pose(robot, state, "target", goal, log_time_ns)
+                return out
             if suffix == "rcx/truth":
                 pose = msgspec.json.decode(payload, type=TruthPose).pose
                 return self._pose(robot, state, "true", pose, log_time_ns)
             if suffix == "steer/command":
                 command = msgspec.json.decode(payload, type=SteerCommand)
                 if isinstance(command, SteerSetup) and command.params.reference is not None:
-                    start = state.odometry or LejonPose()
-                    goal = compose(start, leg_end(command.params.reference))
-                    return self._pose(robot, state, "target", goal, log_time_ns)
+                    return self._setup(robot, state, command, log_time_ns)
         except msgspec.DecodeError:
             return []
         return []
+
+    def _setup(self, robot: str, state: _Robot, command: SteerSetup, t_ns: int) -> list[Derived]:
+        """A leg's target: a figure's first leg from the pose its `started` event gives (a daemon
+        puts its events from another thread than its set-ups, so the previous figure's last pose
+        may come after this set-up, seen under load: held until the event comes); a later leg
+        from the pose last seen. A figure still held when another set-up comes is shown from the
+        pose last seen (its `started` event was not recorded)."""
+        assert command.params.reference is not None
+        out: list[Derived] = []
+        for held, leg in list(state.pending.items()):
+            del state.pending[held]
+            out += self._pose(robot, state, "target", compose(state.odometry or LejonPose(), leg), t_ns)
+        figure = (command.command_id, command.figure_index)
+        leg = leg_end(command.params.reference)
+        if figure not in state.begun:
+            state.begun.add(figure)
+            start = state.starts.pop(figure, None)
+            if start is None:
+                state.pending[figure] = leg
+                return out
+            return out + self._pose(robot, state, "target", compose(start, leg), t_ns)
+        return out + self._pose(robot, state, "target", compose(state.odometry or LejonPose(), leg), t_ns)
 
     def _pose(self, robot: str, state: _Robot, kind: str, pose: LejonPose, t_ns: int) -> list[Derived]:
         stamp = timestamp(t_ns)

@@ -3,6 +3,7 @@ bus messages, as the foxglove-sdk's protobuf messages; decoded here by a small w
 
 from __future__ import annotations
 
+import json
 import math
 import struct
 from pathlib import Path
@@ -15,7 +16,7 @@ from lejon_bus.codec import decode, encode
 from schemas.common import Pose
 from schemas.figures import Translate
 from schemas.rcx import TruthPose
-from services.recording.read import read_recording
+from services.recording.read import Recorded, read_recording
 from services.recording.scene import SCHEMAS, Scene
 
 Fields = dict[int, list[object]]
@@ -164,3 +165,42 @@ async def test_that_a_recorded_run_shows_its_poses_and_targets_in_foxglove_schem
     assert [pose_of(p)[0] for p in by_topic["/didi/pose/true"]] == pytest.approx(
         [t.x_cm / 100 for t in truth]
     )
+
+
+@pytest.mark.asyncio
+async def test_that_a_figures_first_target_does_not_depend_on_when_the_events_came(tmp_path: Path) -> None:
+    """A recorder may take the drive-model's reports and events (the events' thread) long after
+    the steering commands (the loop's), seen under load: a lockstep figure lasts a tenth of a
+    second. Each figure's first target is shown from the pose its `started` event gives,
+    whichever came first, not from the pose last seen at its set-up."""
+    out = tmp_path / "run.mcap"
+    run = Run()
+    async with daemon(["didi"]) as endpoint, recording(endpoint, ["didi"], out) as recorder:
+        await drive(endpoint, ["didi"], [Translate(40.0), Translate(-20.0)], run)
+        await recorder.until(caught_up(run.seen), timeout=10.0)
+    bus = read_recording(out).bus()
+
+    def first_targets(messages: list[Recorded]) -> dict[int, tuple[float, float, float, str]]:
+        """Each figure's first target, by the figure whose set-up or `started` came last."""
+        scene, current, first = Scene(), -1, {}
+        for m in messages:
+            if m.key.endswith("drive/event/started") or b'"type":"setup"' in m.payload:
+                current = json.loads(m.payload)["figure_index"]
+            for d in scene.feed(m.key, m.payload, m.log_time_ns):
+                if d.topic == "/didi/pose/target":
+                    first.setdefault(current, pose_of(d.data))
+        return first
+
+    late: list[Recorded] = []
+    held: list[Recorded] = []
+    for m in bus:  # the reports and the finished events held back past the next set-up
+        if m.key.endswith(("drive/event/finished", "drive/report")):
+            held.append(m)
+            continue
+        late.append(m)
+        if m.key.endswith("steer/command") and b'"type":"setup"' in m.payload:
+            late, held = [*late, *held], []
+    in_order = first_targets(bus)
+    assert first_targets([*late, *held]) == in_order
+    assert in_order[0][:3] == (pytest.approx(0.40), pytest.approx(0.0), pytest.approx(0.0))
+    assert in_order[1][0] == pytest.approx(0.20, abs=0.03)  # back 20 cm from where the first ended
