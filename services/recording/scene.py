@@ -41,7 +41,7 @@ from foxglove.messages import (
 
 from lejon_bus.figures import Primitive, compose, relative, target_pose
 from schemas.common import Pose as LejonPose
-from schemas.drive import MotionEvent, MotionReport
+from schemas.drive import TERMINAL_EVENTS, MotionEvent, MotionReport
 from schemas.figures import Curve, Rotate, Translate
 from schemas.rcx import TruthPose
 from schemas.steer import LegReference, SteerCommand, SteerSetup
@@ -83,7 +83,7 @@ class _Robot:
     pending: dict[tuple[str, int], LejonPose] = field(default_factory=dict)
     """Figures whose first set-up came before their `started` event: the first leg's end."""
     begun: set[tuple[str, int]] = field(default_factory=set)
-    """Figures whose first set-up has been seen."""
+    """Running figures whose first set-up has been seen (each is forgotten when it ends)."""
 
 
 @dataclass
@@ -105,14 +105,17 @@ class Scene:
             if suffix.startswith("drive/event/"):
                 event = msgspec.json.decode(payload, type=MotionEvent)
                 out = self._pose(robot, state, "odometry", event.global_pose, log_time_ns)
+                figure = (event.command_id, event.figure_index)
                 if event.kind == "started":
-                    figure = (event.command_id, event.figure_index)
                     leg = state.pending.pop(figure, None)
                     if leg is None:
                         state.starts[figure] = event.global_pose
                     else:
                         goal = compose(event.global_pose, leg)
                         out += self._pose(robot, state, "target", goal, log_time_ns)
+                elif event.kind in TERMINAL_EVENTS:  # what is kept of a figure ends with it
+                    state.starts.pop(figure, None)
+                    state.begun.discard(figure)
                 return out
             if suffix == "rcx/truth":
                 pose = msgspec.json.decode(payload, type=TruthPose).pose

@@ -189,6 +189,8 @@ async def test_that_a_figures_first_target_does_not_depend_on_when_the_events_ca
             for d in scene.feed(m.key, m.payload, m.log_time_ns):
                 if d.topic == "/didi/pose/target":
                     first.setdefault(current, pose_of(d.data))
+        kept = scene.robots["didi"]
+        assert not (kept.starts or kept.pending or kept.begun)  # nothing kept of the ended figures
         return first
 
     late: list[Recorded] = []
