@@ -17,6 +17,7 @@ from lejon_bus.session import BusOptions
 from schemas.drive import TERMINAL_EVENTS, MotionEvent, SubmitPath, SubmitReply
 from schemas.figures import Figure
 from services.daemon import RobotOptions, running_fleet
+from services.recording.read import Recorded
 from services.recording.recorder import Recorder
 from services.recording.writer import RecordingWriter
 
@@ -109,6 +110,21 @@ def after_the_start(pairs: Sequence[tuple[str, bytes]]) -> list[tuple[str, bytes
     recorder, which joins first, takes it when a loaded host published it late, the subscriber of
     `drive` (it joins after the recorder is ready) hardly ever. Everything after, both take."""
     return [(k, p) for k, p in pairs if not (k.endswith("/rcx/event") and b'"kind":"started"' in p)]
+
+
+def held_past_setups(messages: Sequence[Recorded], suffixes: tuple[str, ...]) -> list[Recorded]:
+    """`messages` with those whose key ends in one of `suffixes` held back past the next leg's
+    set-up: the order a recorder under load may take the drive-model's events and reports in."""
+    late: list[Recorded] = []
+    held: list[Recorded] = []
+    for m in messages:
+        if m.key.endswith(suffixes):
+            held.append(m)
+            continue
+        late.append(m)
+        if m.key.endswith("steer/command") and b'"type":"setup"' in m.payload:
+            late, held = [*late, *held], []
+    return [*late, *held]
 
 
 class KeptWriter(RecordingWriter):

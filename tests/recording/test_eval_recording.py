@@ -10,7 +10,7 @@ from pathlib import Path
 import msgspec
 import pytest
 from msgspec.structs import astuple
-from recorded import Run, caught_up, daemon, drive, recording
+from recorded import Run, caught_up, daemon, drive, held_past_setups, recording
 
 from lejon_bus.errors import InvalidInput
 from lejon_bus.profile import load_profile
@@ -59,16 +59,8 @@ async def test_that_the_targets_do_not_depend_on_when_the_events_came(tmp_path: 
     pose the figure's `started` event gives, not from the pose last seen at its set-up."""
     recorded = read_recording(await _record(tmp_path, "course", 0.0))
     as_recorded = figure_ends(recorded)
-    late: list[Recorded] = []
-    held: list[Recorded] = []
-    for m in recorded.messages:  # every finished event and report held back past the next set-up
-        if m.key.endswith(("drive/event/finished", "drive/report")):
-            held.append(m)
-            continue
-        late.append(m)
-        if m.key.endswith("steer/command") and b'"type":"setup"' in m.payload:
-            late, held = [*late, *held], []
-    reordered = figure_ends(Recording(messages=[*late, *held], schemas=recorded.schemas))
+    late = held_past_setups(recorded.messages, ("drive/event/finished", "drive/report"))
+    reordered = figure_ends(Recording(messages=late, schemas=recorded.schemas))
     assert len(as_recorded) == len(figure_path("course", 0.0, POWER, COURSE)) > 2
     assert [e.target for e in reordered] == [e.target for e in as_recorded]
     closed = as_recorded[-1].target  # the course is closed: back at the start, one turn further

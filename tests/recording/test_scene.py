@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
-from recorded import Run, caught_up, daemon, drive, recording
+from recorded import Run, caught_up, daemon, drive, held_past_setups, recording
 
 from lejon_bus.codec import decode, encode
 from schemas.common import Pose
@@ -193,16 +193,7 @@ async def test_that_a_figures_first_target_does_not_depend_on_when_the_events_ca
         assert not (kept.starts or kept.pending or kept.begun)  # nothing kept of the ended figures
         return first
 
-    late: list[Recorded] = []
-    held: list[Recorded] = []
-    for m in bus:  # the reports and the finished events held back past the next set-up
-        if m.key.endswith(("drive/event/finished", "drive/report")):
-            held.append(m)
-            continue
-        late.append(m)
-        if m.key.endswith("steer/command") and b'"type":"setup"' in m.payload:
-            late, held = [*late, *held], []
     in_order = first_targets(bus)
-    assert first_targets([*late, *held]) == in_order
+    assert first_targets(held_past_setups(bus, ("drive/event/finished", "drive/report"))) == in_order
     assert in_order[0][:3] == (pytest.approx(0.40), pytest.approx(0.0), pytest.approx(0.0))
     assert in_order[1][0] == pytest.approx(0.20, abs=0.03)  # back 20 cm from where the first ended
