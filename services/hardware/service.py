@@ -49,6 +49,8 @@ KEPT_CYCLES = 3000
 
 STOP_WATCH_S = 1.0
 """How long a wheel near its `stop_after` is watched at most (a wheel that never gets there)."""
+ONE_WRITE_S = 0.005
+"""A wheel whose brake is due this soon after its partner's is braked with it, in one write."""
 
 _STOP = (MotorOutput("stop"), MotorOutput("stop"))
 
@@ -221,7 +223,7 @@ class BridgeService:
         def brake(wheel: int) -> None:
             if wheel in braked:
                 return
-            soon = time.monotonic() + 0.005  # the other wheel too when it is as good as due: one write
+            soon = time.monotonic() + ONE_WRITE_S  # the other wheel too when it is as good as due
             both = [wheel] + [w for w in dues if w not in braked and w != wheel and dues[w] < soon]
             for w in both:
                 braked.add(w)

@@ -14,6 +14,7 @@ from lejon_bus.profile import load_profile
 from lejon_bus.session import BusOptions
 from schemas.common import WheelPair
 from schemas.rcx import MotorCommand, MotorOutput
+from services.hardware import service
 from services.hardware.contract import DeviceInfo, Reading
 from services.hardware.service import BridgeService
 
@@ -46,23 +47,27 @@ class ScriptedDevice:
 
 
 @pytest.mark.asyncio
-async def test_a_read_that_brakes_both_wheels_at_once_ends_the_watch_cleanly() -> None:
+async def test_a_read_that_brakes_both_wheels_at_once_ends_the_watch_cleanly(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     """The left wheel past its tick on a read, the right one due within the same write: one brake
     for both, and the right wheel, braked by then, is not timed again (the watch ended on an
-    exception before)."""
+    exception before). The window for one write is widened to half a second, so that the right
+    wheel's own timer cannot come before a read that a loaded host hands back late."""
+    monkeypatch.setattr(service, "ONE_WRITE_S", 0.5)
     profile = load_profile("nxt")
     bus = await Bus.open(BusOptions.for_daemon(listen=(free_endpoint(),)))
     device = ScriptedDevice([(60, 60)])
     bridge = BridgeService(bus, Keys("scripted"), profile, device)
     try:
         now = time.monotonic()
-        # 600 ticks/s over the last 50 ms; the timings scripted: the left wheel's brake due in half
-        # a second, the right one's in 4 ms, then 1 ms for what a read leaves; the read (at once)
-        # finds the left wheel past its 30 ticks and the right one 2 short of its 32
+        # 600 ticks/s over the last 50 ms; the timings scripted: the left wheel's brake due in a
+        # second, the right one's in 250 ms (within the write's window), then 1 ms for what a read
+        # leaves; the read finds the left wheel past its 30 ticks and the right one 2 short of its 32
         bridge._readings[1] = Reading(0, 0, now - 0.07, 0.0)
         bridge._readings[2] = Reading(30, 30, now - 0.02, 0.0)
         since = bridge._readings[2]
-        bridge._arrival = lambda ticks, output, speed: {30: 0.5, 32: 0.024}.get(ticks, 0.001)  # type: ignore[method-assign]
+        bridge._arrival = lambda ticks, output, speed: {30: 1.0, 32: 0.27}.get(ticks, 0.001)  # type: ignore[method-assign]
         go = MotorOutput("forward", 100)
         command = MotorCommand(2, (go, go), stop_after=WheelPair(30, 32))
         bridge._outputs = (command, [go, go], WheelPair(bridge.guard, bridge.guard), since)
