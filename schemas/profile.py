@@ -149,6 +149,12 @@ class SimParameters(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     slip_sd: NonNegativeFloat = 0.0
     """Slip noise: standard deviation of a wheel's ground travel per √cm of travel, in cm/√cm
     (a random walk: 0.05 gives 1 cm after 400 cm). Measure: spread of repeated straight runs."""
+    sensor_update_ms: NonNegativeFloat = 0.0
+    """How often a wheel's sensor updates the count it shows, in ms; 0: every internal step. The
+    counts a sample reads, and the count at which the brick brakes a wheel `stop_after` ticks on,
+    change only then: a SPIKE or Technic motor's sensor updates at 100 Hz (LEGO's motor fact
+    sheets), so its stop comes up to 10 ms (~10 ticks at full speed) late. Measure: the position
+    stream at a select rate faster than the sensor steps in time."""
     sensor_max_rate: PositiveFloat = 1.0e9
     """Highest sensor-shaft rate the RCX counts, in ticks/s; beyond it counts are lost (the 2006
     report's 4.1: lost ticks above a 1:2 gear). Measure: spin the wheel free at known speed."""

@@ -64,10 +64,18 @@ class RcxSimCore:
         # blocked: the time base passes, nothing turns (the kernel updates the state in place)
         held = None
         if self.fault.blocked:
-            held = (b.wheel.copy(), b.sensor.copy(), b.counted.copy(), b.x.copy(), b.y.copy(), b.theta.copy())
+            held = (
+                b.wheel.copy(),
+                b.sensor.copy(),
+                b.counted.copy(),
+                b.shown.copy(),
+                b.x.copy(),
+                b.y.copy(),
+                b.theta.copy(),
+            )
         self._raw = b.step(mode, power, None if limit is None else self._remaining(command.seq, limit))[0]
         if held is not None:
-            b.wheel, b.sensor, b.counted, b.x, b.y, b.theta = held
+            b.wheel, b.sensor, b.counted, b.shown, b.x, b.y, b.theta = held
             b.speed = np.zeros_like(b.speed)
             self._raw = b.raw()[0]
         self._counts[self._batch.seq] = self._raw

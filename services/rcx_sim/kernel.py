@@ -33,6 +33,9 @@ def _substeps(
     wheel: Any,
     sensor: Any,
     counted: Any,
+    shown: Any,
+    update_steps: int,
+    update_phase: int,
     pose: Any,
     outputs: Any,
     latency_steps: int,
@@ -54,10 +57,13 @@ def _substeps(
 ) -> None:
     """Advance every robot by `steps` internal steps, in place.
 
-    speed, wheel, sensor, counted, braked, armed, limit, start, cm_per_tick: (N, 2); pose: (3, N)
+    speed, wheel, sensor, counted, shown, braked, armed, limit, start, cm_per_tick: (N, 2); pose: (3, N)
     x, y, θ; outputs: (3, 4, N, 2) for (previous, current, brake) × (driven, target, decel, keep);
     rng: (N, 4) each robot's PCG64 state (`normals`), two slip draws per internal step (left,
     right) when slip > 0. moving: (N,) the robots to advance; the others are left untouched.
+    shown: the counts as the sensor shows them, `counted` as of its last update, every
+    `update_steps` internal steps (after the steps i with (update_phase + i + 1) % update_steps
+    == 0; 1: every step); the stop after N ticks watches those.
     Robots are independent: `prange` may split them over threads.
     """
     n = speed.shape[0]
@@ -71,6 +77,7 @@ def _substeps(
         w0, w1 = wheel[r, 0], wheel[r, 1]
         e0, e1 = sensor[r, 0], sensor[r, 1]
         c0, c1 = counted[r, 0], counted[r, 1]
+        v0, v1 = shown[r, 0], shown[r, 1]
         x, y, theta = pose[0, r], pose[1, r], pose[2, r]
         b0, b1 = braked[r, 0], braked[r, 1]
         for i in range(steps):
@@ -117,8 +124,10 @@ def _substeps(
             c0 = c0 + min(max(f0 - e0, -max_step), max_step)
             c1 = c1 + min(max(f1 - e1, -max_step), max_step)
             e0, e1 = f0, f1
-            k0 = abs(math.floor(c0) - start[r, 0])
-            k1 = abs(math.floor(c1) - start[r, 1])
+            if (update_phase + i + 1) % update_steps == 0:
+                v0, v1 = c0, c1
+            k0 = abs(math.floor(v0) - start[r, 0])
+            k1 = abs(math.floor(v1) - start[r, 1])
             if ddd:
                 k0 = k1 = k0 + k1
             b0 = b0 or (armed[r, 0] and k0 >= limit[r, 0])
@@ -127,6 +136,7 @@ def _substeps(
         wheel[r, 0], wheel[r, 1] = w0, w1
         sensor[r, 0], sensor[r, 1] = e0, e1
         counted[r, 0], counted[r, 1] = c0, c1
+        shown[r, 0], shown[r, 1] = v0, v1
         pose[0, r], pose[1, r], pose[2, r] = x, y, theta
         braked[r, 0], braked[r, 1] = b0, b1
 

@@ -114,11 +114,15 @@ class RcxSimBatch:
         self.wheel = phase.copy()
         self.sensor = phase + offset
         self.counted = self.sensor.copy()
+        self.shown = self.counted.copy()
+        """The counts as the sensor shows them: `counted` as of its last update (`sensor_update_ms`)."""
         self.origin = np.floor(self.counted)
         self.x, self.y, self.theta = np.zeros(n), np.zeros(n), np.zeros(n)
         self.seq = 0
         self.latency_steps = min(self.substeps, round(sim.command_latency_ms / 1000.0 / self.dt))
         """Internal steps of a time base that still run on the previous outputs."""
+        self.update_steps = max(1, round(sim.sensor_update_ms / 1000.0 / self.dt))
+        """Internal steps from one update of the sensors' counts to the next."""
         idle = np.full((n, 2), FLOAT, dtype=np.int64)
         stop = np.full((n, 2), STOP, dtype=np.int64)
         zero = np.zeros((n, 2), dtype=np.int64)
@@ -141,7 +145,7 @@ class RcxSimBatch:
 
     def raw(self) -> IntArray:
         """Cumulative raw counts (N, 2), counting backward where the profile says so."""
-        counts: IntArray = (np.floor(self.counted) - self.origin).astype(np.int64)
+        counts: IntArray = (np.floor(self.shown) - self.origin).astype(np.int64)
         return -counts if self.profile.sensors_count_backward else counts
 
     def wheel_speeds(self) -> FloatArray:
@@ -189,11 +193,12 @@ class RcxSimBatch:
 
         The outputs take effect `command_latency_ms` into the time base; until then the previous
         time base's outputs still drive the motors. `stop_after` (N, 2, −1 for none): the brick
-        brakes a motor by itself on the internal step its wheel's sensor has counted that many
-        ticks since the sample (DDD: both motors, when the two counts add up to the sum) — a
-        sensor listener, not the steerer's next sample. `moving` (N,): only these robots advance,
-        the others stand as they are, their time and their draws too (a batch's robots whose
-        runs have ended: nothing reads them any more); None: every robot."""
+        brakes a motor by itself on the internal step its wheel's sensor shows that many ticks
+        since the sample (DDD: both motors, when the two counts add up to the sum) — a sensor
+        listener, not the steerer's next sample; the sensor updates every `sensor_update_ms`.
+        `moving` (N,): only these robots advance, the others stand as they are, their time and
+        their draws too (a batch's robots whose runs have ended: nothing reads them any more);
+        None: every robot."""
         self._outputs[PREVIOUS] = self._outputs[CURRENT]
         self._drive(mode, power, self._outputs[CURRENT])
         if self.stalled.any():  # a jammed motor: not driven, stopped within the step, every output
@@ -205,7 +210,7 @@ class RcxSimBatch:
         if self.profile.drive == "ddd":
             armed = np.repeat(armed.all(axis=1, keepdims=True), 2, axis=1)
             limit = np.repeat(limit.sum(axis=1, keepdims=True), 2, axis=1)
-        start = np.floor(self.counted)
+        start = np.floor(self.shown)
         braked = armed & (limit <= 0)
         pose = np.stack([self.x, self.y, self.theta])
         threads = self.n >= kernel_threads.PARALLEL_ROBOTS
@@ -215,6 +220,9 @@ class RcxSimBatch:
                 self.wheel,
                 self.sensor,
                 self.counted,
+                self.shown,
+                self.update_steps,
+                self.seq * self.substeps % self.update_steps,
                 pose,
                 self._outputs,
                 self.latency_steps,

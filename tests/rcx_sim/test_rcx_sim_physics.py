@@ -223,6 +223,33 @@ def test_stop_after_brakes_each_motor_on_its_tick_within_the_time_base() -> None
     assert (abs(late.raw()[0] - held) <= 1).all() and (late.speed[0] == 0.0).all()
 
 
+def test_a_sensor_that_updates_every_10_ms_shows_its_count_and_stops_its_wheel_only_then() -> None:
+    # SPIKE at full power, ~917 ticks/s: 1.83 ticks per internal step of 2 ms, 10 steps a sample
+    spike = instant_brake(load_profile("spike"))
+    forward, full = np.full((1, 2), FORWARD), np.full((1, 2), spike.power_max)
+    counted = {}
+    for update in (0.0, 10.0):
+        batch = RcxSimBatch(with_sim(spike, sensor_update_ms=update), [0], noise=False)
+        for _ in range(20):
+            batch.step(forward, full)
+        before = batch.raw()[0].copy()
+        batch.step(forward, full, np.array([[7, 3]]))
+        counted[update] = abs(batch.raw()[0] - before).tolist()
+    # every step: each wheel braked on its tick (plus the half step it travels as it stops)
+    assert counted[0.0] == [8, 5]
+    # every 5 steps: both seen past their ticks at the first update, 9.2 ticks on, braked there
+    assert counted[10.0] == [10, 10]
+    # a sample reads the count of the last update: at 30 ms, none in the first time base
+    slow = RcxSimBatch(with_sim(spike, sensor_update_ms=30.0), [0], noise=False)
+    shown = []
+    for _ in range(3):
+        slow.step(forward, full)
+        shown.append((slow.raw()[0, 0], math.floor(slow.counted[0, 0])))
+    assert shown[0][0] == 0 < shown[0][1]  # moved, not yet shown
+    assert 0 < shown[1][0] < shown[1][1]  # the update 15 steps in, not the 20 steps' count
+    assert shown[2][0] == shown[2][1]  # 30 steps: an update on the sample
+
+
 def test_a_ddd_brakes_both_motors_when_the_two_counts_add_up() -> None:
     hilde = instant_brake(load_profile("hilde"))
     batch = RcxSimBatch(hilde, [0], noise=False)

@@ -125,7 +125,11 @@ class HatFirmware:
         for index, wheel in wheels.items():
             sign = -1 if (mirrored, wheel) in (("left", 0), ("right", 1)) else 1
             self.ports[index] = Port(typeid, wheel=wheel, sign=sign)
-        physics = msgspec.structs.replace(profile, time_base_ms=round(PHYSICS_S * 1000))
+        physics = msgspec.structs.replace(  # the sensors' 100 Hz are this firmware's own (STEP_S)
+            profile,
+            time_base_ms=round(PHYSICS_S * 1000),
+            sim=msgspec.structs.replace(profile.sim, sensor_update_ms=0.0),
+        )
         self.core = RcxSimCore(physics, seed=seed, noise=noise)
         self._initial = initial_position
         self._apos0 = [random.Random(seed * 7 + i).randrange(-180, 180) for i in range(PORTS)]
