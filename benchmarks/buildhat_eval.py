@@ -6,8 +6,9 @@ wall clock, one SPIKE robot per seed, driving every size of TRANSLATE and ROTATE
 own path; the error is the true end pose (at standstill) against the commanded one, in the
 frame of the pose it started from. In process: `services.evaluation.run.evaluate` of the same robots
 (the same seeds: the same motors, wheels and axle, not the same slip: the fake HAT steps its
-physics on its own clock) and of POPULATION robots, the reference without a few seeds' luck. The
-bridge run also records the samples' intervals and ages, seq gaps and the position lines received.
+physics on its own clock; the same 100 Hz sensors, `[sim] sensor_update_ms`) and of POPULATION
+robots, the reference without a few seeds' luck. The bridge run also records the samples'
+intervals and ages, seq gaps and the position lines received.
 
     .venv/bin/python benchmarks/buildhat_eval.py [--runs 3] [--power 100]
 """
