@@ -306,10 +306,14 @@ async def test_two_tabs_show_the_same_and_a_heading_wrapped(
         assert [e.kind for e in await handle.finished(WAIT_S)] == ["finished", "finished"]
         theta = (await alice.state()).pose.theta_deg
     assert 390.0 < theta < 410.0
-    done = f"{EVENTS}.includes('finished h400 #1 by alice')"
-    shown = [await until(tab, f"{done} && [{EVENTS}, {POSE}]", "the last event") for tab in (browser, phone)]
+    # the event and the pose come on their own streams: a loaded host may show the one first
+    wrapped = f"θ {theta - 360.0:.1f}° (+1 turn)"  # as a compass reads it, the turn beside
+    done = f"{EVENTS}.includes('finished h400 #1 by alice') && {POSE}.includes('{wrapped}')"
+    shown = [
+        await until(tab, f"{done} && [{EVENTS}, {POSE}]", "the last event and pose")
+        for tab in (browser, phone)
+    ]
     assert shown[0] == shown[1], "two tabs, the same"
-    assert f"θ {theta - 360.0:.1f}° (+1 turn)" in shown[0][1], "wrapped, the turn beside"
     legend = await run(
         browser.execute_script,
         "return [getComputedStyle(document.querySelector('#legend .truth')).borderTopColor,"
