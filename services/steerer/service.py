@@ -4,7 +4,9 @@ It answers every SensorSample with `core.on_sample(sample).command` (same seq) o
 then publishes the odometry and, once per figure, SteeringFinished. It keeps the last sample and
 its answer: after a `move` (setup + move, or resume) whose held sample was answered idle, it
 answers that sample again, so that in lockstep the figure starts on the very sample the in-process
-harness starts it on. A repeated sample (the RCX republishes when a steerer appears) gets the same
+harness starts it on; samples waiting behind the held one when the move comes (a host that
+stalled) are passed over for the newest of them, so that a figure never steps on samples from
+before it began. A repeated sample (the RCX republishes when a steerer appears) gets the same
 answer again without touching the core; an older one is ignored, unless it announces a new boot
 epoch (a restarted RCX counts from 0 again): then its counts are the new baseline at once. A
 newer one that runs further ahead than the clock allows is refused loudly (`sample_gate.py`).
@@ -20,7 +22,7 @@ from __future__ import annotations
 
 import logging
 
-from lejon_bus.bridge import Bus, PresenceChange
+from lejon_bus.bridge import Bus, PresenceChange, Subscription
 from lejon_bus.keys import Keys
 from lejon_bus.odometry import OdometryMethod
 from schemas.profile import ControllerName, DriveParameters
@@ -51,6 +53,7 @@ class SteererService:
         self.keys = keys
         self.core = SteererCore(profile, controller, odometry)
         self.held: SensorSample | None = None
+        self._samples: Subscription[SensorSample] | None = None
         self.answer: MotorCommand | None = None
         """The last command published, the answer to `held`."""
         self.gate = SampleGate(profile.time_base_ms / 1000.0)
@@ -61,7 +64,7 @@ class SteererService:
     def start(self) -> None:
         """Declare everything (subscriptions first, then the token), and start the loops."""
         commands = self.bus.subscribe(self.keys.steer_command, SteerCommand)
-        samples = self.bus.subscribe(self.keys.sensors, SensorSample)
+        samples = self._samples = self.bus.subscribe(self.keys.sensors, SensorSample)
         self.bus.handle(commands, self._on_command, "steerer commands")
         self.bus.handle(samples, self._on_sample, "steerer samples")
         supervisor = self.bus.watch_alive(self.keys.alive(SUPERVISOR))
@@ -130,6 +133,19 @@ class SteererService:
         self.gate.taken(sample.seq, now, joined=joined)
         self._answer(self.core.on_sample(sample))
 
+    def _catch_up(self) -> None:
+        """Take the newest of the samples waiting, passing over the others, before a figure moves.
+
+        A steerer whose host stalled (a debugger, an overloaded machine) finds the samples the RCX
+        sent meanwhile waiting, from before the figure was set up, the robot standing: stepped
+        under the new figure they would read as wheels that do not move, and it would fail as
+        stalled at once. In lockstep none waits (the RCX waits on the held sample's answer)."""
+        newest = None
+        while self._samples is not None and (sample := self._samples.get_nowait()) is not None:
+            newest = sample
+        if newest is not None:
+            self._on_sample(newest)  # answered idle: the figure is set up, not yet moving
+
     def _answer(self, step: SteerStep) -> None:
         if self.estop.core.stopped:  # e.g. a resume of the figure came before the stop's resume
             self._brake()
@@ -178,6 +194,7 @@ class SteererService:
             log.log(level, "steer %s for %s ignored: the active figure is %s", command, figure, active)
             return
         if isinstance(command, SteerMove):
+            self._catch_up()
             self.core.move()
             self._reanswer()
         elif isinstance(command, SteerPause):

@@ -17,6 +17,7 @@ from lejon_bus.profile import load_profile
 from lejon_bus.session import BusOptions
 from schemas.figures import Translate
 from schemas.rcx import MotorCommand, SensorSample
+from schemas.steer import SteerMove, SteerSetup
 from services.steerer.core import SteererCore
 from services.steerer.service import SteererService
 
@@ -140,6 +141,46 @@ async def test_a_steerer_that_stalled_answers_the_samples_its_rcx_went_on_to() -
         assert (await answers.get(3.0)).seq == 6
         assert (await answers.get(3.0)).seq == 23
         assert steerer.gate.refused == 0
+    finally:
+        await client.close()
+        await daemon.close()
+
+
+@pytest.mark.asyncio
+async def test_a_figure_moved_after_a_stall_starts_on_the_newest_sample_not_on_those_waiting() -> None:
+    """The host stalls after the figure's set-up while the RCX goes on sending, the robot standing:
+    20 samples wait when the move is taken. The figure starts on the newest of them; stepped on the
+    others it would read 20 time bases of still wheels, and the drive-model's stall watch fails a
+    figure after 10 (NXT: 1 s)."""
+    endpoint = free_endpoint()
+    keys = Keys("backlog")
+    daemon = await Bus.open(BusOptions.for_daemon(listen=(endpoint,)))
+    client = await Bus.open(BusOptions.for_client(connect=(endpoint,)))
+    try:
+        steerer = SteererService(daemon, keys, NXT)
+        steerer.start()
+        answers = client.subscribe(keys.motors, MotorCommand)
+        await asyncio.sleep(0.2)
+        for k in range(3):
+            client.publish(keys.sensors, SensorSample(k, 50.0 * k, 100, 100, 1))
+            assert (await answers.get(3.0)).seq == k
+        steerer._on_command(SteerSetup("c", 0, plan(Translate(300.0), NXT)))
+        waiting = steerer._samples
+        assert waiting is not None
+        for k in range(3, 23):  # the stall: the loop is held while the samples come, one a time base
+            time.sleep(0.05)
+            client.publish(keys.sensors, SensorSample(k, 50.0 * k, 100, 100, 1))
+        deadline = time.monotonic() + 3.0
+        while waiting.pending() < 20 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert waiting.pending() == 20
+        steerer._on_command(SteerMove("c", 0))  # taken as the stall ends, before the samples
+        while (answer := await answers.get(3.0)).idle:
+            pass
+        assert answer.seq == 22 and steerer.held is not None and steerer.held.seq == 22
+        assert answer.motors[0].mode == "forward"
+        await asyncio.sleep(0.2)  # the samples' handler: nothing waits for it any more
+        assert int(steerer.core._engine.time_base[0]) == 0
     finally:
         await client.close()
         await daemon.close()
